@@ -1,0 +1,23 @@
+"""grancd: soft granular materials with finite-strain neo-Hookean disks in frictional contact,
+solved by nonsmooth contact dynamics (FEM + Moreau–Jean + NLGS), with a Rust core.
+"""
+
+from __future__ import annotations
+
+from . import _core
+from .errors import ConfigError, GrancdError, SolverError
+from .material import NeoHookean
+from .mesh import Mesh, disk_mesh, square_mesh
+
+__version__: str = _core.__version__
+
+__all__ = [
+    "ConfigError",
+    "GrancdError",
+    "Mesh",
+    "NeoHookean",
+    "SolverError",
+    "__version__",
+    "disk_mesh",
+    "square_mesh",
+]
