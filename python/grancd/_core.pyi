@@ -1,9 +1,14 @@
-# Type stub of the native module; checked against the binary by `python -m mypy.stubtest grancd._core`.
+# Type stub of the native module, checked against the binary by `mypy.stubtest grancd._core`.
+from typing import final
+
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = ["NeoHookean", "__version__"]
+
 __version__: str
 
+@final
 class NeoHookean:
     def __new__(cls, e: float, nu: float) -> NeoHookean: ...
     @property
@@ -19,6 +24,4 @@ class NeoHookean:
     def energy(self, f: NDArray[np.float64]) -> NDArray[np.float64]: ...
     def piola(self, f: NDArray[np.float64]) -> NDArray[np.float64]: ...
     def tangent(self, f: NDArray[np.float64]) -> NDArray[np.float64]: ...
-    def cauchy(
-        self, f: NDArray[np.float64]
-    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def cauchy(self, f: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...

@@ -57,8 +57,10 @@ def check_range(
 def check_int(name: str, value: int, *, low: int, high: int | None = None) -> int:
     """Return ``value`` if it is an integer in ``[low, high]``, else raise :class:`ConfigError`."""
     allowed = f"integer {name} >= {low}" + (f" and <= {high}" if high is not None else "")
-    if isinstance(value, bool) or not isinstance(value, (int,)) and not (
-        hasattr(value, "__index__")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, (int,))
+        and not (hasattr(value, "__index__"))
     ):
         raise ConfigError(f"invalid value for `{name}`: {value!r} (allowed: {allowed})")
     v = int(value)
