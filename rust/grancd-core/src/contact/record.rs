@@ -121,7 +121,11 @@ impl Contact {
     }
 
     /// Local relative velocity `U = H v = (U_t, U_n)`.
-    pub fn local_velocity(&self, candidate_boundary: &[f64], antagonist_boundary: &[f64]) -> [f64; 2] {
+    pub fn local_velocity(
+        &self,
+        candidate_boundary: &[f64],
+        antagonist_boundary: &[f64],
+    ) -> [f64; 2] {
         let w = self.relative_velocity(candidate_boundary, antagonist_boundary);
         [dot(self.tangent, w), dot(self.normal, w)]
     }
