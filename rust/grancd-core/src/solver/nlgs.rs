@@ -1,0 +1,820 @@
+//! Nonlinear Gauss–Seidel on the condensed compliance (ALGORITHMS.md §4.7–4.8).
+//!
+//! State per particle: the boundary velocity correction `c_p = G_p R_p`, maintained incrementally
+//! (two compliance columns per touched boundary node and update). The local velocity of a contact
+//! is then `U_α = U_free,α + H_αp c_p + H_αq c_q`, exact and O(1), without any `W_αβ` storage and
+//! without a solve per contact. Variants: plain contact-by-contact GS, pair-block GS (inner sweeps
+//! on the dense block `W_PP` of one particle pair, then the net impulse change applied to `c`
+//! once), and colour-parallel GS (pairs that share no particle run concurrently; bit-identical
+//! for any number of threads).
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+use super::local::{solve_local, LocalStatus};
+use super::prepared::{
+    add_columns, mat_vec, relax, CheckSums, ContactData, LawResidual, Pair, Prepared, Schedule,
+    StatusCounts,
+};
+use super::problem::{compliance_times, describe_contact, ContactProblem};
+use crate::contact::Contact;
+use crate::error::{GrancdError, Result};
+
+/// Convergence test (LMGC90 `checktype`, §4.8).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ConvergenceNorm {
+    /// `|MeanDVoR| < 1`, `QuadDV < 1`, `QuadDVR < 1`.
+    #[default]
+    Quad,
+    /// `|MeanDVoR| < 1`, `MaxmDV < 1`, `MaxmDVR < 1`.
+    Maxm,
+    /// "QM/16": the Quad conditions and `MaxmDV < 16.666`, `MaxmDVR < 16.666`.
+    QuadMaxm16,
+}
+
+/// Direction of the sweeps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SweepDirection {
+    Forward,
+    Backward,
+    /// Even sweeps forward, odd sweeps backward (§4.7).
+    #[default]
+    Alternating,
+}
+
+/// Plain or pair-block Gauss–Seidel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum NlgsVariant {
+    /// One local solve per contact, `c` updated after each.
+    Plain,
+    /// Per pair: assemble `W_PP`, run at most `max_inner_sweeps` inner GS sweeps (stopping when
+    /// the inner velocity change `‖ΔU‖ / ‖W P‖` is below `inner_tol_factor · tol`), then apply
+    /// the pair's net `ΔR` to `c_p`, `c_q` once.
+    PairBlock {
+        max_inner_sweeps: usize,
+        inner_tol_factor: f64,
+    },
+}
+
+impl Default for NlgsVariant {
+    fn default() -> Self {
+        NlgsVariant::PairBlock {
+            max_inner_sweeps: 10,
+            inner_tol_factor: 0.1,
+        }
+    }
+}
+
+/// Every knob of the contact solver. Defaults: ALGORITHMS.md §4.7–4.8 and §9.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NlgsParams {
+    /// LMGC90 tolerance of the norms (`tol ≥ 0`; 0 never converges, which runs exactly
+    /// `max_sweeps` sweeps).
+    pub tol: f64,
+    pub max_sweeps: usize,
+    /// Convergence is checked every `check_every` sweeps and after the last sweep.
+    pub check_every: usize,
+    /// Relaxation `ω ∈ (0, 2)`: `P ← ω P_loc + (1 − ω) P_old`.
+    pub relaxation: f64,
+    pub norm: ConvergenceNorm,
+    /// Randomise the order of the schedule units (pairs, or colours when `parallel`) every sweep.
+    pub shuffle: bool,
+    /// Seed of the shuffle; the generator is re-seeded at the start of every solve.
+    pub seed: u64,
+    pub direction: SweepDirection,
+    pub variant: NlgsVariant,
+    /// Colour the pair graph and process the pairs of one colour concurrently with rayon.
+    /// Changes the update order (colour by colour) but the result does not depend on the
+    /// number of threads.
+    pub parallel: bool,
+}
+
+impl Default for NlgsParams {
+    fn default() -> Self {
+        NlgsParams {
+            tol: 1.666e-5,
+            max_sweeps: 2000,
+            check_every: 10,
+            relaxation: 1.0,
+            norm: ConvergenceNorm::Quad,
+            shuffle: true,
+            seed: 0x5EED_6CD0,
+            direction: SweepDirection::Alternating,
+            variant: NlgsVariant::default(),
+            parallel: true,
+        }
+    }
+}
+
+impl NlgsParams {
+    /// Plain sequential GS (no pair blocks, no colouring), otherwise the defaults.
+    pub fn plain() -> Self {
+        NlgsParams {
+            variant: NlgsVariant::Plain,
+            parallel: false,
+            ..Default::default()
+        }
+    }
+
+    pub fn validate(&self) -> Result<()> {
+        if !(self.tol.is_finite() && self.tol >= 0.0) {
+            return Err(GrancdError::invalid_parameter(
+                "nlgs.tol",
+                self.tol,
+                "finite and >= 0",
+            ));
+        }
+        if self.max_sweeps == 0 {
+            return Err(GrancdError::invalid_parameter("nlgs.max_sweeps", 0, ">= 1"));
+        }
+        if self.check_every == 0 {
+            return Err(GrancdError::invalid_parameter(
+                "nlgs.check_every",
+                0,
+                ">= 1",
+            ));
+        }
+        if !(self.relaxation > 0.0 && self.relaxation < 2.0) {
+            return Err(GrancdError::invalid_parameter(
+                "nlgs.relaxation",
+                self.relaxation,
+                "0 < relaxation < 2",
+            ));
+        }
+        if let NlgsVariant::PairBlock {
+            max_inner_sweeps,
+            inner_tol_factor,
+        } = self.variant
+        {
+            if max_inner_sweeps == 0 {
+                return Err(GrancdError::invalid_parameter(
+                    "nlgs.max_inner_sweeps",
+                    0,
+                    ">= 1",
+                ));
+            }
+            if !(inner_tol_factor.is_finite() && inner_tol_factor >= 0.0) {
+                return Err(GrancdError::invalid_parameter(
+                    "nlgs.inner_tol_factor",
+                    inner_tol_factor,
+                    "finite and >= 0",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// LMGC90 norms of the last check sweep (already divided by `tol`, so "< 1" means met).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ConvergenceNorms {
+    pub quad_dv: f64,
+    pub maxm_dv: f64,
+    pub quad_dvr: f64,
+    pub maxm_dvr: f64,
+    pub mean_dvor: f64,
+    /// Contacts with a non-vanishing mean impulse in the check sweep (LMGC90 `Nactif`).
+    pub n_active: usize,
+}
+
+impl ConvergenceNorms {
+    /// LMGC90 `check_convergence_nlgs`.
+    pub fn satisfied(&self, norm: ConvergenceNorm) -> bool {
+        let mean = self.mean_dvor.abs() < 1.0;
+        match norm {
+            ConvergenceNorm::Quad => mean && self.quad_dv < 1.0 && self.quad_dvr < 1.0,
+            ConvergenceNorm::Maxm => mean && self.maxm_dv < 1.0 && self.maxm_dvr < 1.0,
+            ConvergenceNorm::QuadMaxm16 => {
+                mean && self.quad_dv < 1.0
+                    && self.quad_dvr < 1.0
+                    && self.maxm_dv < 16.666
+                    && self.maxm_dvr < 16.666
+            }
+        }
+    }
+}
+
+/// Counters and residuals of one solve.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct NlgsReport {
+    /// The chosen norm was met at a check sweep.
+    pub converged: bool,
+    /// A non-finite value appeared (the solve stopped early, `converged = false`).
+    pub diverged: bool,
+    pub sweeps: usize,
+    pub checks: usize,
+    /// Local solves performed (inner pair-block updates included).
+    pub local_solves: u64,
+    /// Local solves that found no consistent branch (§4.6 step 4, §3.5).
+    pub local_fallbacks: u64,
+    /// Norms of the last check sweep.
+    pub norms: ConvergenceNorms,
+    /// Natural-map residual `‖P − proj_K(P − ρ Û)‖₂ / ‖P‖₂` over all contacts at the end
+    /// (`ρ_α = 1/W_nn,α`, `Û` = De Saxcé modified formal velocity, see
+    /// [`super::local::natural_map_residual`]); 0 when every impulse and residual vanishes,
+    /// +∞ when only the impulses do.
+    pub law_residual: f64,
+    /// Largest per-contact natural-map residual `|r_α|` (impulse units).
+    pub max_contact_residual: f64,
+    /// Index (in the problem's contact list) of the contact with the largest residual.
+    pub worst_contact: Option<usize>,
+    pub n_contacts: usize,
+    pub n_pairs: usize,
+    /// Colours of the pair graph (0 unless `parallel`).
+    pub n_colours: usize,
+    /// Final statuses (of the last update of each contact).
+    pub n_open: usize,
+    pub n_stick: usize,
+    pub n_slide: usize,
+    /// Wall-clock time of the solve, in seconds.
+    pub wall_time: f64,
+}
+
+impl NlgsReport {
+    /// The error to raise when the integrator gives up on this solve.
+    pub fn to_error(&self, contacts: &[Contact]) -> GrancdError {
+        GrancdError::ContactNotConverged {
+            step: None,
+            sweeps: self.sweeps,
+            residual: self.law_residual,
+            contact: self
+                .worst_contact
+                .and_then(|i| contacts.get(i))
+                .map(describe_contact),
+        }
+    }
+
+    /// `Ok(self)` if converged, else the [`GrancdError::ContactNotConverged`] of
+    /// [`Self::to_error`].
+    pub fn into_result(self, contacts: &[Contact]) -> Result<NlgsReport> {
+        if self.converged {
+            Ok(self)
+        } else {
+            Err(self.to_error(contacts))
+        }
+    }
+}
+
+/// Colours with at least this many pairs are processed with rayon (the result is the same).
+const PARALLEL_MIN_PAIRS: usize = 8;
+
+/// Read-only context of the pair kernels.
+#[derive(Clone, Copy)]
+pub(crate) struct Kernel<'a> {
+    pub data: &'a [ContactData],
+    pub blocks: &'a [f64],
+    pub omega: f64,
+    pub variant: NlgsVariant,
+    pub tol: f64,
+}
+
+/// What one pair update returns.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct PairOutcome {
+    pub sums: CheckSums,
+    pub solves: u64,
+    pub fallbacks: u64,
+}
+
+impl PairOutcome {
+    fn merge(&mut self, o: &PairOutcome) {
+        self.sums.merge(&o.sums);
+        self.solves += o.solves;
+        self.fallbacks += o.fallbacks;
+    }
+}
+
+impl Kernel<'_> {
+    /// Update the contacts of one pair. `p`, `status` are the pair's slices; `c` holds the
+    /// boundary corrections of the pair's bodies (slot order), `g` their compliances.
+    #[allow(clippy::too_many_arguments)]
+    pub fn pair(
+        &self,
+        pair: &Pair,
+        p: &mut [[f64; 2]],
+        status: &mut [LocalStatus],
+        c: &mut [Vec<f64>; 2],
+        g: [&DMatrix<f64>; 2],
+        reverse: bool,
+        check: bool,
+    ) -> PairOutcome {
+        match self.variant {
+            NlgsVariant::PairBlock {
+                max_inner_sweeps,
+                inner_tol_factor,
+            } if pair.len() > 1 => self.pair_block(
+                pair,
+                p,
+                status,
+                c,
+                g,
+                reverse,
+                check,
+                max_inner_sweeps,
+                inner_tol_factor,
+            ),
+            _ => self.pair_plain(pair, p, status, c, g, reverse, check),
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn pair_plain(
+        &self,
+        pair: &Pair,
+        p: &mut [[f64; 2]],
+        status: &mut [LocalStatus],
+        c: &mut [Vec<f64>; 2],
+        g: [&DMatrix<f64>; 2],
+        reverse: bool,
+        check: bool,
+    ) -> PairOutcome {
+        let mut out = PairOutcome::default();
+        let m = pair.len();
+        for i in 0..m {
+            let k = if reverse { m - 1 - i } else { i };
+            let d = &self.data[pair.start + k];
+            let u = d.velocity(c);
+            let wp = mat_vec(&d.w, p[k]);
+            let u0 = [u[0] - wp[0], u[1] - wp[1] + d.e];
+            let sol = solve_local(&d.w, u0, d.mu);
+            out.solves += 1;
+            if sol.status == LocalStatus::Fallback {
+                out.fallbacks += 1;
+            }
+            status[k] = sol.status;
+            let p_old = p[k];
+            let p_new = relax(p_old, sol.impulse, self.omega);
+            if check {
+                let dv = mat_vec(&d.w, [p_old[0] - sol.impulse[0], p_old[1] - sol.impulse[1]]);
+                out.sums.add(&d.w, p_old, sol.impulse, dv);
+            }
+            let dp = [p_new[0] - p_old[0], p_new[1] - p_old[1]];
+            if dp != [0.0, 0.0] {
+                d.apply(dp, c, g);
+            }
+            p[k] = p_new;
+        }
+        out
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn pair_block(
+        &self,
+        pair: &Pair,
+        p: &mut [[f64; 2]],
+        status: &mut [LocalStatus],
+        c: &mut [Vec<f64>; 2],
+        g: [&DMatrix<f64>; 2],
+        reverse: bool,
+        check: bool,
+        max_inner: usize,
+        inner_tol_factor: f64,
+    ) -> PairOutcome {
+        let mut out = PairOutcome::default();
+        let m = pair.len();
+        let dim = 2 * m;
+        let blk = &self.blocks[pair.block_offset..pair.block_offset + dim * dim];
+        let w_ab = |a: usize, b: usize, x: [f64; 2]| -> [f64; 2] {
+            let r0 = (2 * a) * dim + 2 * b;
+            let r1 = r0 + dim;
+            [
+                blk[r0] * x[0] + blk[r0 + 1] * x[1],
+                blk[r1] * x[0] + blk[r1 + 1] * x[1],
+            ]
+        };
+        let data = &self.data[pair.start..pair.end];
+        // block-local free velocities: U(c) without the pair's own impulses, plus the gap term
+        let p0: Vec<[f64; 2]> = p.to_vec();
+        let mut b: Vec<[f64; 2]> = Vec::with_capacity(m);
+        for (a, d) in data.iter().enumerate() {
+            let mut u = d.velocity(c);
+            for (bb, pb) in p0.iter().enumerate() {
+                let wp = w_ab(a, bb, *pb);
+                u[0] -= wp[0];
+                u[1] -= wp[1];
+            }
+            u[1] += d.e;
+            b.push(u);
+        }
+        let inner_tol2 = (inner_tol_factor * self.tol).powi(2);
+        for _ in 0..max_inner {
+            let mut du2 = 0.0;
+            let mut wp2 = 0.0;
+            for i in 0..m {
+                let a = if reverse { m - 1 - i } else { i };
+                let d = &data[a];
+                let mut u0 = b[a];
+                for (bb, pb) in p.iter().enumerate() {
+                    if bb != a {
+                        let wp = w_ab(a, bb, *pb);
+                        u0[0] += wp[0];
+                        u0[1] += wp[1];
+                    }
+                }
+                let sol = solve_local(&d.w, u0, d.mu);
+                out.solves += 1;
+                if sol.status == LocalStatus::Fallback {
+                    out.fallbacks += 1;
+                }
+                status[a] = sol.status;
+                let p_old = p[a];
+                let p_new = relax(p_old, sol.impulse, self.omega);
+                let du = mat_vec(&d.w, [p_new[0] - p_old[0], p_new[1] - p_old[1]]);
+                let wp = mat_vec(&d.w, p_new);
+                du2 += du[0] * du[0] + du[1] * du[1];
+                wp2 += wp[0] * wp[0] + wp[1] * wp[1];
+                p[a] = p_new;
+            }
+            if du2 <= inner_tol2 * wp2 {
+                break;
+            }
+        }
+        // net ΔR of the pair, merged per boundary node, applied once
+        let mut touched: Vec<(usize, usize, f64, f64)> = Vec::with_capacity(3 * m);
+        for (a, d) in data.iter().enumerate() {
+            let dp = [p[a][0] - p0[a][0], p[a][1] - p0[a][1]];
+            if dp == [0.0, 0.0] {
+                continue;
+            }
+            let dg = d.global_impulse(dp);
+            for e in d.entries() {
+                let (x, y) = (e.weight * dg[0], e.weight * dg[1]);
+                match touched.iter_mut().find(|t| t.0 == e.slot && t.1 == e.dof) {
+                    Some(t) => {
+                        t.2 += x;
+                        t.3 += y;
+                    }
+                    None => touched.push((e.slot, e.dof, x, y)),
+                }
+            }
+        }
+        for &(slot, dof, x, y) in &touched {
+            add_columns(g[slot], dof, x, y, &mut c[slot]);
+        }
+        if check {
+            for (a, d) in data.iter().enumerate() {
+                let mut dv = [0.0, 0.0];
+                for bb in 0..m {
+                    let v = w_ab(a, bb, [p0[bb][0] - p[bb][0], p0[bb][1] - p[bb][1]]);
+                    dv[0] += v[0];
+                    dv[1] += v[1];
+                }
+                out.sums.add(&d.w, p0[a], p[a], dv);
+            }
+        }
+        out
+    }
+}
+
+/// One pair's share of a parallel colour.
+struct Task<'a> {
+    pair: usize,
+    p: &'a mut [[f64; 2]],
+    status: &'a mut [LocalStatus],
+    c: [Vec<f64>; 2],
+    out: PairOutcome,
+}
+
+/// Condensed-compliance NLGS. Owns its scratch (per-particle `c_p`, per-contact `W_αα`, pair
+/// grouping, colouring, order), reused across solves.
+#[derive(Debug, Default)]
+pub struct NlgsSolver {
+    params: NlgsParams,
+    prep: Prepared,
+    /// Impulses in solver order.
+    p: Vec<[f64; 2]>,
+    status: Vec<LocalStatus>,
+    /// `c_p = G_p R_p`, one per particle (length `G_p.nrows()`).
+    c: Vec<Vec<f64>>,
+    order: Vec<usize>,
+}
+
+impl NlgsSolver {
+    pub fn new(params: NlgsParams) -> Result<Self> {
+        params.validate()?;
+        Ok(NlgsSolver {
+            params,
+            ..Default::default()
+        })
+    }
+
+    pub fn params(&self) -> &NlgsParams {
+        &self.params
+    }
+
+    /// Change the parameters (e.g. the inexact-Newton tolerance, §4.8).
+    pub fn set_params(&mut self, params: NlgsParams) -> Result<()> {
+        params.validate()?;
+        self.params = params;
+        Ok(())
+    }
+
+    /// Solve `problem`. `impulses` (one `(P_t, P_n)` per contact, in the problem's order) is the
+    /// initial guess (warm start) and receives the result. Input errors give `Err`;
+    /// non-convergence gives `Ok` with `converged = false` (see [`NlgsReport::into_result`]).
+    pub fn solve(
+        &mut self,
+        problem: &ContactProblem,
+        impulses: &mut [[f64; 2]],
+    ) -> Result<NlgsReport> {
+        let t0 = Instant::now();
+        problem.validate()?;
+        check_impulses(problem, impulses)?;
+        let params = self.params.clone();
+        let with_blocks = matches!(params.variant, NlgsVariant::PairBlock { .. });
+        self.prep.build(problem, params.parallel, with_blocks);
+        check_diagonal(problem, &self.prep.data)?;
+        let n = self.prep.data.len();
+        self.p.clear();
+        self.p
+            .extend(self.prep.data.iter().map(|d| impulses[d.index]));
+        self.status.clear();
+        self.status.resize(n, LocalStatus::Open);
+        self.init_corrections(problem);
+
+        let mut report = NlgsReport {
+            n_contacts: n,
+            n_pairs: self.prep.pairs.len(),
+            n_colours: if params.parallel {
+                self.prep.n_units()
+            } else {
+                0
+            },
+            ..Default::default()
+        };
+        if n > 0 {
+            self.sweeps(problem, &params, &mut report);
+        } else {
+            report.converged = true;
+        }
+        self.finish(impulses, &mut report);
+        report.wall_time = t0.elapsed().as_secs_f64();
+        Ok(report)
+    }
+
+    fn init_corrections(&mut self, problem: &ContactProblem) {
+        let g = problem.compliance;
+        self.c.resize_with(g.len(), Vec::new);
+        let mut r: Vec<Vec<f64>> = Vec::new();
+        r.resize_with(g.len(), Vec::new);
+        let mut touched = vec![false; g.len()];
+        for (cp, gp) in self.c.iter_mut().zip(g) {
+            cp.clear();
+            cp.resize(gp.nrows(), 0.0);
+        }
+        for (d, p) in self.prep.data.iter().zip(&self.p) {
+            if *p == [0.0, 0.0] {
+                continue;
+            }
+            let dg = d.global_impulse(*p);
+            for e in d.entries() {
+                let rp = &mut r[e.particle];
+                if rp.is_empty() {
+                    rp.resize(g[e.particle].nrows(), 0.0);
+                }
+                rp[e.dof] += e.weight * dg[0];
+                rp[e.dof + 1] += e.weight * dg[1];
+                touched[e.particle] = true;
+            }
+        }
+        for (i, cp) in self.c.iter_mut().enumerate() {
+            if touched[i] {
+                compliance_times(&g[i], &r[i], cp);
+            }
+        }
+    }
+
+    fn sweeps(&mut self, problem: &ContactProblem, params: &NlgsParams, report: &mut NlgsReport) {
+        let mut schedule = Schedule::new(params.seed);
+        let n_units = self.prep.n_units();
+        let kernel = Kernel {
+            data: &self.prep.data,
+            blocks: &self.prep.blocks,
+            omega: params.relaxation,
+            variant: params.variant,
+            tol: params.tol,
+        };
+        let g = problem.compliance;
+        for sweep in 0..params.max_sweeps {
+            let check = (sweep + 1) % params.check_every == 0 || sweep + 1 == params.max_sweeps;
+            let (order, reverse) = schedule.sweep(sweep, n_units, params.shuffle, params.direction);
+            self.order.clear();
+            self.order.extend_from_slice(order);
+            let mut total = PairOutcome::default();
+            for &unit in &self.order {
+                let range = self.prep.unit_pairs(unit);
+                let parallel = params.parallel && range.len() >= PARALLEL_MIN_PAIRS;
+                let out = run_pairs(
+                    &kernel,
+                    &self.prep.pairs,
+                    range,
+                    &mut self.p,
+                    &mut self.status,
+                    &mut self.c,
+                    g,
+                    reverse,
+                    check,
+                    parallel,
+                );
+                total.merge(&out);
+            }
+            report.sweeps = sweep + 1;
+            report.local_solves += total.solves;
+            report.local_fallbacks += total.fallbacks;
+            if check {
+                report.checks += 1;
+                report.norms = total.sums.norms(params.tol);
+                let finite = total.sums.is_finite()
+                    && self.p.iter().all(|p| p[0].is_finite() && p[1].is_finite());
+                if !finite {
+                    report.diverged = true;
+                    break;
+                }
+                if report.norms.satisfied(params.norm) {
+                    report.converged = true;
+                    break;
+                }
+            }
+        }
+    }
+
+    fn finish(&mut self, impulses: &mut [[f64; 2]], report: &mut NlgsReport) {
+        let mut law = LawResidual::default();
+        let mut counts = StatusCounts::default();
+        for (pos, d) in self.prep.data.iter().enumerate() {
+            let u = d.velocity_global(&self.c);
+            law.add(pos, d, self.p[pos], [u[0], u[1] + d.e]);
+            counts.add(self.status[pos]);
+            impulses[d.index] = self.p[pos];
+        }
+        report.law_residual = law.relative();
+        report.max_contact_residual = if law.worst.is_some() { law.max_r } else { 0.0 };
+        report.worst_contact = law.worst.map(|pos| self.prep.data[pos].index);
+        report.n_open = counts.open;
+        report.n_stick = counts.stick;
+        report.n_slide = counts.slide;
+    }
+
+    /// Boundary velocity corrections `c_p = G_p R_p` after the last solve (one vector of length
+    /// `G_p.nrows()` per particle, zero for particles without contact). Maintained incrementally;
+    /// equal to [`super::problem::boundary_velocity_corrections`] of the final impulses up to
+    /// round-off.
+    pub fn boundary_corrections(&self) -> &[Vec<f64>] {
+        &self.c
+    }
+
+    /// Set only the tolerance (inexact Newton, §4.8: `tol_k = max(tol, 0.1 · ratio)`).
+    pub fn set_tolerance(&mut self, tol: f64) -> Result<()> {
+        let params = NlgsParams {
+            tol,
+            ..self.params.clone()
+        };
+        self.set_params(params)
+    }
+
+    /// Status of the last local solve of every contact, in the problem's contact order.
+    pub fn statuses(&self) -> Vec<LocalStatus> {
+        let mut s = vec![LocalStatus::Open; self.prep.data.len()];
+        for (d, st) in self.prep.data.iter().zip(&self.status) {
+            s[d.index] = *st;
+        }
+        s
+    }
+
+    /// Actual local velocities `U_α = U_free,α + H_α c` after the last solve (gap term not
+    /// included), in the problem's contact order.
+    pub fn local_velocities(&self) -> Vec<[f64; 2]> {
+        let mut u = vec![[0.0, 0.0]; self.prep.data.len()];
+        for d in &self.prep.data {
+            u[d.index] = d.velocity_global(&self.c);
+        }
+        u
+    }
+}
+
+pub(crate) fn check_impulses(problem: &ContactProblem, impulses: &[[f64; 2]]) -> Result<()> {
+    if impulses.len() != problem.contacts.len() {
+        return Err(GrancdError::InvalidInput(format!(
+            "{} impulses for {} contacts",
+            impulses.len(),
+            problem.contacts.len()
+        )));
+    }
+    if let Some(i) = impulses
+        .iter()
+        .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+    {
+        return Err(GrancdError::InvalidInput(format!(
+            "contact {i}: non-finite initial impulse"
+        )));
+    }
+    Ok(())
+}
+
+pub(crate) fn check_diagonal(problem: &ContactProblem, data: &[ContactData]) -> Result<()> {
+    for d in data {
+        let finite = d.w.iter().all(|x| x.is_finite());
+        if !finite || d.w[(1, 1)] <= 0.0 {
+            return Err(GrancdError::InvalidInput(format!(
+                "{}: local compliance W_nn = {:e} (boundary compliance not positive definite?)",
+                describe_contact(&problem.contacts[d.index]),
+                d.w[(1, 1)]
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// Run the pairs of one schedule unit, in order (reversed when `reverse`), optionally in
+/// parallel. Per-pair outcomes are merged in processing order in both cases, so the result does
+/// not depend on `parallel` nor on the number of threads.
+#[allow(clippy::too_many_arguments)]
+fn run_pairs(
+    kernel: &Kernel,
+    pairs: &[Pair],
+    range: std::ops::Range<usize>,
+    p: &mut [[f64; 2]],
+    status: &mut [LocalStatus],
+    c: &mut [Vec<f64>],
+    g: &[DMatrix<f64>],
+    reverse: bool,
+    check: bool,
+    parallel: bool,
+) -> PairOutcome {
+    let mut total = PairOutcome::default();
+    let take = |c: &mut [Vec<f64>], pair: &Pair| -> [Vec<f64>; 2] {
+        let c0 = std::mem::take(&mut c[pair.bodies[0]]);
+        let c1 = if pair.n_bodies == 2 {
+            std::mem::take(&mut c[pair.bodies[1]])
+        } else {
+            Vec::new()
+        };
+        [c0, c1]
+    };
+    let give_back = |c: &mut [Vec<f64>], pair: &Pair, cs: [Vec<f64>; 2]| {
+        let [c0, c1] = cs;
+        c[pair.bodies[0]] = c0;
+        if pair.n_bodies == 2 {
+            c[pair.bodies[1]] = c1;
+        }
+    };
+    let gs = |pair: &Pair| [&g[pair.bodies[0]], &g[pair.bodies[1]]];
+    if !parallel {
+        let len = range.len();
+        for i in 0..len {
+            let k = if reverse {
+                range.end - 1 - i
+            } else {
+                range.start + i
+            };
+            let pair = &pairs[k];
+            let mut cs = take(c, pair);
+            let out = kernel.pair(
+                pair,
+                &mut p[pair.start..pair.end],
+                &mut status[pair.start..pair.end],
+                &mut cs,
+                gs(pair),
+                reverse,
+                check,
+            );
+            give_back(c, pair, cs);
+            total.merge(&out);
+        }
+        return total;
+    }
+    // pairs of one colour are contiguous in the solver order, and so are their contacts
+    let first = pairs[range.start].start;
+    let last = pairs[range.end - 1].end;
+    let mut p_rest = &mut p[first..last];
+    let mut s_rest = &mut status[first..last];
+    let mut tasks: Vec<Task> = Vec::with_capacity(range.len());
+    for k in range.clone() {
+        let pair = &pairs[k];
+        let (pa, pb) = std::mem::take(&mut p_rest).split_at_mut(pair.len());
+        let (sa, sb) = std::mem::take(&mut s_rest).split_at_mut(pair.len());
+        p_rest = pb;
+        s_rest = sb;
+        tasks.push(Task {
+            pair: k,
+            p: pa,
+            status: sa,
+            c: take(c, pair),
+            out: PairOutcome::default(),
+        });
+    }
+    tasks.par_iter_mut().for_each(|t| {
+        let pair = &pairs[t.pair];
+        t.out = kernel.pair(pair, t.p, t.status, &mut t.c, gs(pair), reverse, check);
+    });
+    if reverse {
+        tasks.reverse();
+    }
+    for t in tasks {
+        total.merge(&t.out);
+        give_back(c, &pairs[t.pair], t.c);
+    }
+    total
+}
