@@ -47,6 +47,14 @@ pub enum GrancdError {
         /// The worst contact: (candidate particle, candidate node, antagonist description).
         contact: Option<String>,
     },
+    /// A free velocity far above the reference speed (an impact the step size cannot resolve);
+    /// the step is rejected and cut (ALGORITHMS.md §3.5).
+    VelocityBlowUp {
+        step: Option<u64>,
+        particle: usize,
+        speed: f64,
+        limit: f64,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, GrancdError>;
@@ -79,7 +87,8 @@ impl GrancdError {
             GrancdError::ElementInverted { step, .. }
             | GrancdError::FactorisationFailed { step, .. }
             | GrancdError::NewtonNotConverged { step, .. }
-            | GrancdError::ContactNotConverged { step, .. } => {
+            | GrancdError::ContactNotConverged { step, .. }
+            | GrancdError::VelocityBlowUp { step, .. } => {
                 step.get_or_insert(at);
             }
             GrancdError::InvalidParameter { .. } | GrancdError::InvalidInput(_) => {}
@@ -167,6 +176,17 @@ impl fmt::Display for GrancdError {
                 }
                 Ok(())
             }
+            GrancdError::VelocityBlowUp {
+                step,
+                particle,
+                speed,
+                limit,
+            } => write!(
+                f,
+                "free velocity of particle {particle} reached {speed:.3e} m/s{} (limit {limit:.3e} m/s): \
+                 an impact the time step cannot resolve",
+                at(step)
+            ),
         }
     }
 }

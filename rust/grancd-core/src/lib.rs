@@ -7,6 +7,7 @@
 pub mod contact;
 pub mod error;
 pub mod fem;
+pub mod integrator;
 pub mod material;
 pub mod solver;
 

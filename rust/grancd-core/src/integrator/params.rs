@@ -1,0 +1,227 @@
+//! Every knob of a contact-dynamics run in one struct (its Python twin is
+//! `grancd.SolverParams`). Defaults: ALGORITHMS.md §9.
+
+use crate::error::{GrancdError, Result};
+use crate::solver::{ContactLaw, NlgsParams};
+
+/// Parameters of the Moreau–Jean integrator, the Newton loop, detection and the contact solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationParams {
+    /// Time step h (s).
+    pub dt: f64,
+    /// θ of the Moreau–Jean scheme, in [0.5, 1].
+    pub theta: f64,
+    /// Newton: scaled max-norm tolerances on the velocity change and on the residual.
+    pub newton_tol_v: f64,
+    pub newton_tol_r: f64,
+    pub newton_max_iter: usize,
+    /// Velocity scale of the velocity test (m/s); 0 means "use the wall speed".
+    pub newton_v_ref: f64,
+    /// Smallest admissible element J; below it the Newton update is backtracked.
+    pub j_min: f64,
+    /// Refactorise every particle at every Newton iteration (reference mode).
+    pub full_newton: bool,
+    /// Modified Newton: refresh a particle's iteration matrix when its deformation changed by
+    /// more than this (max over elements of |F − F_ref|) since its last refresh ...
+    pub refresh_delta_f: f64,
+    /// ... or every this many steps ...
+    pub refresh_every: u64,
+    /// ... or when the Newton contraction ratio exceeded this in the previous iteration.
+    pub refresh_contraction: f64,
+    /// Contact solver knobs.
+    pub nlgs: NlgsParams,
+    /// Inexact Newton: loose contact tolerance while the bulk residual is large (§4.8).
+    pub inexact_newton: bool,
+    /// Velocity-level interaction law and gap multiplier.
+    pub contact_law: ContactLaw,
+    pub gap_scale: f64,
+    /// Alert distance of detection (m); 0 means 0.25 × the shortest boundary segment.
+    pub alert_distance: f64,
+    /// Detect both directions of every particle pair.
+    pub symmetric_detection: bool,
+    /// Step-size control: smallest step as a fraction of `dt`, and regrowth.
+    pub dt_min_factor: f64,
+    pub dt_regrow_after: u64,
+    pub dt_regrow_factor: f64,
+    /// A step whose free velocity exceeds this many times the reference velocity is rejected
+    /// and cut (ALGORITHMS.md §3.5, impacts).
+    pub max_velocity_ratio: f64,
+    /// Body force per unit mass (m/s²).
+    pub gravity: [f64; 2],
+}
+
+impl Default for SimulationParams {
+    fn default() -> Self {
+        SimulationParams {
+            dt: 1.0179e-4,
+            theta: 0.5,
+            newton_tol_v: 1e-6,
+            newton_tol_r: 1e-6,
+            newton_max_iter: 15,
+            newton_v_ref: 0.0,
+            j_min: 0.05,
+            full_newton: false,
+            refresh_delta_f: 0.02,
+            refresh_every: 50,
+            refresh_contraction: 0.25,
+            nlgs: NlgsParams::default(),
+            inexact_newton: true,
+            contact_law: ContactLaw::GapSgr,
+            gap_scale: 1.0,
+            alert_distance: 0.0,
+            symmetric_detection: false,
+            dt_min_factor: 1.0 / 16.0,
+            dt_regrow_after: 20,
+            dt_regrow_factor: 1.5,
+            max_velocity_ratio: 1e4,
+            gravity: [0.0, 0.0],
+        }
+    }
+}
+
+fn check(ok: bool, name: &str, value: impl std::fmt::Display, allowed: &str) -> Result<()> {
+    if ok {
+        Ok(())
+    } else {
+        Err(GrancdError::invalid_parameter(name, value, allowed))
+    }
+}
+
+fn positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+impl SimulationParams {
+    /// Every value in range, else an error naming the parameter, its value and the range.
+    pub fn validate(&self) -> Result<()> {
+        check(
+            positive(self.dt),
+            "solver.dt",
+            self.dt,
+            "0 < dt (s), finite",
+        )?;
+        check(
+            (0.5..=1.0).contains(&self.theta),
+            "solver.theta",
+            self.theta,
+            "0.5 <= theta <= 1",
+        )?;
+        check(
+            positive(self.newton_tol_v),
+            "solver.newton_tol_v",
+            self.newton_tol_v,
+            "0 < newton_tol_v",
+        )?;
+        check(
+            positive(self.newton_tol_r),
+            "solver.newton_tol_r",
+            self.newton_tol_r,
+            "0 < newton_tol_r",
+        )?;
+        check(
+            self.newton_max_iter >= 1,
+            "solver.newton_max_iter",
+            self.newton_max_iter,
+            ">= 1",
+        )?;
+        check(
+            self.newton_v_ref.is_finite() && self.newton_v_ref >= 0.0,
+            "solver.newton_v_ref",
+            self.newton_v_ref,
+            ">= 0 (0 = wall speed)",
+        )?;
+        check(
+            self.j_min > 0.0 && self.j_min < 1.0,
+            "solver.j_min",
+            self.j_min,
+            "0 < j_min < 1",
+        )?;
+        check(
+            positive(self.refresh_delta_f),
+            "solver.refresh_delta_f",
+            self.refresh_delta_f,
+            "0 < refresh_delta_f",
+        )?;
+        check(
+            self.refresh_every >= 1,
+            "solver.refresh_every",
+            self.refresh_every,
+            ">= 1",
+        )?;
+        check(
+            positive(self.refresh_contraction),
+            "solver.refresh_contraction",
+            self.refresh_contraction,
+            "0 < refresh_contraction",
+        )?;
+        self.nlgs.validate()?;
+        check(
+            positive(self.gap_scale),
+            "solver.gap_scale",
+            self.gap_scale,
+            "0 < gap_scale",
+        )?;
+        check(
+            self.alert_distance.is_finite() && self.alert_distance >= 0.0,
+            "solver.alert_distance",
+            self.alert_distance,
+            ">= 0 (m; 0 = a quarter of the shortest boundary segment)",
+        )?;
+        check(
+            self.dt_min_factor > 0.0 && self.dt_min_factor <= 1.0,
+            "solver.dt_min_factor",
+            self.dt_min_factor,
+            "0 < dt_min_factor <= 1",
+        )?;
+        check(
+            self.dt_regrow_factor >= 1.0 && self.dt_regrow_factor.is_finite(),
+            "solver.dt_regrow_factor",
+            self.dt_regrow_factor,
+            ">= 1",
+        )?;
+        check(
+            positive(self.max_velocity_ratio),
+            "solver.max_velocity_ratio",
+            self.max_velocity_ratio,
+            "> 0",
+        )?;
+        check(
+            self.gravity.iter().all(|g| g.is_finite()),
+            "solver.gravity",
+            format!("{:?}", self.gravity),
+            "finite",
+        )?;
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_match_the_spec() {
+        let p = SimulationParams::default();
+        p.validate().unwrap();
+        assert_eq!(p.dt, 1.0179e-4);
+        assert_eq!(p.theta, 0.5);
+        assert_eq!(p.nlgs.tol, 1.666e-5);
+    }
+
+    #[test]
+    fn out_of_range_values_are_named() {
+        let p = SimulationParams {
+            theta: 0.4,
+            ..Default::default()
+        };
+        assert_eq!(
+            p.validate().unwrap_err().to_string(),
+            "invalid value for `solver.theta`: 0.4 (allowed: 0.5 <= theta <= 1)"
+        );
+        let p = SimulationParams {
+            dt: -1.0,
+            ..Default::default()
+        };
+        assert!(p.validate().unwrap_err().to_string().contains("solver.dt"));
+    }
+}

@@ -1,0 +1,91 @@
+//! Counters of one step and of a whole run, read by Python after each chunk of steps.
+
+/// Force of the particles on one wall over the last step (impulse / h), N per metre of thickness.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct WallForce {
+    /// Force vector on the wall.
+    pub force: [f64; 2],
+    /// Sum of the normal contact forces (compression positive).
+    pub normal_force: f64,
+    /// Contacts with this wall.
+    pub contacts: usize,
+}
+
+/// What one accepted step did and what it cost.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct StepReport {
+    /// Index of the step (1 for the first) and the time at its end.
+    pub step: u64,
+    pub time: f64,
+    /// Time step used.
+    pub dt: f64,
+    /// Attempts rejected before this one (step cut in half each time) and why the last was.
+    pub rejections: u32,
+    pub last_rejection: Option<String>,
+    pub newton_iterations: u32,
+    /// Scaled velocity change and residual of the last Newton iteration.
+    pub newton_velocity_change: f64,
+    pub newton_residual: f64,
+    pub halvings: u32,
+    /// Numeric factorisations of iteration matrices and boundary-compliance computations.
+    pub refactorisations: u32,
+    pub compliance_updates: u32,
+    /// NLGS sweeps summed over the Newton iterations, and number of NLGS solves.
+    pub nlgs_sweeps: u64,
+    pub nlgs_solves: u32,
+    /// Natural-map residual of the last contact solve.
+    pub law_residual: f64,
+    pub contacts: usize,
+    /// Contacts with P_n > 0.
+    pub active_contacts: usize,
+    /// Largest end-of-step penetration −(g + θ h U_n), m (0 if none).
+    pub max_penetration: f64,
+    pub wall_forces: Vec<WallForce>,
+    /// Wall-clock seconds per stage.
+    pub time_detection: f64,
+    pub time_bulk: f64,
+    pub time_factorisation: f64,
+    pub time_free_velocity: f64,
+    pub time_nlgs: f64,
+    pub time_update: f64,
+    pub time_total: f64,
+}
+
+/// Totals over all accepted steps since the simulation was created.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RunCounters {
+    pub steps: u64,
+    pub rejections: u64,
+    pub newton_iterations: u64,
+    pub refactorisations: u64,
+    pub compliance_updates: u64,
+    pub nlgs_sweeps: u64,
+    pub nlgs_solves: u64,
+    pub max_penetration: f64,
+    pub time_detection: f64,
+    pub time_bulk: f64,
+    pub time_factorisation: f64,
+    pub time_free_velocity: f64,
+    pub time_nlgs: f64,
+    pub time_update: f64,
+    pub time_total: f64,
+}
+
+impl RunCounters {
+    pub fn add(&mut self, r: &StepReport) {
+        self.steps += 1;
+        self.newton_iterations += r.newton_iterations as u64;
+        self.refactorisations += r.refactorisations as u64;
+        self.compliance_updates += r.compliance_updates as u64;
+        self.nlgs_sweeps += r.nlgs_sweeps;
+        self.nlgs_solves += r.nlgs_solves as u64;
+        self.max_penetration = self.max_penetration.max(r.max_penetration);
+        self.time_detection += r.time_detection;
+        self.time_bulk += r.time_bulk;
+        self.time_factorisation += r.time_factorisation;
+        self.time_free_velocity += r.time_free_velocity;
+        self.time_nlgs += r.time_nlgs;
+        self.time_update += r.time_update;
+        self.time_total += r.time_total;
+    }
+}

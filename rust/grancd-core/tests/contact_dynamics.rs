@@ -1,0 +1,102 @@
+//! Contact dynamics of meshed disks between rigid walls (ALGORITHMS.md §8.4–8.6).
+
+use grancd_core::contact::{box_walls, Wall};
+use grancd_core::fem::{Body, BodyOptions, Mesh};
+use grancd_core::integrator::{Simulation, SimulationParams};
+use grancd_core::material::NeoHookean;
+
+fn disk_body(radius: f64, n_boundary: usize, centre: [f64; 2], nu: f64) -> Body {
+    let mesh = Mesh::polar_disk(radius, n_boundary)
+        .unwrap()
+        .transformed(1.0, 0.0, centre)
+        .unwrap();
+    Body::new(
+        mesh,
+        NeoHookean::new(0.45e6, nu).unwrap(),
+        1180.0,
+        BodyOptions::default(),
+    )
+    .unwrap()
+}
+
+/// Johnson's plane-strain Hertz law for a disk between rigid plates: Δ/D as a function of
+/// P/(E* R), inverted by bisection.
+fn hertz_load(delta_over_d: f64) -> f64 {
+    let diameter_change = |p: f64| {
+        let b = (4.0 * p / std::f64::consts::PI).sqrt();
+        (p / std::f64::consts::PI) * (2.0 * (4.0 / b).ln() - 1.0)
+    };
+    let (mut lo, mut hi) = (1e-8, 0.5);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if diameter_change(mid) < delta_over_d {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+#[test]
+fn hertz_reference_table() {
+    // ALGORITHMS.md §8.4 table
+    for (d, p) in [
+        (0.005, 2.032e-3),
+        (0.01, 4.535e-3),
+        (0.02, 1.029e-2),
+        (0.05, 3.148e-2),
+    ] {
+        assert!(
+            (hertz_load(d) / p - 1.0).abs() < 2e-3,
+            "{d}: {}",
+            hertz_load(d)
+        );
+    }
+}
+
+#[test]
+fn disk_between_plates_quasi_static() {
+    let r = 0.00625;
+    let nu = 0.34;
+    let body = disk_body(r, 64, [2.0 * r, r + 1e-6], nu);
+    let e_star = 0.45e6 / (1.0 - nu * nu);
+    let speed = 0.002;
+    let walls = box_walls(4.0 * r, 2.0 * r + 2e-6, [0.0, -speed]).unwrap();
+    let params = SimulationParams {
+        dt: 2e-3,
+        theta: 1.0,
+        ..Default::default()
+    };
+    let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
+    let mut rows = Vec::new();
+    for _ in 0..70 {
+        sim.advance(1).unwrap();
+        let rep = sim.last_report();
+        let walls: &[Wall] = sim.walls();
+        let gap = walls[1].point[1] - walls[0].point[1];
+        let delta = 2.0 * r - gap;
+        let p_bottom = rep.wall_forces[0].normal_force;
+        let p_top = rep.wall_forces[1].normal_force;
+        rows.push((
+            delta / (2.0 * r),
+            p_bottom / (e_star * r),
+            p_top / (e_star * r),
+        ));
+        eprintln!(
+            "{:.5} {:.4e} {:.4e} hertz {:.4e} newton {} sweeps {} pen {:.2e}",
+            delta / (2.0 * r),
+            p_bottom / (e_star * r),
+            p_top / (e_star * r),
+            if delta > 0.0 {
+                hertz_load(delta / (2.0 * r))
+            } else {
+                0.0
+            },
+            rep.newton_iterations,
+            rep.nlgs_sweeps,
+            rep.max_penetration
+        );
+    }
+    assert!(!rows.is_empty());
+}
