@@ -1,0 +1,420 @@
+//! Sparse LLᵀ factorisation of a particle's iteration matrix with faer (ALGORITHMS.md §3.3–3.4).
+//!
+//! The symbolic analysis (AMD ordering, elimination tree, factor pattern) depends only on the
+//! sparsity pattern, which depends only on the mesh connectivity (and element kind). It is done
+//! once per pattern in [`SymbolicFactor::new`] and shared through an `Arc` by every
+//! [`CholeskyFactor`] of every particle built from the same template; each refactorisation is
+//! numeric only.
+//!
+//! Matrices are given by their upper triangle (row ≤ column) in compressed sparse column form,
+//! rows sorted within each column, diagonal present. `values[s]` is the entry in slot `s`.
+
+use crate::error::{GrancdError, Result};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
+use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::linalg::cholesky::{
+    factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
+    SymmetricOrdering,
+};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use faer::{Conj, MatMut, Par, Side};
+use nalgebra::DMatrix;
+use std::sync::Arc;
+
+/// Sparsity pattern (upper triangle, CSC) of a symmetric matrix and its symbolic Cholesky
+/// analysis. Immutable; share it with `Arc`.
+#[derive(Debug)]
+pub struct SymbolicFactor {
+    pattern: SymbolicSparseColMat<usize>,
+    diagonal_slots: Vec<usize>,
+    symbolic: SymbolicCholesky<usize>,
+}
+
+fn factorisation_failed(detail: String) -> GrancdError {
+    GrancdError::FactorisationFailed {
+        step: None,
+        particle: None,
+        detail,
+    }
+}
+
+impl SymbolicFactor {
+    /// Build the pattern from a list of (row, column) positions of a symmetric matrix of size `n`
+    /// (either triangle, duplicates allowed; the diagonal is always included) and run the
+    /// symbolic analysis with an AMD ordering.
+    pub fn from_entries(n: usize, entries: impl IntoIterator<Item = (usize, usize)>) -> Result<Self> {
+        let mut cols: Vec<Vec<usize>> = (0..n).map(|j| vec![j]).collect();
+        for (r, c) in entries {
+            if r >= n || c >= n {
+                return Err(GrancdError::InvalidInput(format!(
+                    "pattern entry ({r}, {c}) outside a {n}×{n} matrix"
+                )));
+            }
+            let (lo, hi) = if r <= c { (r, c) } else { (c, r) };
+            cols[hi].push(lo);
+        }
+        let mut col_ptr = Vec::with_capacity(n + 1);
+        let mut row_idx = Vec::new();
+        col_ptr.push(0);
+        for col in &mut cols {
+            col.sort_unstable();
+            col.dedup();
+            row_idx.extend_from_slice(col);
+            col_ptr.push(row_idx.len());
+        }
+        Self::from_upper_csc(n, col_ptr, row_idx)
+    }
+
+    /// Build from an upper-triangular CSC pattern (rows sorted and unique in each column, every
+    /// diagonal entry present).
+    pub fn from_upper_csc(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>) -> Result<Self> {
+        if n == 0 {
+            return Err(GrancdError::InvalidInput("empty matrix pattern".into()));
+        }
+        if col_ptr.len() != n + 1 || col_ptr[0] != 0 || col_ptr[n] != row_idx.len() {
+            return Err(GrancdError::InvalidInput(format!(
+                "malformed CSC pattern: {} column pointers for n = {n}, {} row indices",
+                col_ptr.len(),
+                row_idx.len()
+            )));
+        }
+        let mut diagonal_slots = Vec::with_capacity(n);
+        for j in 0..n {
+            let (s, e) = (col_ptr[j], col_ptr[j + 1]);
+            if s > e {
+                return Err(GrancdError::InvalidInput(format!(
+                    "CSC column pointers decrease at column {j}"
+                )));
+            }
+            let rows = &row_idx[s..e];
+            if rows.windows(2).any(|w| w[0] >= w[1]) || rows.iter().any(|&r| r > j) {
+                return Err(GrancdError::InvalidInput(format!(
+                    "column {j} of the upper-triangular pattern has unsorted, repeated or \
+                     below-diagonal rows"
+                )));
+            }
+            if rows.last() != Some(&j) {
+                return Err(GrancdError::InvalidInput(format!(
+                    "column {j} of the pattern has no diagonal entry"
+                )));
+            }
+            diagonal_slots.push(e - 1);
+        }
+        let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        let symbolic = factorize_symbolic_cholesky(
+            pattern.as_ref(),
+            Side::Upper,
+            SymmetricOrdering::Amd,
+            CholeskySymbolicParams::default(),
+        )
+        .map_err(|e| factorisation_failed(format!("symbolic analysis failed: {e:?}")))?;
+        Ok(SymbolicFactor {
+            pattern,
+            diagonal_slots,
+            symbolic,
+        })
+    }
+
+    /// Matrix size.
+    pub fn n(&self) -> usize {
+        self.pattern.nrows()
+    }
+    /// Number of stored (upper-triangle) entries, i.e. the length of a values vector.
+    pub fn nnz(&self) -> usize {
+        self.pattern.row_idx().len()
+    }
+    /// Number of stored entries of the Cholesky factor L.
+    pub fn factor_nnz(&self) -> usize {
+        self.symbolic.len_val()
+    }
+    pub fn col_ptr(&self) -> &[usize] {
+        self.pattern.col_ptr()
+    }
+    pub fn row_idx(&self) -> &[usize] {
+        self.pattern.row_idx()
+    }
+    /// Slot of the diagonal entry (j, j).
+    pub fn diagonal_slot(&self, j: usize) -> usize {
+        self.diagonal_slots[j]
+    }
+    /// Slot of entry (r, c) (either order), if it is in the pattern.
+    pub fn slot(&self, r: usize, c: usize) -> Option<usize> {
+        let (lo, hi) = if r <= c { (r, c) } else { (c, r) };
+        if hi >= self.n() {
+            return None;
+        }
+        let (s, e) = (self.col_ptr()[hi], self.col_ptr()[hi + 1]);
+        self.row_idx()[s..e].binary_search(&lo).ok().map(|k| s + k)
+    }
+
+    /// y = A x for the symmetric matrix whose upper triangle is `values`.
+    pub fn symmetric_matvec(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
+        y.iter_mut().for_each(|v| *v = 0.0);
+        for j in 0..self.n() {
+            for s in self.col_ptr()[j]..self.col_ptr()[j + 1] {
+                let i = self.row_idx()[s];
+                y[i] += values[s] * x[j];
+                if i != j {
+                    y[j] += values[s] * x[i];
+                }
+            }
+        }
+    }
+
+    /// Dense copy of the symmetric matrix whose upper triangle is `values` (for tests).
+    pub fn to_dense(&self, values: &[f64]) -> DMatrix<f64> {
+        let n = self.n();
+        let mut a = DMatrix::zeros(n, n);
+        for j in 0..n {
+            for s in self.col_ptr()[j]..self.col_ptr()[j + 1] {
+                let i = self.row_idx()[s];
+                a[(i, j)] = values[s];
+                a[(j, i)] = values[s];
+            }
+        }
+        a
+    }
+}
+
+/// Numeric LLᵀ factor of one matrix with a shared [`SymbolicFactor`].
+pub struct CholeskyFactor {
+    symbolic: Arc<SymbolicFactor>,
+    l_values: Vec<f64>,
+    factored: bool,
+    refactorisations: usize,
+    factor_scratch: MemBuffer,
+}
+
+impl std::fmt::Debug for CholeskyFactor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CholeskyFactor")
+            .field("n", &self.symbolic.n())
+            .field("factor_nnz", &self.symbolic.factor_nnz())
+            .field("factored", &self.factored)
+            .field("refactorisations", &self.refactorisations)
+            .finish()
+    }
+}
+
+impl Clone for CholeskyFactor {
+    fn clone(&self) -> Self {
+        CholeskyFactor {
+            symbolic: Arc::clone(&self.symbolic),
+            l_values: self.l_values.clone(),
+            factored: self.factored,
+            refactorisations: self.refactorisations,
+            factor_scratch: MemBuffer::new(Self::factor_scratch_req(&self.symbolic)),
+        }
+    }
+}
+
+impl CholeskyFactor {
+    fn factor_scratch_req(symbolic: &SymbolicFactor) -> StackReq {
+        symbolic
+            .symbolic
+            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+    }
+
+    fn solve_scratch_req(&self, n_rhs: usize) -> StackReq {
+        self.symbolic
+            .symbolic
+            .solve_in_place_scratch::<f64>(n_rhs, Par::Seq)
+    }
+
+    /// An empty (not yet factored) factor for matrices with the given pattern.
+    pub fn new(symbolic: Arc<SymbolicFactor>) -> Self {
+        let factor_scratch = MemBuffer::new(Self::factor_scratch_req(&symbolic));
+        CholeskyFactor {
+            l_values: vec![0.0; symbolic.factor_nnz()],
+            symbolic,
+            factored: false,
+            refactorisations: 0,
+            factor_scratch,
+        }
+    }
+
+    /// The shared symbolic analysis.
+    pub fn symbolic(&self) -> &Arc<SymbolicFactor> {
+        &self.symbolic
+    }
+    /// Whether the last [`CholeskyFactor::refactor`] succeeded.
+    pub fn is_factored(&self) -> bool {
+        self.factored
+    }
+    /// Number of successful numeric factorisations so far.
+    pub fn refactorisations(&self) -> usize {
+        self.refactorisations
+    }
+
+    /// Numeric factorisation of the matrix whose upper triangle is `values` (slots of the shared
+    /// pattern). A matrix that is not numerically SPD (or has non-finite entries) gives
+    /// [`GrancdError::FactorisationFailed`] and leaves the factor unusable until the next
+    /// successful call.
+    pub fn refactor(&mut self, values: &[f64]) -> Result<()> {
+        self.factored = false;
+        let sym = &self.symbolic;
+        if values.len() != sym.nnz() {
+            return Err(GrancdError::InvalidInput(format!(
+                "{} matrix values for a pattern with {} entries",
+                values.len(),
+                sym.nnz()
+            )));
+        }
+        if let Some(s) = values.iter().position(|v| !v.is_finite()) {
+            return Err(factorisation_failed(format!(
+                "matrix entry in slot {s} is not finite ({})",
+                values[s]
+            )));
+        }
+        let a = SparseColMatRef::new(sym.pattern.as_ref(), values);
+        sym.symbolic
+            .factorize_numeric_llt::<f64>(
+                &mut self.l_values,
+                a,
+                Side::Upper,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut self.factor_scratch),
+                Default::default(),
+            )
+            .map_err(|e| {
+                factorisation_failed(format!("matrix is not positive definite ({e:?})"))
+            })?;
+        self.factored = true;
+        self.refactorisations += 1;
+        Ok(())
+    }
+
+    fn require_factored(&self) -> Result<()> {
+        if self.factored {
+            Ok(())
+        } else {
+            Err(factorisation_failed(
+                "solve requested without a successful factorisation".into(),
+            ))
+        }
+    }
+
+    /// Overwrite `rhs` (length n) with A⁻¹ rhs.
+    pub fn solve_in_place(&self, rhs: &mut [f64]) -> Result<()> {
+        self.solve_many_in_place(rhs, 1)
+    }
+
+    /// Overwrite the column-major n × `n_rhs` block `rhs` with A⁻¹ rhs.
+    pub fn solve_many_in_place(&self, rhs: &mut [f64], n_rhs: usize) -> Result<()> {
+        self.require_factored()?;
+        let n = self.symbolic.n();
+        if rhs.len() != n * n_rhs {
+            return Err(GrancdError::InvalidInput(format!(
+                "right-hand side of length {} for {n_rhs} columns of size {n}",
+                rhs.len()
+            )));
+        }
+        if n_rhs == 0 {
+            return Ok(());
+        }
+        let mut scratch = MemBuffer::new(self.solve_scratch_req(n_rhs));
+        let llt = LltRef::new(&self.symbolic.symbolic, &self.l_values);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, n_rhs),
+            Par::Seq,
+            MemStack::new(&mut scratch),
+        );
+        Ok(())
+    }
+
+    /// Boundary compliance G = B A⁻¹ Bᵀ (ALGORITHMS.md §3.3, option A) for the boundary node list
+    /// `boundary` (mesh node indices, in boundary order): G[(2k+i, 2l+j)] = (A⁻¹)[(2b_k+i, 2b_l+j)],
+    /// i.e. boundary node k owns rows/columns 2k (x) and 2k+1 (y). Computed by one multi-RHS
+    /// solve on the unit columns of the boundary DOFs, then symmetrised (the two triangles agree
+    /// to round-off; the contact solver relies on exact symmetry).
+    pub fn boundary_compliance(&self, boundary: &[usize]) -> Result<DMatrix<f64>> {
+        self.require_factored()?;
+        let n = self.symbolic.n();
+        let dofs: Vec<usize> = boundary.iter().flat_map(|&b| [2 * b, 2 * b + 1]).collect();
+        if let Some(&d) = dofs.iter().find(|&&d| d >= n) {
+            return Err(GrancdError::InvalidInput(format!(
+                "boundary DOF {d} outside a matrix of size {n}"
+            )));
+        }
+        let m = dofs.len();
+        let mut x = vec![0.0; n * m];
+        for (col, &d) in dofs.iter().enumerate() {
+            x[col * n + d] = 1.0;
+        }
+        self.solve_many_in_place(&mut x, m)?;
+        let mut g = DMatrix::from_fn(m, m, |r, c| x[c * n + dofs[r]]);
+        for c in 0..m {
+            for r in 0..c {
+                let s = 0.5 * (g[(r, c)] + g[(c, r)]);
+                g[(r, c)] = s;
+                g[(c, r)] = s;
+            }
+        }
+        Ok(g)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// 1D Laplacian-like tridiagonal SPD matrix plus a long-range coupling.
+    fn test_matrix(n: usize) -> (Arc<SymbolicFactor>, Vec<f64>) {
+        let mut entries = Vec::new();
+        for i in 0..n - 1 {
+            entries.push((i, i + 1));
+        }
+        entries.push((0, n - 1));
+        let sym = Arc::new(SymbolicFactor::from_entries(n, entries).unwrap());
+        let mut v = vec![0.0; sym.nnz()];
+        for i in 0..n {
+            v[sym.diagonal_slot(i)] = 4.0 + i as f64 * 0.1;
+            if i + 1 < n {
+                v[sym.slot(i, i + 1).unwrap()] = -1.0;
+            }
+        }
+        v[sym.slot(n - 1, 0).unwrap()] = 0.5;
+        (sym, v)
+    }
+
+    #[test]
+    fn solve_matches_dense() {
+        let (sym, v) = test_matrix(12);
+        let mut f = CholeskyFactor::new(sym.clone());
+        f.refactor(&v).unwrap();
+        let a = sym.to_dense(&v);
+        let b: Vec<f64> = (0..12).map(|i| (i as f64).sin()).collect();
+        let mut x = b.clone();
+        f.solve_in_place(&mut x).unwrap();
+        let r = &a * nalgebra::DVector::from_vec(x) - nalgebra::DVector::from_vec(b);
+        assert!(r.amax() < 1e-14);
+        assert_eq!(f.refactorisations(), 1);
+    }
+
+    #[test]
+    fn indefinite_and_nonfinite_fail() {
+        let (sym, mut v) = test_matrix(8);
+        let mut f = CholeskyFactor::new(sym.clone());
+        v[sym.diagonal_slot(3)] = -1.0;
+        assert!(matches!(
+            f.refactor(&v),
+            Err(GrancdError::FactorisationFailed { .. })
+        ));
+        assert!(!f.is_factored());
+        assert!(f.solve_in_place(&mut [0.0; 8]).is_err());
+        v[sym.diagonal_slot(3)] = f64::NAN;
+        assert!(matches!(
+            f.refactor(&v),
+            Err(GrancdError::FactorisationFailed { .. })
+        ));
+    }
+
+    #[test]
+    fn rejects_bad_patterns() {
+        assert!(SymbolicFactor::from_entries(3, [(0, 3)]).is_err());
+        assert!(SymbolicFactor::from_upper_csc(2, vec![0, 1, 2], vec![0, 0]).is_err());
+        assert!(SymbolicFactor::from_upper_csc(2, vec![0, 1, 3], vec![0, 1, 0]).is_err());
+    }
+}

@@ -1,0 +1,497 @@
+//! Moreau–Jean θ-scheme for one body, without contact (ALGORITHMS.md §3.1–3.2, §3.5), built from
+//! pieces that the contact integrator calls per particle.
+//!
+//! With f(q) = f_ext − f_int(q), one step t_n → t_n + h solves for the end-of-step velocity v:
+//!
+//! R(v) = M(v − v_n) − h(1−θ) f(q_n) − hθ f(q(v)) = Hᵀ P,   q(v) = q_n + h[(1−θ)v_n + θv],
+//!
+//! by Newton with the iteration matrix A = ∂R/∂v = M + θ²h² K_T. The body's stored state (`q`, `v`)
+//! is the state at t_n until [`BodyStepper::accept_step`]; f(q_n) is kept from the previous step.
+//!
+//! A contact integrator's Newton iteration k, per particle, is:
+//! 1. `residual(v_k)` (→ R_k, errors on J ≤ J_min: backtrack with [`BodyStepper::backtrack`]);
+//! 2. if stale, `refresh_iteration_matrix(v_k)` and `boundary_compliance()`;
+//! 3. `free_velocity(v_k, R_k)` = v_k − A⁻¹R_k;
+//! 4. contact solve on the boundary, then `apply_boundary_impulse(r_b, v)` (v += A⁻¹ Bᵀ r_b);
+//! 5. convergence with [`ResidualNorms`]; finally `accept_step(v)`.
+//!
+//! [`BodyStepper::step_without_contact`] is exactly that loop with no impulses.
+
+use super::body::Body;
+use super::cholesky::CholeskyFactor;
+use crate::error::{GrancdError, Result};
+use nalgebra::DMatrix;
+
+/// Parameters of the θ-step and its Newton iteration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ThetaParams {
+    /// Time step (s).
+    pub h: f64,
+    /// Integration parameter, 0.5 ≤ θ ≤ 1.
+    pub theta: f64,
+    /// Velocity test: ‖v_{k+1} − v_k‖∞ ≤ tol_v · max(‖v_{k+1}‖∞, v_ref).
+    pub tol_v: f64,
+    /// Residual test: ‖R‖∞ ≤ tol_r · max(h‖f_int‖∞, ‖M(v − v_n)‖∞, f_ref).
+    pub tol_r: f64,
+    pub max_iter: usize,
+    /// Elements with J ≤ j_min make a trial velocity inadmissible (backtracking).
+    pub j_min: f64,
+    /// Refactorise A at every Newton iteration (reference mode) instead of modified Newton.
+    pub full_newton: bool,
+    /// Velocity scale of the velocity test (m/s), e.g. the wall speed.
+    pub v_ref: f64,
+    /// Impulse scale of the residual test (N·s/m); 0 means none.
+    pub f_ref: f64,
+    /// Maximum number of halvings of a Newton correction that inverts an element.
+    pub max_halvings: usize,
+    /// Modified Newton refreshes A when ‖Δv_k‖∞/‖Δv_{k−1}‖∞ exceeds this ratio.
+    pub refresh_ratio: f64,
+}
+
+impl Default for ThetaParams {
+    fn default() -> Self {
+        ThetaParams {
+            h: 1.0179e-4,
+            theta: 0.5,
+            tol_v: 1e-6,
+            tol_r: 1e-6,
+            max_iter: 15,
+            j_min: 0.05,
+            full_newton: false,
+            v_ref: 0.035,
+            f_ref: 0.0,
+            max_halvings: 5,
+            refresh_ratio: 0.25,
+        }
+    }
+}
+
+impl ThetaParams {
+    /// Check every parameter, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let pos = |name: &str, x: f64| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(GrancdError::invalid_parameter(name, x, "0 < value < inf"))
+            }
+        };
+        let nonneg = |name: &str, x: f64| {
+            if x.is_finite() && x >= 0.0 {
+                Ok(())
+            } else {
+                Err(GrancdError::invalid_parameter(name, x, "0 <= value < inf"))
+            }
+        };
+        pos("h", self.h)?;
+        if !(self.theta.is_finite() && (0.5..=1.0).contains(&self.theta)) {
+            return Err(GrancdError::invalid_parameter("theta", self.theta, "0.5 <= theta <= 1"));
+        }
+        pos("tol_v", self.tol_v)?;
+        pos("tol_r", self.tol_r)?;
+        if self.max_iter == 0 {
+            return Err(GrancdError::invalid_parameter("max_iter", 0, "max_iter >= 1"));
+        }
+        if !(self.j_min.is_finite() && (0.0..1.0).contains(&self.j_min)) {
+            return Err(GrancdError::invalid_parameter("j_min", self.j_min, "0 <= j_min < 1"));
+        }
+        nonneg("v_ref", self.v_ref)?;
+        nonneg("f_ref", self.f_ref)?;
+        pos("refresh_ratio", self.refresh_ratio)?;
+        Ok(())
+    }
+}
+
+/// Max-norms entering the residual test at one velocity.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResidualNorms {
+    /// ‖R(v)‖∞ (impulse units, before subtracting any contact impulse).
+    pub residual: f64,
+    /// h‖f_int(q(v))‖∞.
+    pub internal: f64,
+    /// ‖M(v − v_n)‖∞.
+    pub inertia: f64,
+}
+
+impl ResidualNorms {
+    /// Denominator of the residual test: max(h‖f_int‖∞, ‖M(v − v_n)‖∞, f_ref).
+    pub fn scale(&self, f_ref: f64) -> f64 {
+        self.internal.max(self.inertia).max(f_ref)
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ThetaReport {
+    /// Newton iterations (solves with A).
+    pub iterations: usize,
+    /// Numeric factorisations of A during the step.
+    pub refactorisations: usize,
+    /// Halvings of Newton corrections because of J ≤ J_min.
+    pub halvings: usize,
+    /// Scaled velocity change ‖Δv‖∞ / max(‖v‖∞, v_ref) of each iteration.
+    pub velocity_changes: Vec<f64>,
+    /// Scaled residual ‖R‖∞ / scale after each iteration.
+    pub residuals: Vec<f64>,
+}
+
+/// A body plus everything its θ-steps need: external force, f(q_n), the factorised iteration
+/// matrix, and a cache of the last residual evaluation.
+#[derive(Debug, Clone)]
+pub struct BodyStepper {
+    body: Body,
+    gravity: [f64; 2],
+    nodal_force: Vec<f64>,
+    external_force: Vec<f64>,
+    /// f(q_n) = f_ext − f_int(q_n).
+    force_n: Vec<f64>,
+    factor: CholeskyFactor,
+    matrix_values: Vec<f64>,
+    /// (h, θ) of the current factor; `None` when there is none.
+    factor_params: Option<(f64, f64)>,
+    /// Last residual evaluation: v, (h, θ), q(v), f_int(q(v)).
+    cache_v: Vec<f64>,
+    cache_params: Option<(f64, f64)>,
+    cache_q: Vec<f64>,
+    cache_f_int: Vec<f64>,
+    steps: u64,
+}
+
+fn max_abs(x: &[f64]) -> f64 {
+    x.iter().fold(0.0, |m, v| m.max(v.abs()))
+}
+
+impl BodyStepper {
+    /// Wrap a body (its current q, v are the state at t_0). Errors if an element of the current
+    /// configuration is inverted (J ≤ 0).
+    pub fn new(body: Body) -> Result<Self> {
+        let n = body.n_dofs();
+        let factor = CholeskyFactor::new(body.symbolic().clone());
+        let nnz = body.symbolic().nnz();
+        let mut s = BodyStepper {
+            body,
+            gravity: [0.0, 0.0],
+            nodal_force: vec![0.0; n],
+            external_force: vec![0.0; n],
+            force_n: vec![0.0; n],
+            factor,
+            matrix_values: vec![0.0; nnz],
+            factor_params: None,
+            cache_v: vec![0.0; n],
+            cache_params: None,
+            cache_q: vec![0.0; n],
+            cache_f_int: vec![0.0; n],
+            steps: 0,
+        };
+        s.update_force_n()?;
+        Ok(s)
+    }
+
+    pub fn body(&self) -> &Body {
+        &self.body
+    }
+    /// Give the body back.
+    pub fn into_body(self) -> Body {
+        self.body
+    }
+    /// Number of accepted steps.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// The current iteration-matrix factor (e.g. for its refactorisation count).
+    pub fn factor(&self) -> &CholeskyFactor {
+        &self.factor
+    }
+    /// Upper triangle of the last assembled A = M + θ²h²K_T (pattern slots).
+    pub fn iteration_matrix_values(&self) -> &[f64] {
+        &self.matrix_values
+    }
+    /// f(q_n) = f_ext − f_int(q_n), the force at the start of the step.
+    pub fn force_at_start(&self) -> &[f64] {
+        &self.force_n
+    }
+    /// Constant external force f_ext = M g + nodal forces.
+    pub fn external_force(&self) -> &[f64] {
+        &self.external_force
+    }
+
+    fn update_force_n(&mut self) -> Result<()> {
+        let q = self.body.q().to_vec();
+        self.body.internal_force(&q, 0.0, &mut self.force_n)?;
+        for (f, e) in self.force_n.iter_mut().zip(&self.external_force) {
+            *f = e - *f;
+        }
+        self.cache_params = None;
+        Ok(())
+    }
+
+    fn update_external(&mut self) -> Result<()> {
+        let g = self.body.body_force(self.gravity);
+        for ((e, g), p) in self.external_force.iter_mut().zip(g).zip(&self.nodal_force) {
+            *e = g + p;
+        }
+        self.update_force_n()
+    }
+
+    /// Uniform body-force acceleration (e.g. gravity, m/s²): contributes f_ext = M g.
+    pub fn set_gravity(&mut self, g: [f64; 2]) -> Result<()> {
+        if !(g[0].is_finite() && g[1].is_finite()) {
+            return Err(GrancdError::InvalidInput(format!("non-finite gravity {g:?}")));
+        }
+        self.gravity = g;
+        self.update_external()
+    }
+
+    /// Constant nodal external forces (N/m, length 2n), added to M g.
+    pub fn set_nodal_forces(&mut self, f: &[f64]) -> Result<()> {
+        if f.len() != self.body.n_dofs() || f.iter().any(|x| !x.is_finite()) {
+            return Err(GrancdError::InvalidInput(format!(
+                "nodal forces must be {} finite values",
+                self.body.n_dofs()
+            )));
+        }
+        self.nodal_force.copy_from_slice(f);
+        self.update_external()
+    }
+
+    /// Replace the state at t_n (positions and velocities); recomputes f(q_n).
+    pub fn set_state(&mut self, q: &[f64], v: &[f64]) -> Result<()> {
+        self.body.set_positions(q)?;
+        self.body.set_velocities(v)?;
+        self.update_force_n()
+    }
+
+    /// q(v) = q_n + h[(1−θ)v_n + θ v].
+    pub fn positions_for(&self, v: &[f64], p: &ThetaParams, out: &mut [f64]) {
+        let (qn, vn) = (self.body.q(), self.body.v());
+        for i in 0..out.len() {
+            out[i] = qn[i] + p.h * ((1.0 - p.theta) * vn[i] + p.theta * v[i]);
+        }
+    }
+
+    /// Configuration on which contacts are detected, q_n + (1−θ) h v_n (independent of v).
+    pub fn detection_configuration(&self, p: &ThetaParams) -> Vec<f64> {
+        let mut q = vec![0.0; self.body.n_dofs()];
+        let zero = vec![0.0; q.len()];
+        self.positions_for(&zero, p, &mut q);
+        q
+    }
+
+    /// R(v) into `r` (length 2n). Errors with `ElementInverted` (naming the element) if q(v)
+    /// has an element with J ≤ j_min.
+    pub fn residual(&mut self, v: &[f64], p: &ThetaParams, r: &mut [f64]) -> Result<ResidualNorms> {
+        let n = self.body.n_dofs();
+        if v.len() != n || r.len() != n {
+            return Err(GrancdError::InvalidInput(format!(
+                "velocity/residual of length {}/{}, expected {n}",
+                v.len(),
+                r.len()
+            )));
+        }
+        let mut q = std::mem::take(&mut self.cache_q);
+        self.positions_for(v, p, &mut q);
+        let mut f_int = std::mem::take(&mut self.cache_f_int);
+        let res = self.body.internal_force(&q, p.j_min, &mut f_int);
+        self.cache_q = q;
+        self.cache_f_int = f_int;
+        if let Err(e) = res {
+            self.cache_params = None;
+            return Err(e);
+        }
+        self.cache_v.copy_from_slice(v);
+        self.cache_params = Some((p.h, p.theta));
+        // r = M(v − v_n) − h(1−θ) f_n − hθ (f_ext − f_int)
+        let dv: Vec<f64> = v.iter().zip(self.body.v()).map(|(a, b)| a - b).collect();
+        self.body.mass_times(&dv, r);
+        let inertia = max_abs(r);
+        for i in 0..n {
+            r[i] -= p.h * (1.0 - p.theta) * self.force_n[i]
+                + p.h * p.theta * (self.external_force[i] - self.cache_f_int[i]);
+        }
+        Ok(ResidualNorms {
+            residual: max_abs(r),
+            internal: p.h * max_abs(&self.cache_f_int),
+            inertia,
+        })
+    }
+
+    /// Assemble A = M + θ²h² K_T(q(v)) and factorise it (numeric only: the symbolic analysis is
+    /// the body's shared one). Errors: `ElementInverted`, or `FactorisationFailed` if A is not SPD.
+    pub fn refresh_iteration_matrix(&mut self, v: &[f64], p: &ThetaParams) -> Result<()> {
+        let n = self.body.n_dofs();
+        let mut q = vec![0.0; n];
+        self.positions_for(v, p, &mut q);
+        let mut f = vec![0.0; n];
+        self.factor_params = None;
+        self.body
+            .internal_force_and_tangent(&q, p.j_min, &mut f, &mut self.matrix_values)?;
+        let s = p.theta * p.theta * p.h * p.h;
+        self.matrix_values.iter_mut().for_each(|k| *k *= s);
+        self.body.add_mass_to(&mut self.matrix_values, 1.0);
+        self.factor.refactor(&self.matrix_values)?;
+        self.factor_params = Some((p.h, p.theta));
+        Ok(())
+    }
+
+    /// Whether a factor of A exists for this (h, θ).
+    pub fn has_iteration_matrix(&self, p: &ThetaParams) -> bool {
+        self.factor.is_factored() && self.factor_params == Some((p.h, p.theta))
+    }
+
+    /// Overwrite `rhs` with A⁻¹ rhs.
+    pub fn solve(&self, rhs: &mut [f64]) -> Result<()> {
+        self.factor.solve_in_place(rhs)
+    }
+
+    /// Boundary compliance G = B A⁻¹ Bᵀ of the current factor (boundary node k ↔ rows 2k, 2k+1).
+    pub fn boundary_compliance(&self) -> Result<DMatrix<f64>> {
+        self.factor.boundary_compliance(self.body.boundary())
+    }
+
+    /// v_free = v − A⁻¹ R.
+    pub fn free_velocity(&self, v: &[f64], r: &[f64], out: &mut [f64]) -> Result<()> {
+        out.copy_from_slice(r);
+        self.solve(out)?;
+        for (o, x) in out.iter_mut().zip(v) {
+            *o = x - *o;
+        }
+        Ok(())
+    }
+
+    /// v += A⁻¹ Bᵀ r_b for a boundary impulse vector `r_boundary` (length 2 n_b, boundary node k
+    /// owns entries 2k, 2k+1).
+    pub fn apply_boundary_impulse(&self, r_boundary: &[f64], v: &mut [f64]) -> Result<()> {
+        let b = self.body.boundary();
+        if r_boundary.len() != 2 * b.len() {
+            return Err(GrancdError::InvalidInput(format!(
+                "boundary impulse of length {}, expected {}",
+                r_boundary.len(),
+                2 * b.len()
+            )));
+        }
+        let mut x = vec![0.0; self.body.n_dofs()];
+        for (k, &node) in b.iter().enumerate() {
+            x[2 * node] = r_boundary[2 * k];
+            x[2 * node + 1] = r_boundary[2 * k + 1];
+        }
+        self.solve(&mut x)?;
+        for (vi, xi) in v.iter_mut().zip(&x) {
+            *vi += xi;
+        }
+        Ok(())
+    }
+
+    /// Replace the trial `v_new` by `v_old + ½(v_new − v_old)` until q(v_new) has no element
+    /// with J ≤ j_min (at most `max_halvings` times), evaluating the residual into `r`. Returns the
+    /// norms and the number of halvings, or the last `ElementInverted` error.
+    pub fn backtrack(
+        &mut self,
+        v_old: &[f64],
+        v_new: &mut [f64],
+        p: &ThetaParams,
+        r: &mut [f64],
+    ) -> Result<(ResidualNorms, usize)> {
+        let mut halvings = 0;
+        loop {
+            match self.residual(v_new, p, r) {
+                Ok(norms) => return Ok((norms, halvings)),
+                Err(e @ GrancdError::ElementInverted { .. }) => {
+                    if halvings == p.max_halvings {
+                        return Err(e);
+                    }
+                    halvings += 1;
+                    for (n, o) in v_new.iter_mut().zip(v_old) {
+                        *n = o + 0.5 * (*n - o);
+                    }
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// End the step with velocity v: q_{n+1} = q(v), v_{n+1} = v, and store f(q_{n+1}) (reusing the
+    /// last residual evaluation when it was at this v).
+    pub fn accept_step(&mut self, v: &[f64], p: &ThetaParams) -> Result<()> {
+        let n = self.body.n_dofs();
+        if self.cache_params != Some((p.h, p.theta)) || self.cache_v.as_slice() != v {
+            let mut r = vec![0.0; n];
+            self.residual(v, p, &mut r)?;
+        }
+        self.body.set_positions(&self.cache_q.clone())?;
+        self.body.set_velocities(v)?;
+        for i in 0..n {
+            self.force_n[i] = self.external_force[i] - self.cache_f_int[i];
+        }
+        // v_n changed: the cached residual no longer corresponds to this step.
+        self.cache_params = None;
+        self.steps += 1;
+        Ok(())
+    }
+
+    /// One θ-step without contact: Newton from v⁰ = v_n with the two scaled max-norm tests,
+    /// backtracking on J ≤ j_min, modified Newton (refresh A when there is none for this (h, θ)
+    /// or when the contraction ratio exceeds `refresh_ratio`) unless `full_newton`.
+    pub fn step_without_contact(&mut self, p: &ThetaParams) -> Result<ThetaReport> {
+        p.validate()?;
+        let n = self.body.n_dofs();
+        let step = self.steps;
+        let at = |e: GrancdError| e.at_step(step);
+        let mut report = ThetaReport::default();
+        let mut v = self.body.v().to_vec();
+        let mut r = vec![0.0; n];
+        // Predictor v⁰ = v_n; if q(v_n) = q_n + h v_n inverts an element, back it off toward the
+        // velocity that keeps q = q_n, v = −(1−θ)/θ v_n.
+        let mut norms = match self.residual(&v, p, &mut r) {
+            Ok(norms) => norms,
+            Err(GrancdError::ElementInverted { .. }) => {
+                let back = -(1.0 - p.theta) / p.theta;
+                let v_safe: Vec<f64> = v.iter().map(|x| back * x).collect();
+                let (norms, halvings) = self.backtrack(&v_safe, &mut v, p, &mut r).map_err(at)?;
+                report.halvings += halvings;
+                norms
+            }
+            Err(e) => return Err(at(e)),
+        };
+        let mut v_new = vec![0.0; n];
+        let mut previous_change = f64::INFINITY;
+        let mut refresh = p.full_newton || !self.has_iteration_matrix(p);
+        for _ in 0..p.max_iter {
+            if refresh {
+                self.refresh_iteration_matrix(&v, p).map_err(at)?;
+                report.refactorisations += 1;
+            }
+            self.free_velocity(&v, &r, &mut v_new).map_err(at)?;
+            let (new_norms, halvings) = self.backtrack(&v, &mut v_new, p, &mut r).map_err(at)?;
+            report.halvings += halvings;
+            report.iterations += 1;
+            let change = v_new
+                .iter()
+                .zip(&v)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let dv_scaled = change / max_abs(&v_new).max(p.v_ref);
+            let r_scaled = new_norms.residual / new_norms.scale(p.f_ref);
+            report.velocity_changes.push(dv_scaled);
+            report.residuals.push(r_scaled);
+            std::mem::swap(&mut v, &mut v_new);
+            norms = new_norms;
+            let converged = change <= p.tol_v * max_abs(&v).max(p.v_ref)
+                && norms.residual <= p.tol_r * norms.scale(p.f_ref);
+            if converged {
+                self.accept_step(&v, p).map_err(at)?;
+                return Ok(report);
+            }
+            refresh = p.full_newton || change > p.refresh_ratio * previous_change;
+            previous_change = change;
+        }
+        Err(GrancdError::NewtonNotConverged {
+            step: Some(step),
+            iterations: report.iterations,
+            residual: norms.residual / norms.scale(p.f_ref),
+        })
+    }
+
+    /// Kinetic + elastic energy of the current state (no external work term).
+    pub fn total_energy(&self) -> Result<f64> {
+        Ok(self.body.kinetic_energy(self.body.v()) + self.body.elastic_energy(self.body.q())?)
+    }
+}
