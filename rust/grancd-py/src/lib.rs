@@ -3,6 +3,7 @@
 
 mod errors;
 mod material;
+mod simulation;
 
 use pyo3::prelude::*;
 
@@ -10,5 +11,8 @@ use pyo3::prelude::*;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<material::NeoHookean>()?;
+    m.add_class::<simulation::Simulation>()?;
+    m.add_function(wrap_pyfunction!(simulation::solver_param_names, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::solver_param_defaults, m)?)?;
     Ok(())
 }

@@ -1,0 +1,287 @@
+"""Contact dynamics of meshed particles in a box: the Python twin of the native parameters and
+the handle that advances a system step by step.
+
+A step (Moreau–Jean θ-scheme) is a pipeline run in Rust with the interpreter released: broad
+phase → node-to-segment detection → Newton loop {bulk forces and iteration matrices → free
+velocity → NLGS on the condensed compliance → update}. Python reads the state and the counters
+between chunks of steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _core
+from .errors import ConfigError, check_range
+from .material import NeoHookean
+from .mesh import Mesh
+
+#: Wall indices of a box: bottom, top, left, right.
+BOTTOM, TOP, LEFT, RIGHT = 0, 1, 2, 3
+
+#: Status codes of :meth:`ContactSystem.contacts`.
+OPEN, STICK, SLIDE, FALLBACK = 0, 1, 2, 3
+
+
+@dataclass(frozen=True)
+class SolverParams:
+    """Every knob of the integrator, detection and contact solver (ALGORITHMS.md §9).
+
+    The defaults are those of the native core (a test checks that they agree); validation is done
+    by the core, which names the offending key (``solver.<name>``).
+    """
+
+    dt: float = 1.0179e-4
+    theta: float = 0.5
+    newton_tol_v: float = 1e-6
+    newton_tol_r: float = 1e-6
+    newton_max_iter: int = 15
+    #: Velocity scale of the Newton test (m/s); 0 = the wall speed.
+    newton_v_ref: float = 0.0
+    j_min: float = 0.05
+    full_newton: bool = False
+    refresh_delta_f: float = 0.02
+    refresh_every: int = 50
+    refresh_contraction: float = 0.25
+    inexact_newton: bool = True
+    #: "gap_sgr" (e = g/h, default) or "iqs" (e = max(0, g)/h).
+    contact_law: str = "gap_sgr"
+    gap_scale: float = 1.0
+    #: Alert distance (m); 0 = a quarter of the shortest boundary segment.
+    alert_distance: float = 0.0
+    symmetric_detection: bool = False
+    dt_min_factor: float = 1.0 / 16.0
+    dt_regrow_after: int = 20
+    dt_regrow_factor: float = 1.5
+    max_velocity_ratio: float = 1e4
+    gravity: tuple[float, float] = (0.0, 0.0)
+    nlgs_tol: float = 1.666e-5
+    nlgs_max_sweeps: int = 2000
+    nlgs_check_every: int = 10
+    nlgs_relaxation: float = 1.0
+    #: "quad", "maxm" or "qm16".
+    nlgs_norm: str = "quad"
+    nlgs_shuffle: bool = True
+    nlgs_seed: int = 0x5EED6CD0
+    #: "forward", "backward" or "alternating".
+    nlgs_direction: str = "alternating"
+    #: "pair_block" or "plain".
+    nlgs_variant: str = "pair_block"
+    nlgs_max_inner_sweeps: int = 10
+    nlgs_inner_tol_factor: float = 0.1
+    nlgs_parallel: bool = True
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["gravity"] = tuple(float(g) for g in self.gravity)
+        return d
+
+    def replace(self, **changes: Any) -> SolverParams:
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True)
+class WallSpec:
+    """A rigid half-plane: a point on it, its inward unit normal, its velocity and friction."""
+
+    point: tuple[float, float]
+    normal: tuple[float, float]
+    velocity: tuple[float, float] = (0.0, 0.0)
+    friction: float = 0.0
+
+
+def box_walls(
+    width: float, height: float, top_velocity: float = 0.0, friction: float = 0.0
+) -> list[WallSpec]:
+    """The four walls of the box [0, width] × [0, height]: bottom, top (moving down at
+    ``top_velocity`` m/s), left, right."""
+    width = check_range("box.width", width, low=0.0)
+    height = check_range("box.height", height, low=0.0)
+    return [
+        WallSpec((0.0, 0.0), (0.0, 1.0), (0.0, 0.0), friction),
+        WallSpec((0.0, height), (0.0, -1.0), (0.0, -float(top_velocity)), friction),
+        WallSpec((0.0, 0.0), (1.0, 0.0), (0.0, 0.0), friction),
+        WallSpec((width, 0.0), (-1.0, 0.0), (0.0, 0.0), friction),
+    ]
+
+
+@dataclass
+class _Templates:
+    """Distinct connectivities among the meshes (so bodies share their symbolic analysis)."""
+
+    keys: dict[bytes, int] = field(default_factory=dict)
+    arrays: list[tuple[NDArray[np.int64], NDArray[np.int64]]] = field(default_factory=list)
+
+    def index(self, mesh: Mesh) -> int:
+        key = mesh.triangles.tobytes() + b"|" + mesh.boundary.tobytes()
+        if key not in self.keys:
+            self.keys[key] = len(self.arrays)
+            self.arrays.append(
+                (np.ascontiguousarray(mesh.triangles), np.ascontiguousarray(mesh.boundary))
+            )
+        return self.keys[key]
+
+
+class ContactSystem:
+    """Deformable particles (one :class:`~grancd.Mesh` each, already placed) between rigid walls.
+
+    Parameters
+    ----------
+    meshes
+        Reference meshes of the particles, in their initial positions.
+    material
+        Neo-Hookean material shared by every particle.
+    rho
+        Mass density (kg/m³).
+    walls
+        Rigid walls (:func:`box_walls` for a compaction box).
+    friction
+        Coulomb coefficient between particles (walls carry their own).
+    params
+        Solver parameters.
+    element
+        ``"t3"`` (plain linear triangles, as in the paper) or ``"averaged_nodal_j"`` (anti-locking
+        for nearly incompressible particles).
+    mass
+        ``"lumped"`` (default) or ``"consistent"``.
+    """
+
+    def __init__(
+        self,
+        meshes: Sequence[Mesh],
+        material: NeoHookean,
+        rho: float,
+        walls: Sequence[WallSpec],
+        friction: float = 0.0,
+        params: SolverParams | None = None,
+        *,
+        element: str = "t3",
+        mass: str = "lumped",
+    ) -> None:
+        if len(meshes) == 0:
+            raise ConfigError("invalid value for `meshes`: [] (allowed: at least one particle)")
+        rho = check_range("material.rho", rho, low=0.0)
+        friction = check_range("contact.friction", friction, low=0.0, low_inclusive=True)
+        self.params = params if params is not None else SolverParams()
+        self.material = material
+        self.rho = rho
+        self.friction = friction
+        templates = _Templates()
+        particles = [(templates.index(m), np.ascontiguousarray(m.nodes)) for m in meshes]
+        self._meshes = list(meshes)
+        self._native = _core.Simulation(
+            templates.arrays,
+            particles,
+            material.E,
+            material.nu,
+            rho,
+            [(w.point, w.normal, w.velocity, w.friction) for w in walls],
+            friction,
+            self.params.to_dict(),
+            element,
+            mass,
+        )
+
+    # -- driving --------------------------------------------------------------------------
+    def advance(self, n: int = 1) -> None:
+        """Advance ``n`` accepted steps."""
+        self._native.advance(int(n))
+
+    def advance_to(self, time: float, max_steps: int | None = None) -> int:
+        """Advance until ``time`` (the last step lands on it exactly); returns the steps taken."""
+        if max_steps is None:
+            return int(self._native.advance_to(float(time)))
+        return int(self._native.advance_to(float(time), int(max_steps)))
+
+    # -- state ----------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self._native.time)
+
+    @property
+    def step(self) -> int:
+        return int(self._native.step)
+
+    @property
+    def dt(self) -> float:
+        """Current time step (smaller than ``params.dt`` after a cut)."""
+        return float(self._native.dt)
+
+    @property
+    def alert_distance(self) -> float:
+        return float(self._native.alert_distance)
+
+    @property
+    def n_particles(self) -> int:
+        return int(self._native.n_particles)
+
+    @property
+    def meshes(self) -> list[Mesh]:
+        """Reference meshes of the particles."""
+        return list(self._meshes)
+
+    def positions(self, p: int) -> NDArray[np.float64]:
+        return self._native.positions(int(p))
+
+    def velocities(self, p: int) -> NDArray[np.float64]:
+        return self._native.velocities(int(p))
+
+    def set_state(self, p: int, positions: ArrayLike, velocities: ArrayLike) -> None:
+        q = np.ascontiguousarray(positions, dtype=np.float64)
+        v = np.ascontiguousarray(velocities, dtype=np.float64)
+        self._native.set_state(int(p), q, v)
+
+    def walls(self) -> NDArray[np.float64]:
+        """(n_walls, 3, 2): point, inward normal and velocity of every wall, now."""
+        return self._native.walls().reshape(-1, 3, 2)
+
+    def particle_areas(self) -> NDArray[np.float64]:
+        """Deformed area of every particle (Σ_e J_e A0_e), m² per unit thickness."""
+        return self._native.particle_areas()
+
+    def element_fields(self, p: int) -> dict[str, NDArray[np.float64]]:
+        """Per-element fields of particle ``p``: Cauchy stress (m, 2, 2), σ33, J, reference area."""
+        s, zz, j, a0 = self._native.element_fields(int(p))
+        return {"cauchy": s.reshape(-1, 2, 2), "cauchy_zz": zz, "J": j, "area0": a0}
+
+    def particle_stress(self, p: int) -> NDArray[np.float64]:
+        """Area-weighted mean Cauchy stress of particle ``p`` over its deformed area (2, 2)."""
+        f = self.element_fields(p)
+        a = f["J"] * f["area0"]
+        return np.einsum("e,eij->ij", a, f["cauchy"]) / a.sum()
+
+    def energies(self) -> tuple[float, float]:
+        """(kinetic, elastic) energy, J per metre of thickness."""
+        k, e = self._native.energies()
+        return float(k), float(e)
+
+    def contacts(self) -> dict[str, NDArray[Any]]:
+        """Contacts of the last step: ``candidate``, ``node`` (boundary-local), ``antagonist``
+        (particle, −1 for a wall), ``wall`` (−1 for a particle), ``segment`` (n, 2), ``xi``,
+        ``normal`` (n, 2), ``gap``, ``impulse_t``, ``impulse_n`` (N·s/m over the step),
+        ``force_t``, ``force_n`` (impulse / dt, N/m) and ``status`` (0 open, 1 stick, 2 slide)."""
+        c = self._native.contacts()
+        h = float(self.last_report()["dt"]) if self.step > 0 else float("nan")
+        c["force_t"] = c["impulse_t"] / h
+        c["force_n"] = c["impulse_n"] / h
+        return c
+
+    def wall_forces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Force of the particles on every wall over the last step: vectors (n_walls, 2) and
+        normal (compressive) magnitudes (n_walls,), N per metre of thickness."""
+        return self._native.wall_forces()
+
+    def last_report(self) -> dict[str, Any]:
+        """Counters of the last accepted step (Newton iterations, NLGS sweeps, residuals,
+        penetration, time per stage, …)."""
+        return dict(self._native.last_report())
+
+    def totals(self) -> dict[str, float]:
+        """Counters summed over the run."""
+        return dict(self._native.totals())

@@ -1,0 +1,661 @@
+//! `grancd._core.Simulation`: the native contact-dynamics handle. Converts arrays and parameter
+//! dictionaries; every step runs in the core with the interpreter released.
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use grancd_core::contact::{Antagonist, Wall};
+use grancd_core::fem::{Body, ElementKind, MassKind, Mesh, Topology};
+use grancd_core::integrator::{self, SimulationParams, StepReport};
+use grancd_core::material::NeoHookean;
+use grancd_core::solver::{ContactLaw, ConvergenceNorm, LocalStatus, NlgsVariant, SweepDirection};
+use grancd_core::GrancdError;
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::PyUntypedArrayMethods;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{config_error, run_detached, to_py_err};
+
+fn bad(name: &str, value: impl std::fmt::Display, allowed: &str) -> GrancdError {
+    GrancdError::invalid_parameter(name, value, allowed)
+}
+
+fn as_f64(name: &str, v: &Bound<'_, PyAny>) -> Result<f64, GrancdError> {
+    v.extract::<f64>()
+        .map_err(|_| bad(name, v.to_string(), "a number"))
+}
+
+fn as_u64(name: &str, v: &Bound<'_, PyAny>) -> Result<u64, GrancdError> {
+    v.extract::<u64>()
+        .map_err(|_| bad(name, v.to_string(), "a non-negative integer"))
+}
+
+fn as_bool(name: &str, v: &Bound<'_, PyAny>) -> Result<bool, GrancdError> {
+    v.extract::<bool>()
+        .map_err(|_| bad(name, v.to_string(), "true or false"))
+}
+
+fn as_str(name: &str, v: &Bound<'_, PyAny>) -> Result<String, GrancdError> {
+    v.extract::<String>()
+        .map_err(|_| bad(name, v.to_string(), "a string"))
+}
+
+/// Names of every key accepted by [`params_from_dict`] (the fields of `grancd.SolverParams`).
+pub const PARAM_KEYS: &[&str] = &[
+    "dt",
+    "theta",
+    "newton_tol_v",
+    "newton_tol_r",
+    "newton_max_iter",
+    "newton_v_ref",
+    "j_min",
+    "full_newton",
+    "refresh_delta_f",
+    "refresh_every",
+    "refresh_contraction",
+    "inexact_newton",
+    "contact_law",
+    "gap_scale",
+    "alert_distance",
+    "symmetric_detection",
+    "dt_min_factor",
+    "dt_regrow_after",
+    "dt_regrow_factor",
+    "max_velocity_ratio",
+    "gravity",
+    "nlgs_tol",
+    "nlgs_max_sweeps",
+    "nlgs_check_every",
+    "nlgs_relaxation",
+    "nlgs_norm",
+    "nlgs_shuffle",
+    "nlgs_seed",
+    "nlgs_direction",
+    "nlgs_variant",
+    "nlgs_max_inner_sweeps",
+    "nlgs_inner_tol_factor",
+    "nlgs_parallel",
+];
+
+/// Build the core parameter struct from a `{name: value}` dictionary; unknown names and values of
+/// the wrong type are errors naming the key.
+fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SimulationParams, GrancdError> {
+    let mut p = SimulationParams::default();
+    let mut inner_sweeps = 10usize;
+    let mut inner_tol = 0.1f64;
+    let mut variant = "pair_block".to_string();
+    for (k, v) in d.iter() {
+        let key: String = k
+            .extract()
+            .map_err(|_| GrancdError::InvalidInput(format!("parameter name {k} is not a string")))?;
+        let name = format!("solver.{key}");
+        let n = name.as_str();
+        match key.as_str() {
+            "dt" => p.dt = as_f64(n, &v)?,
+            "theta" => p.theta = as_f64(n, &v)?,
+            "newton_tol_v" => p.newton_tol_v = as_f64(n, &v)?,
+            "newton_tol_r" => p.newton_tol_r = as_f64(n, &v)?,
+            "newton_max_iter" => p.newton_max_iter = as_u64(n, &v)? as usize,
+            "newton_v_ref" => p.newton_v_ref = as_f64(n, &v)?,
+            "j_min" => p.j_min = as_f64(n, &v)?,
+            "full_newton" => p.full_newton = as_bool(n, &v)?,
+            "refresh_delta_f" => p.refresh_delta_f = as_f64(n, &v)?,
+            "refresh_every" => p.refresh_every = as_u64(n, &v)?,
+            "refresh_contraction" => p.refresh_contraction = as_f64(n, &v)?,
+            "inexact_newton" => p.inexact_newton = as_bool(n, &v)?,
+            "contact_law" => {
+                p.contact_law = match as_str(n, &v)?.as_str() {
+                    "gap_sgr" => ContactLaw::GapSgr,
+                    "iqs" => ContactLaw::Iqs,
+                    other => return Err(bad(n, other, "\"gap_sgr\" or \"iqs\"")),
+                }
+            }
+            "gap_scale" => p.gap_scale = as_f64(n, &v)?,
+            "alert_distance" => p.alert_distance = as_f64(n, &v)?,
+            "symmetric_detection" => p.symmetric_detection = as_bool(n, &v)?,
+            "dt_min_factor" => p.dt_min_factor = as_f64(n, &v)?,
+            "dt_regrow_after" => p.dt_regrow_after = as_u64(n, &v)?,
+            "dt_regrow_factor" => p.dt_regrow_factor = as_f64(n, &v)?,
+            "max_velocity_ratio" => p.max_velocity_ratio = as_f64(n, &v)?,
+            "gravity" => {
+                p.gravity = v
+                    .extract::<[f64; 2]>()
+                    .map_err(|_| bad(n, v.to_string(), "a pair of numbers (m/s²)"))?
+            }
+            "nlgs_tol" => p.nlgs.tol = as_f64(n, &v)?,
+            "nlgs_max_sweeps" => p.nlgs.max_sweeps = as_u64(n, &v)? as usize,
+            "nlgs_check_every" => p.nlgs.check_every = as_u64(n, &v)? as usize,
+            "nlgs_relaxation" => p.nlgs.relaxation = as_f64(n, &v)?,
+            "nlgs_norm" => {
+                p.nlgs.norm = match as_str(n, &v)?.as_str() {
+                    "quad" => ConvergenceNorm::Quad,
+                    "maxm" => ConvergenceNorm::Maxm,
+                    "qm16" => ConvergenceNorm::QuadMaxm16,
+                    other => return Err(bad(n, other, "\"quad\", \"maxm\" or \"qm16\"")),
+                }
+            }
+            "nlgs_shuffle" => p.nlgs.shuffle = as_bool(n, &v)?,
+            "nlgs_seed" => p.nlgs.seed = as_u64(n, &v)?,
+            "nlgs_direction" => {
+                p.nlgs.direction = match as_str(n, &v)?.as_str() {
+                    "forward" => SweepDirection::Forward,
+                    "backward" => SweepDirection::Backward,
+                    "alternating" => SweepDirection::Alternating,
+                    other => {
+                        return Err(bad(n, other, "\"forward\", \"backward\" or \"alternating\""))
+                    }
+                }
+            }
+            "nlgs_variant" => variant = as_str(n, &v)?,
+            "nlgs_max_inner_sweeps" => inner_sweeps = as_u64(n, &v)? as usize,
+            "nlgs_inner_tol_factor" => inner_tol = as_f64(n, &v)?,
+            "nlgs_parallel" => p.nlgs.parallel = as_bool(n, &v)?,
+            _ => {
+                return Err(bad(
+                    n,
+                    "(unknown key)",
+                    &format!("one of {}", PARAM_KEYS.join(", ")),
+                ))
+            }
+        }
+    }
+    p.nlgs.variant = match variant.as_str() {
+        "plain" => NlgsVariant::Plain,
+        "pair_block" => NlgsVariant::PairBlock {
+            max_inner_sweeps: inner_sweeps,
+            inner_tol_factor: inner_tol,
+        },
+        other => return Err(bad("solver.nlgs_variant", other, "\"plain\" or \"pair_block\"")),
+    };
+    p.validate()?;
+    Ok(p)
+}
+
+fn status_code(s: LocalStatus) -> i8 {
+    match s {
+        LocalStatus::Open => 0,
+        LocalStatus::Stick => 1,
+        LocalStatus::SlideForward | LocalStatus::SlideBackward => 2,
+        LocalStatus::Fallback => 3,
+    }
+}
+
+fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("step", r.step)?;
+    d.set_item("time", r.time)?;
+    d.set_item("dt", r.dt)?;
+    d.set_item("rejections", r.rejections)?;
+    d.set_item("last_rejection", r.last_rejection.clone())?;
+    d.set_item("newton_iterations", r.newton_iterations)?;
+    d.set_item("newton_velocity_change", r.newton_velocity_change)?;
+    d.set_item("newton_residual", r.newton_residual)?;
+    d.set_item("halvings", r.halvings)?;
+    d.set_item("refactorisations", r.refactorisations)?;
+    d.set_item("compliance_updates", r.compliance_updates)?;
+    d.set_item("nlgs_sweeps", r.nlgs_sweeps)?;
+    d.set_item("nlgs_solves", r.nlgs_solves)?;
+    d.set_item("law_residual", r.law_residual)?;
+    d.set_item("contacts", r.contacts)?;
+    d.set_item("active_contacts", r.active_contacts)?;
+    d.set_item("max_penetration", r.max_penetration)?;
+    d.set_item("time_detection", r.time_detection)?;
+    d.set_item("time_bulk", r.time_bulk)?;
+    d.set_item("time_factorisation", r.time_factorisation)?;
+    d.set_item("time_free_velocity", r.time_free_velocity)?;
+    d.set_item("time_nlgs", r.time_nlgs)?;
+    d.set_item("time_update", r.time_update)?;
+    d.set_item("time_total", r.time_total)?;
+    Ok(d)
+}
+
+fn node_array<'py>(py: Python<'py>, flat: &[f64]) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    PyArray1::from_slice(py, flat).reshape([flat.len() / 2, 2])
+}
+
+#[pyclass(module = "grancd._core")]
+pub struct Simulation {
+    inner: integrator::Simulation,
+}
+
+impl Simulation {
+    fn body(&self, py: Python<'_>, p: usize) -> PyResult<&Body> {
+        self.inner.body(p).ok_or_else(|| {
+            config_error(
+                py,
+                format!(
+                    "particle index {p} out of range (allowed: 0 <= p < {})",
+                    self.inner.n_particles()
+                ),
+            )
+        })
+    }
+}
+
+#[pymethods]
+impl Simulation {
+    /// `templates`: list of `(triangles (m, 3), boundary (n_b,))` connectivities;
+    /// `particles`: list of `(template index, reference nodes (n, 2))`; `walls`: list of
+    /// `(point, inward normal, velocity, friction)`; `params`: dict of `SolverParams` fields.
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (templates, particles, e, nu, rho, walls, friction, params, element="t3", mass="lumped"))]
+    fn new(
+        py: Python<'_>,
+        templates: Vec<(PyReadonlyArray2<'_, i64>, PyReadonlyArray1<'_, i64>)>,
+        particles: Vec<(usize, PyReadonlyArray2<'_, f64>)>,
+        e: f64,
+        nu: f64,
+        rho: f64,
+        walls: Vec<([f64; 2], [f64; 2], [f64; 2], f64)>,
+        friction: f64,
+        params: &Bound<'_, PyDict>,
+        element: &str,
+        mass: &str,
+    ) -> PyResult<Self> {
+        let err = |e: GrancdError| to_py_err(py, e);
+        let params = params_from_dict(params).map_err(err)?;
+        let material = NeoHookean::new(e, nu).map_err(err)?;
+        if !(rho.is_finite() && rho > 0.0) {
+            return Err(err(bad("material.rho", rho, "0 < rho (kg/m³), finite")));
+        }
+        let element = match element {
+            "t3" => ElementKind::T3,
+            "averaged_nodal_j" => ElementKind::AveragedNodalJ,
+            other => return Err(err(bad("mesh.element", other, "\"t3\" or \"averaged_nodal_j\""))),
+        };
+        let mass = match mass {
+            "lumped" => MassKind::Lumped,
+            "consistent" => MassKind::Consistent,
+            other => return Err(err(bad("mesh.mass", other, "\"lumped\" or \"consistent\""))),
+        };
+        let mut connectivity = Vec::with_capacity(templates.len());
+        for (i, (tri, bnd)) in templates.iter().enumerate() {
+            let shape = tri.shape();
+            if shape[1] != 3 {
+                return Err(config_error(py, format!("template {i}: triangles must have shape (m, 3)")));
+            }
+            let tri = tri.as_array();
+            let mut triangles = Vec::with_capacity(shape[0]);
+            for row in tri.outer_iter() {
+                let t = [row[0], row[1], row[2]];
+                if t.iter().any(|&x| x < 0) {
+                    return Err(config_error(py, format!("template {i}: negative node index")));
+                }
+                triangles.push([t[0] as usize, t[1] as usize, t[2] as usize]);
+            }
+            let boundary: Vec<usize> = bnd
+                .as_array()
+                .iter()
+                .map(|&x| usize::try_from(x).unwrap_or(usize::MAX))
+                .collect();
+            connectivity.push((triangles, boundary));
+        }
+        let mut topologies: Vec<Option<Arc<Topology>>> = vec![None; connectivity.len()];
+        let mut bodies = Vec::with_capacity(particles.len());
+        for (p, (template, nodes)) in particles.iter().enumerate() {
+            let (triangles, boundary) = connectivity.get(*template).ok_or_else(|| {
+                config_error(
+                    py,
+                    format!(
+                        "particle {p}: template index {template} out of range (allowed: < {})",
+                        connectivity.len()
+                    ),
+                )
+            })?;
+            let shape = nodes.shape();
+            if shape[1] != 2 {
+                return Err(config_error(py, format!("particle {p}: nodes must have shape (n, 2)")));
+            }
+            let xy: Vec<[f64; 2]> = nodes
+                .as_array()
+                .outer_iter()
+                .map(|r| [r[0], r[1]])
+                .collect();
+            let mesh = Mesh::new(xy, triangles.clone(), boundary.clone())
+                .map_err(|e| err(GrancdError::InvalidInput(format!("particle {p}: {e}"))))?;
+            let topology = match &topologies[*template] {
+                Some(t) => t.clone(),
+                None => {
+                    let t = Topology::new(&mesh, element).map_err(err)?;
+                    topologies[*template] = Some(t.clone());
+                    t
+                }
+            };
+            bodies.push(
+                Body::with_topology(topology, mesh, material, rho, mass)
+                    .map_err(|e| err(e.in_particle(p)))?,
+            );
+        }
+        let walls = walls
+            .into_iter()
+            .map(|(point, normal, velocity, mu)| Wall::new(point, normal, velocity)?.with_friction(mu))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(err)?;
+        let inner = run_detached(py, move || {
+            integrator::Simulation::new(bodies, walls, friction, params)
+        })?;
+        Ok(Simulation { inner })
+    }
+
+    /// Advance `n` accepted steps (the interpreter is released meanwhile).
+    fn advance(&mut self, py: Python<'_>, n: u64) -> PyResult<()> {
+        let inner = &mut self.inner;
+        run_detached(py, move || inner.advance(n))
+    }
+
+    /// Advance until `time` (the last step lands on it) or `max_steps`; returns steps taken.
+    #[pyo3(signature = (time, max_steps=u64::MAX))]
+    fn advance_to(&mut self, py: Python<'_>, time: f64, max_steps: u64) -> PyResult<u64> {
+        let inner = &mut self.inner;
+        run_detached(py, move || inner.advance_to(time, max_steps))
+    }
+
+    #[getter]
+    fn time(&self) -> f64 {
+        self.inner.time()
+    }
+    #[getter]
+    fn step(&self) -> u64 {
+        self.inner.step_count()
+    }
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.current_dt()
+    }
+    #[getter]
+    fn alert_distance(&self) -> f64 {
+        self.inner.alert_distance()
+    }
+    #[getter]
+    fn n_particles(&self) -> usize {
+        self.inner.n_particles()
+    }
+
+    /// Current nodal positions of particle `p`, (n, 2).
+    fn positions<'py>(&self, py: Python<'py>, p: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        node_array(py, self.body(py, p)?.q())
+    }
+
+    /// Current nodal velocities of particle `p`, (n, 2).
+    fn velocities<'py>(&self, py: Python<'py>, p: usize) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        node_array(py, self.body(py, p)?.v())
+    }
+
+    /// Replace the positions and velocities of particle `p`.
+    fn set_state(
+        &mut self,
+        py: Python<'_>,
+        p: usize,
+        q: PyReadonlyArray2<'_, f64>,
+        v: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<()> {
+        let q: Vec<f64> = q.as_array().iter().copied().collect();
+        let v: Vec<f64> = v.as_array().iter().copied().collect();
+        self.inner
+            .set_particle_state(p, &q, &v)
+            .map_err(|e| to_py_err(py, e))
+    }
+
+    /// Restore the clock and the wall positions (resume from a checkpoint).
+    fn set_clock(&mut self, py: Python<'_>, time: f64, step: u64, dt: f64) -> PyResult<()> {
+        self.inner.set_clock(time, step, dt).map_err(|e| to_py_err(py, e))
+    }
+
+    fn set_wall(&mut self, py: Python<'_>, w: usize, point: [f64; 2], velocity: [f64; 2]) -> PyResult<()> {
+        self.inner
+            .set_wall_point(w, point)
+            .and_then(|_| self.inner.set_wall_velocity(w, velocity))
+            .map_err(|e| to_py_err(py, e))
+    }
+
+    /// Walls as (n_walls, 3, 2): point, inward normal, velocity.
+    fn walls<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let flat: Vec<f64> = self
+            .inner
+            .walls()
+            .iter()
+            .flat_map(|w| [w.point, w.normal, w.velocity].into_iter().flatten())
+            .collect();
+        Ok(PyArray1::from_vec(py, flat))
+    }
+
+    /// Per-element Cauchy stress of particle `p`: in-plane (m, 2, 2) flattened to (m, 4), σ33 (m,),
+    /// J (m,), reference areas (m,).
+    fn element_fields<'py>(
+        &self,
+        py: Python<'py>,
+        p: usize,
+    ) -> PyResult<(
+        Bound<'py, PyArray2<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<f64>>,
+        Bound<'py, PyArray1<f64>>,
+    )> {
+        let body = self.body(py, p)?;
+        let q = body.q().to_vec();
+        let stress = body.element_cauchy(&q).map_err(|e| to_py_err(py, e.in_particle(p)))?;
+        let js = body.element_jacobians(&q).map_err(|e| to_py_err(py, e))?;
+        let areas: Vec<f64> = body.reference_elements().iter().map(|t| t.area).collect();
+        let flat: Vec<f64> = stress
+            .iter()
+            .flat_map(|s| {
+                let m = s.in_plane;
+                [m[(0, 0)], m[(0, 1)], m[(1, 0)], m[(1, 1)]]
+            })
+            .collect();
+        let zz: Vec<f64> = stress.iter().map(|s| s.zz).collect();
+        Ok((
+            PyArray1::from_vec(py, flat).reshape([stress.len(), 4])?,
+            PyArray1::from_vec(py, zz),
+            PyArray1::from_vec(py, js),
+            PyArray1::from_vec(py, areas),
+        ))
+    }
+
+    /// Deformed area of every particle (Σ J A0).
+    fn particle_areas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let areas = self
+            .inner
+            .bodies()
+            .enumerate()
+            .map(|(p, b)| b.deformed_area(b.q()).map_err(|e| e.in_particle(p)))
+            .collect::<Result<Vec<f64>, _>>()
+            .map_err(|e| to_py_err(py, e))?;
+        Ok(PyArray1::from_vec(py, areas))
+    }
+
+    /// (kinetic, elastic) energy per unit thickness (J/m).
+    fn energies(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
+        self.inner.energies().map_err(|e| to_py_err(py, e))
+    }
+
+    /// Contacts of the last step as a dict of arrays.
+    fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let cs = self.inner.contacts();
+        let imp = self.inner.impulses();
+        let st = self.inner.statuses();
+        let n = cs.len();
+        let mut candidate = Vec::with_capacity(n);
+        let mut node = Vec::with_capacity(n);
+        let mut antagonist = Vec::with_capacity(n);
+        let mut wall = Vec::with_capacity(n);
+        let mut seg = Vec::with_capacity(2 * n);
+        let mut xi = Vec::with_capacity(n);
+        let mut normal = Vec::with_capacity(2 * n);
+        let mut gap = Vec::with_capacity(n);
+        let mut pt = Vec::with_capacity(n);
+        let mut pn = Vec::with_capacity(n);
+        let mut status = Vec::with_capacity(n);
+        for (i, c) in cs.iter().enumerate() {
+            candidate.push(c.candidate as i64);
+            node.push(c.node as i64);
+            match c.antagonist {
+                Antagonist::Particle {
+                    particle,
+                    seg_start,
+                    seg_end,
+                    xi: x,
+                } => {
+                    antagonist.push(particle as i64);
+                    wall.push(-1i64);
+                    seg.extend([seg_start as i64, seg_end as i64]);
+                    xi.push(x);
+                }
+                Antagonist::Wall { wall: w, .. } => {
+                    antagonist.push(-1);
+                    wall.push(w as i64);
+                    seg.extend([-1i64, -1]);
+                    xi.push(f64::NAN);
+                }
+            }
+            normal.extend(c.normal);
+            gap.push(c.gap);
+            pt.push(imp[i][0]);
+            pn.push(imp[i][1]);
+            status.push(st.get(i).copied().map(status_code).unwrap_or(-1));
+        }
+        let d = PyDict::new(py);
+        d.set_item("candidate", PyArray1::from_vec(py, candidate))?;
+        d.set_item("node", PyArray1::from_vec(py, node))?;
+        d.set_item("antagonist", PyArray1::from_vec(py, antagonist))?;
+        d.set_item("wall", PyArray1::from_vec(py, wall))?;
+        d.set_item("segment", PyArray1::from_vec(py, seg).reshape([n, 2])?)?;
+        d.set_item("xi", PyArray1::from_vec(py, xi))?;
+        d.set_item("normal", PyArray1::from_vec(py, normal).reshape([n, 2])?)?;
+        d.set_item("gap", PyArray1::from_vec(py, gap))?;
+        d.set_item("impulse_t", PyArray1::from_vec(py, pt))?;
+        d.set_item("impulse_n", PyArray1::from_vec(py, pn))?;
+        d.set_item("status", PyArray1::from_vec(py, status))?;
+        Ok(d)
+    }
+
+    /// Force of the particles on each wall over the last step: (n_walls, 2) vectors, and the
+    /// summed normal forces (n_walls,), N per metre of thickness.
+    fn wall_forces<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+        let nw = self.inner.walls().len();
+        let rep = self.inner.last_report();
+        let mut f = vec![0.0; 2 * nw];
+        let mut normal = vec![0.0; nw];
+        for (w, wf) in rep.wall_forces.iter().enumerate().take(nw) {
+            f[2 * w] = wf.force[0];
+            f[2 * w + 1] = wf.force[1];
+            normal[w] = wf.normal_force;
+        }
+        Ok((
+            PyArray1::from_vec(py, f).reshape([nw, 2])?,
+            PyArray1::from_vec(py, normal),
+        ))
+    }
+
+    /// Counters of the last accepted step.
+    fn last_report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        report_dict(py, self.inner.last_report())
+    }
+
+    /// Totals over the run.
+    fn totals<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = self.inner.totals();
+        let d = PyDict::new(py);
+        let items: HashMap<&str, f64> = HashMap::from([
+            ("steps", t.steps as f64),
+            ("rejections", t.rejections as f64),
+            ("newton_iterations", t.newton_iterations as f64),
+            ("refactorisations", t.refactorisations as f64),
+            ("compliance_updates", t.compliance_updates as f64),
+            ("nlgs_sweeps", t.nlgs_sweeps as f64),
+            ("nlgs_solves", t.nlgs_solves as f64),
+            ("max_penetration", t.max_penetration),
+            ("time_detection", t.time_detection),
+            ("time_bulk", t.time_bulk),
+            ("time_factorisation", t.time_factorisation),
+            ("time_free_velocity", t.time_free_velocity),
+            ("time_nlgs", t.time_nlgs),
+            ("time_update", t.time_update),
+            ("time_total", t.time_total),
+        ]);
+        for (k, v) in items {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+}
+
+/// The names of every solver parameter the native constructor accepts.
+#[pyfunction]
+pub fn solver_param_names() -> Vec<&'static str> {
+    PARAM_KEYS.to_vec()
+}
+
+/// The native defaults of every solver parameter, as a dict (the source of truth for
+/// `grancd.SolverParams`).
+#[pyfunction]
+pub fn solver_param_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    let p = SimulationParams::default();
+    let d = PyDict::new(py);
+    d.set_item("dt", p.dt)?;
+    d.set_item("theta", p.theta)?;
+    d.set_item("newton_tol_v", p.newton_tol_v)?;
+    d.set_item("newton_tol_r", p.newton_tol_r)?;
+    d.set_item("newton_max_iter", p.newton_max_iter)?;
+    d.set_item("newton_v_ref", p.newton_v_ref)?;
+    d.set_item("j_min", p.j_min)?;
+    d.set_item("full_newton", p.full_newton)?;
+    d.set_item("refresh_delta_f", p.refresh_delta_f)?;
+    d.set_item("refresh_every", p.refresh_every)?;
+    d.set_item("refresh_contraction", p.refresh_contraction)?;
+    d.set_item("inexact_newton", p.inexact_newton)?;
+    d.set_item(
+        "contact_law",
+        match p.contact_law {
+            ContactLaw::GapSgr => "gap_sgr",
+            ContactLaw::Iqs => "iqs",
+        },
+    )?;
+    d.set_item("gap_scale", p.gap_scale)?;
+    d.set_item("alert_distance", p.alert_distance)?;
+    d.set_item("symmetric_detection", p.symmetric_detection)?;
+    d.set_item("dt_min_factor", p.dt_min_factor)?;
+    d.set_item("dt_regrow_after", p.dt_regrow_after)?;
+    d.set_item("dt_regrow_factor", p.dt_regrow_factor)?;
+    d.set_item("max_velocity_ratio", p.max_velocity_ratio)?;
+    d.set_item("gravity", (p.gravity[0], p.gravity[1]))?;
+    d.set_item("nlgs_tol", p.nlgs.tol)?;
+    d.set_item("nlgs_max_sweeps", p.nlgs.max_sweeps)?;
+    d.set_item("nlgs_check_every", p.nlgs.check_every)?;
+    d.set_item("nlgs_relaxation", p.nlgs.relaxation)?;
+    d.set_item(
+        "nlgs_norm",
+        match p.nlgs.norm {
+            ConvergenceNorm::Quad => "quad",
+            ConvergenceNorm::Maxm => "maxm",
+            ConvergenceNorm::QuadMaxm16 => "qm16",
+        },
+    )?;
+    d.set_item("nlgs_shuffle", p.nlgs.shuffle)?;
+    d.set_item("nlgs_seed", p.nlgs.seed)?;
+    d.set_item(
+        "nlgs_direction",
+        match p.nlgs.direction {
+            SweepDirection::Forward => "forward",
+            SweepDirection::Backward => "backward",
+            SweepDirection::Alternating => "alternating",
+        },
+    )?;
+    let (variant, inner_sweeps, inner_tol) = match p.nlgs.variant {
+        NlgsVariant::Plain => ("plain", 10, 0.1),
+        NlgsVariant::PairBlock {
+            max_inner_sweeps,
+            inner_tol_factor,
+        } => ("pair_block", max_inner_sweeps, inner_tol_factor),
+    };
+    d.set_item("nlgs_variant", variant)?;
+    d.set_item("nlgs_max_inner_sweeps", inner_sweeps)?;
+    d.set_item("nlgs_inner_tol_factor", inner_tol)?;
+    d.set_item("nlgs_parallel", p.nlgs.parallel)?;
+    Ok(d)
+}
