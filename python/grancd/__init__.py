@@ -9,6 +9,7 @@ from .dynamics import ContactSystem, SolverParams, WallSpec, box_walls
 from .errors import ConfigError, GrancdError, SolverError
 from .material import NeoHookean
 from .mesh import Mesh, disk_mesh, square_mesh
+from .packing import Packing
 
 __version__: str = _core.__version__
 
@@ -18,6 +19,7 @@ __all__ = [
     "GrancdError",
     "Mesh",
     "NeoHookean",
+    "Packing",
     "SolverError",
     "SolverParams",
     "WallSpec",

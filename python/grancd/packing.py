@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from .errors import ConfigError, SolverError, check_int, check_range
+from .mesh import Mesh, disk_mesh
 
 __all__ = ["PAPER_ASPECT", "PAPER_BOX", "Packing", "sample_diameters", "size_distribution_cdf"]
 
@@ -216,6 +217,22 @@ class Packing:
     def to_array(self) -> FloatArray:
         """The disks as an (N, 3) array of rows [x, y, r]."""
         return np.column_stack([self.centers, self.radii])
+
+    def meshes(
+        self, n_boundary: int = 64, n_triangles: int | None = None, *, seed: int | None = None
+    ) -> list[Mesh]:
+        """One mesh per disk: a graded template of the unit disk (:func:`~grancd.disk_mesh`),
+        scaled to each radius, turned by a random angle (no mesh-orientation bias; seeded by
+        ``seed``, default the packing's seed) and moved to the disk's centre. All meshes share
+        one connectivity. The boundary polygons are inscribed in the circles, so a meshed disk
+        has slightly less area than the disk and never overlaps a neighbour."""
+        template = disk_mesh(1.0, n_boundary, n_triangles)
+        rng = np.random.default_rng(self.seed if seed is None else seed)
+        angles = rng.uniform(0.0, 2.0 * np.pi, self.n)
+        return [
+            template.scaled(float(r)).rotated(float(a)).translated(c)
+            for c, r, a in zip(self.centers, self.radii, angles, strict=True)
+        ]
 
     # ------------------------------------------------------------------ constructors
 

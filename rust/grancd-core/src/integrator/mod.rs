@@ -115,6 +115,10 @@ pub struct Simulation {
     walls: Vec<Wall>,
     friction: f64,
     alert_distance: f64,
+    /// Nodal force scale E·ℓ (N/m) with ℓ the shortest boundary segment: the Newton residual
+    /// test is relative to max(h‖f_int‖, ‖M Δv‖, 1e-3·h·E·ℓ), so that a body at rest, whose
+    /// forces are round-off, is converged.
+    force_scale: f64,
     detector: Detector,
     solver: NlgsSolver,
     warm: WarmStart,
@@ -155,11 +159,17 @@ impl Simulation {
         for (i, w) in walls.iter().enumerate() {
             w.validate(i)?;
         }
+        let shortest = shortest_boundary_segment(&bodies);
         let alert_distance = if params.alert_distance > 0.0 {
             params.alert_distance
         } else {
-            0.25 * shortest_boundary_segment(&bodies)
+            0.25 * shortest
         };
+        let stiffest = bodies
+            .iter()
+            .map(|b| b.material().youngs_modulus())
+            .fold(0.0, f64::max);
+        let force_scale = stiffest * shortest;
         let mut particles = bodies
             .into_iter()
             .map(Particle::new)
@@ -179,6 +189,7 @@ impl Simulation {
             walls,
             friction,
             alert_distance,
+            force_scale,
             detector: Detector::new(),
             warm: WarmStart::new(),
             contacts: Vec::new(),
@@ -373,7 +384,7 @@ impl Simulation {
             j_min: p.j_min,
             full_newton: p.full_newton,
             v_ref,
-            f_ref: 0.0,
+            f_ref: 1e-3 * h * self.force_scale,
             max_halvings: 5,
             refresh_ratio: p.refresh_contraction,
         }
