@@ -24,11 +24,10 @@ def test_readme_example_runs(block: str, tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.chdir(tmp_path)
     exec(compile(block, "README.md", "exec"), {})
     out = capsys.readouterr().out
-    # printed values annotated with "# value" comments in the README must match
-    expected = re.findall(r"print\(.*\)\s+#\s*(.+)", block)
+    # a print annotated "# value (remark)" must print exactly `value`, in order
+    expected = [m.split()[0] for m in re.findall(r"print\(.*\)\s+#\s*(.+)", block)]
     lines = out.strip().splitlines()
-    for want in expected:
-        assert want.strip() in lines, f"README promises {want!r}, printed {lines}"
+    assert lines == expected, f"README promises {expected}, printed {lines}"
 
 
 @pytest.mark.parametrize("name", MODULES)

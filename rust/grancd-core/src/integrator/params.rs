@@ -154,7 +154,19 @@ impl SimulationParams {
             self.refresh_contraction,
             "0 < refresh_contraction",
         )?;
-        self.nlgs.validate()?;
+        // The contact solver names its knobs `nlgs.<knob>`; here they are `solver.nlgs_<knob>`.
+        self.nlgs.validate().map_err(|e| match e {
+            GrancdError::InvalidParameter {
+                name,
+                value,
+                allowed,
+            } => GrancdError::InvalidParameter {
+                name: format!("solver.{}", name.replacen("nlgs.", "nlgs_", 1)),
+                value,
+                allowed,
+            },
+            other => other,
+        })?;
         check(
             positive(self.gap_scale),
             "solver.gap_scale",

@@ -1,0 +1,133 @@
+"""Command line: ``grancd demo --out DIR`` (until the compaction driver lands, the main job)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import sys
+import time
+
+import numpy as np
+
+from . import __version__
+from .errors import GrancdError
+
+
+def hertz_load(delta_over_d: float) -> float:
+    """P/(E* R) of a disk between rigid plates at diameter change Δ/D (Johnson 1985, §5.6)."""
+    from scipy.optimize import brentq
+
+    def excess(p: float) -> float:
+        b = np.sqrt(4 * p / np.pi)
+        return (p / np.pi) * (2 * np.log(4 / b) - 1) - delta_over_d
+
+    return float(brentq(excess, 1e-12, 0.5, xtol=1e-15))
+
+
+def demo(out: pathlib.Path, n_boundary: int = 64, nu: float = 0.34, strain: float = 0.05) -> dict:
+    """Squeeze one meshed neo-Hookean disk between rigid frictionless plates to Δ/D = ``strain``
+    (θ = 1, quasi-static) and write: ``hertz.csv`` (Δ/D, plate loads, Hertz), VTU frames with
+    ``frames.pvd``, ``hertz.png`` and ``summary.json``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .dynamics import ContactSystem, SolverParams, box_walls
+    from .io import write_frame, write_pvd
+    from .material import NeoHookean
+    from .mesh import disk_mesh
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "frames").mkdir(exist_ok=True)
+    radius, gap = 0.00625, 1e-7
+    mat = NeoHookean(E=0.45e6, nu=nu)
+    mesh = disk_mesh(radius, n_boundary).translated((2 * radius, radius + gap))
+    system = ContactSystem(
+        [mesh],
+        mat,
+        1180.0,
+        box_walls(4 * radius, 2 * radius + 2 * gap, top_velocity=0.004),
+        params=SolverParams(dt=2e-3, theta=1.0),
+    )
+    rows, frames = [], []
+    t0 = time.perf_counter()
+    while True:
+        system.advance(1)
+        walls = system.walls()
+        dd = (2 * radius - (walls[1, 0, 1] - walls[0, 0, 1])) / (2 * radius)
+        _, normal = system.wall_forces()
+        load = normal / (mat.E_star * radius)
+        rows.append((dd, load[0], load[1], hertz_load(dd) if dd > 0 else 0.0))
+        if system.step % 5 == 0 or dd >= strain:
+            name = f"frames/frame_{len(frames):04d}.vtu"
+            write_frame(out / name, system)
+            frames.append((system.time, name))
+        if dd >= strain:
+            break
+    write_pvd(out / "frames.pvd", frames)
+    data = np.array(rows)
+    np.savetxt(
+        out / "hertz.csv",
+        data,
+        delimiter=",",
+        header="delta_over_d,load_bottom_over_EstarR,load_top_over_EstarR,hertz_over_EstarR",
+        comments="",
+    )
+    fig, ax = plt.subplots(figsize=(5, 4))
+    ax.plot(data[:, 0], data[:, 1], "o", ms=3, label=f"grancd, n_b = {n_boundary}, ν = {nu}")
+    ax.plot(data[:, 0], data[:, 3], "-", label="2D Hertz (Johnson)")
+    ax.set_xlabel("Δ/D")
+    ax.set_ylabel("P / (E* R)")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "hertz.png", dpi=120)
+    plt.close(fig)
+    at = [0.01, 0.02]
+    measured = np.interp(at, data[:, 0], data[:, 1])
+    summary = {
+        "grancd_version": __version__,
+        "n_boundary": n_boundary,
+        "nu": nu,
+        "steps": system.step,
+        "wall_time_s": time.perf_counter() - t0,
+        "relative_error_vs_hertz": {
+            str(a): float(m / hertz_load(a) - 1) for a, m in zip(at, measured, strict=True)
+        },
+        "max_penetration_m": system.totals()["max_penetration"],
+        "frames": len(frames),
+    }
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="grancd",
+        description="Soft granular materials: FEM + nonsmooth contact dynamics.",
+    )
+    parser.add_argument("--version", action="version", version=f"grancd {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p_demo = sub.add_parser(
+        "demo", help="squeeze a meshed disk between plates and compare with 2D Hertz"
+    )
+    p_demo.add_argument("--out", type=pathlib.Path, required=True, help="output directory")
+    p_demo.add_argument("--n-boundary", type=int, default=64)
+    p_demo.add_argument("--nu", type=float, default=0.34)
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "demo":
+            summary = demo(args.out, n_boundary=args.n_boundary, nu=args.nu)
+            errs = ", ".join(
+                f"Δ/D={k}: {v:+.2%}" for k, v in summary["relative_error_vs_hertz"].items()
+            )
+            print(f"wrote {args.out} ({summary['steps']} steps); force vs Hertz: {errs}")
+    except GrancdError as err:
+        print(f"grancd: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

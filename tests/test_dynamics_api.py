@@ -1,0 +1,157 @@
+"""The Python handle of the contact-dynamics core: parameter twin, validation, state and
+counters, and failures reported as grancd errors rather than crashes."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import grancd
+from grancd import ConfigError, ContactSystem, SolverParams, box_walls
+
+MAT = grancd.NeoHookean(E=0.45e6, nu=0.34)
+
+
+def two_disks(**params) -> ContactSystem:
+    r = 0.005
+    meshes = [
+        grancd.disk_mesh(r, 16).translated((0.02, r + 1e-6)),
+        grancd.disk_mesh(r, 16).translated((0.02, 3 * r + 3e-6)),
+    ]
+    return ContactSystem(
+        meshes,
+        MAT,
+        1180.0,
+        box_walls(0.04, 4 * r + 4e-6, top_velocity=0.01),
+        friction=0.3,
+        params=SolverParams(**params),
+    )
+
+
+def test_solver_params_twin_matches_native_defaults() -> None:
+    native = grancd._core.solver_param_defaults()
+    python = SolverParams().to_dict()
+    assert set(native) == set(python) == set(grancd._core.solver_param_names())
+    for key, value in native.items():
+        assert (
+            python[key] == pytest.approx(value)
+            if isinstance(value, float)
+            else (python[key] == value)
+        ), key
+
+
+@pytest.mark.parametrize(
+    ("change", "fragment"),
+    [
+        ({"theta": 0.3}, "`solver.theta`: 0.3 (allowed: 0.5 <= theta <= 1)"),
+        ({"dt": -1e-4}, "`solver.dt`: -0.0001"),
+        ({"nlgs_tol": float("nan")}, "`solver.nlgs_tol`"),
+        ({"contact_law": "soft"}, "`solver.contact_law`: soft"),
+        ({"nlgs_variant": "apgd"}, "`solver.nlgs_variant`: apgd"),
+        ({"nlgs_relaxation": 2.5}, "`solver.nlgs_relaxation`: 2.5"),
+        ({"j_min": 1.5}, "`solver.j_min`: 1.5"),
+    ],
+)
+def test_bad_solver_parameters_are_named(change: dict, fragment: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        two_disks(**change)
+    assert fragment in str(err.value)
+
+
+def test_unknown_parameter_key_is_rejected() -> None:
+    @dataclasses.dataclass(frozen=True)
+    class Extra(SolverParams):
+        warp_speed: float = 9.0
+
+    mesh = grancd.disk_mesh(0.005, 16).translated((0.02, 0.02))
+    with pytest.raises(ConfigError, match="solver.warp_speed"):
+        ContactSystem([mesh], MAT, 1180.0, box_walls(0.04, 0.04), params=Extra())
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "fragment"),
+    [
+        ({"rho": 0.0}, "`material.rho`: 0.0"),
+        ({"friction": -0.1}, "`contact.friction`: -0.1"),
+        ({"element": "q4"}, "`mesh.element`: q4"),
+        ({"mass": "heavy"}, "`mesh.mass`: heavy"),
+    ],
+)
+def test_bad_system_inputs_are_named(kwargs: dict, fragment: str) -> None:
+    args = {"rho": 1180.0, "friction": 0.0, "element": "t3", "mass": "lumped"} | kwargs
+    mesh = grancd.disk_mesh(0.005, 16).translated((0.02, 0.02))
+    with pytest.raises(ConfigError) as err:
+        ContactSystem(
+            [mesh],
+            MAT,
+            args["rho"],
+            box_walls(0.04, 0.04),
+            friction=args["friction"],
+            element=args["element"],
+            mass=args["mass"],
+        )
+    assert fragment in str(err.value)
+
+
+def test_state_contacts_and_counters() -> None:
+    system = two_disks(dt=1e-3, theta=1.0)
+    system.advance(30)
+    assert system.step == 30
+    assert system.time == pytest.approx(0.03, rel=1e-12)
+    c = system.contacts()
+    n = len(c["candidate"])
+    assert n > 0
+    for key in ("node", "antagonist", "wall", "xi", "gap", "impulse_t", "impulse_n", "status"):
+        assert c[key].shape == (n,)
+    assert c["normal"].shape == (n, 2)
+    np.testing.assert_allclose(np.linalg.norm(c["normal"], axis=1), 1.0, rtol=1e-12)
+    # Coulomb cone holds on every contact, open contacts carry nothing
+    assert np.all(np.abs(c["impulse_t"]) <= 0.3 * c["impulse_n"] * (1 + 1e-10) + 1e-300)
+    assert np.all(c["impulse_n"] >= 0)
+    assert np.all(c["impulse_n"][c["status"] == grancd.dynamics.OPEN] == 0)
+    # between particles, non-symmetric detection: candidate has the higher index
+    between = c["antagonist"] >= 0
+    assert np.all(c["candidate"][between] > c["antagonist"][between])
+    forces, normal = system.wall_forces()
+    assert forces.shape == (4, 2) and normal.shape == (4,)
+    report = system.last_report()
+    for key in ("newton_iterations", "nlgs_sweeps", "time_nlgs", "max_penetration", "dt"):
+        assert key in report
+    assert report["newton_iterations"] >= 1
+    totals = system.totals()
+    assert totals["steps"] == 30
+    assert totals["time_total"] > 0
+    assert system.positions(1).shape == (system.meshes[1].n_nodes, 2)
+    with pytest.raises(ConfigError, match="particle index 2 out of range"):
+        system.positions(2)
+
+
+def test_same_input_gives_same_numbers() -> None:
+    a, b = two_disks(dt=1e-3, theta=1.0), two_disks(dt=1e-3, theta=1.0)
+    a.advance(20)
+    b.advance(20)
+    for p in range(2):
+        assert np.array_equal(a.positions(p), b.positions(p))
+    assert np.array_equal(a.contacts()["impulse_n"], b.contacts()["impulse_n"])
+
+
+def test_impact_is_cut_not_crashed() -> None:
+    """A disk thrown at a wall at 30 m/s with a coarse step: the step is rejected and halved
+    (counted), never a crash; if it cannot be resolved the error names the step."""
+    r = 0.005
+    mesh = grancd.disk_mesh(r, 16).translated((0.02, 0.02))
+    system = ContactSystem(
+        [mesh], MAT, 1180.0, box_walls(0.04, 0.04), params=SolverParams(dt=5e-4, theta=0.5)
+    )
+    v = np.zeros((mesh.n_nodes, 2))
+    v[:, 0] = 30.0
+    system.set_state(0, mesh.nodes, v)
+    try:
+        system.advance(10)
+    except grancd.SolverError as err:
+        assert "at step" in str(err)
+    else:
+        assert system.totals()["rejections"] >= 1
+        assert system.dt < 5e-4
