@@ -155,3 +155,30 @@ def test_impact_is_cut_not_crashed() -> None:
     else:
         assert system.totals()["rejections"] >= 1
         assert system.dt < 5e-4
+
+
+def test_checkpoint_round_trip_through_npz_is_bit_identical(tmp_path) -> None:
+    reference = two_disks(dt=5e-4)
+    reference.advance(40)
+    np.savez(tmp_path / "state.npz", **reference.get_state())
+    reference.advance(40)
+    resumed = two_disks(dt=5e-4)
+    with np.load(tmp_path / "state.npz") as f:
+        resumed.set_state_all(dict(f))
+    assert resumed.step == 40
+    resumed.advance(40)
+    assert len(reference.contacts()["candidate"]) > 0
+    for p in range(2):
+        assert np.array_equal(resumed.positions(p), reference.positions(p))
+        assert np.array_equal(resumed.velocities(p), reference.velocities(p))
+    assert np.array_equal(resumed.wall_forces()[1], reference.wall_forces()[1])
+
+
+def test_corrupt_checkpoint_is_a_config_error() -> None:
+    system = two_disks()
+    state = system.get_state()
+    state["dof_offsets"] = state["dof_offsets"][:-1]
+    with pytest.raises(ConfigError, match="inconsistent"):
+        system.set_state_all(state)
+    with pytest.raises(ConfigError, match="lacks `clock`"):
+        system.set_state_all({k: v for k, v in system.get_state().items() if k != "clock"})

@@ -282,6 +282,18 @@ class ContactSystem:
         penetration, time per stage, …)."""
         return dict(self._native.last_report())
 
+    def get_state(self) -> dict[str, NDArray[Any]]:
+        """The complete state (positions, velocities, where each iteration matrix was
+        assembled, warm-start impulses, walls, clock) as a flat dict of arrays; a system built
+        from the same inputs and given it with :meth:`set_state_all` continues bit for bit."""
+        return dict(self._native.get_state())
+
+    def set_state_all(self, state: dict[str, NDArray[Any]]) -> None:
+        """Continue from a state returned by :meth:`get_state` (for example loaded from an
+        ``.npz`` checkpoint)."""
+        arrays = {k: np.ascontiguousarray(v) for k, v in state.items()}
+        self._native.set_state_all(arrays)
+
     def totals(self) -> dict[str, float]:
         """Counters summed over the run."""
         return dict(self._native.totals())

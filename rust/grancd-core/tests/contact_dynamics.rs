@@ -100,3 +100,43 @@ fn disk_between_plates_quasi_static() {
     }
     assert!(!rows.is_empty());
 }
+
+fn three_disks() -> Simulation {
+    let r = 0.005;
+    let bodies = vec![
+        disk_body(r, 24, [0.012, r + 1e-6], 0.34),
+        disk_body(r, 24, [0.023, r + 1e-6], 0.34),
+        disk_body(0.8 * r, 24, [0.0175, 2.2 * r], 0.34),
+    ];
+    let walls = box_walls(0.035, 0.021, [0.0, -0.05]).unwrap();
+    let params = SimulationParams {
+        dt: 2e-4,
+        ..Default::default()
+    };
+    Simulation::new(bodies, walls, 0.3, params).unwrap()
+}
+
+/// A run resumed from a checkpoint continues bit for bit like the uninterrupted run.
+#[test]
+fn restored_state_continues_identically() {
+    let mut reference = three_disks();
+    reference.advance(60).unwrap();
+    let checkpoint = reference.state();
+    reference.advance(60).unwrap();
+
+    let mut resumed = three_disks();
+    resumed.restore(&checkpoint).unwrap();
+    assert_eq!(resumed.step_count(), 60);
+    resumed.advance(60).unwrap();
+    assert!(
+        !reference.contacts().is_empty(),
+        "the test must exercise contacts"
+    );
+    for p in 0..3 {
+        assert_eq!(resumed.body(p).unwrap().q(), reference.body(p).unwrap().q());
+        assert_eq!(resumed.body(p).unwrap().v(), reference.body(p).unwrap().v());
+    }
+    assert_eq!(resumed.impulses(), reference.impulses());
+    assert_eq!(resumed.time(), reference.time());
+    assert_eq!(resumed.state(), reference.state());
+}

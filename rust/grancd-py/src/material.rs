@@ -27,7 +27,10 @@ fn gradients(py: Python<'_>, f: &PyReadonlyArray3<'_, f64>) -> PyResult<Vec<Matr
         if !g.iter().all(|x| x.is_finite()) {
             return Err(config_error(
                 py,
-                format!("F[{n}] has non-finite entries: {:?} (allowed: finite values)", g.as_slice()),
+                format!(
+                    "F[{n}] has non-finite entries: {:?} (allowed: finite values)",
+                    g.as_slice()
+                ),
             ));
         }
         out.push(g);

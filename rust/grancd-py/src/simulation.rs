@@ -4,14 +4,16 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use grancd_core::contact::{Antagonist, Wall};
+use grancd_core::contact::{Antagonist, ContactKey, Wall};
 use grancd_core::fem::{Body, ElementKind, MassKind, Mesh, Topology};
-use grancd_core::integrator::{self, SimulationParams, StepReport};
+use grancd_core::integrator::{
+    self, ParticleState, RefreshState, SimulationParams, SimulationState, StepReport,
+};
 use grancd_core::material::NeoHookean;
 use grancd_core::solver::{ContactLaw, ConvergenceNorm, LocalStatus, NlgsVariant, SweepDirection};
 use grancd_core::GrancdError;
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use numpy::PyUntypedArrayMethods;
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -86,9 +88,9 @@ fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SimulationParams, GrancdErr
     let mut inner_tol = 0.1f64;
     let mut variant = "pair_block".to_string();
     for (k, v) in d.iter() {
-        let key: String = k
-            .extract()
-            .map_err(|_| GrancdError::InvalidInput(format!("parameter name {k} is not a string")))?;
+        let key: String = k.extract().map_err(|_| {
+            GrancdError::InvalidInput(format!("parameter name {k} is not a string"))
+        })?;
         let name = format!("solver.{key}");
         let n = name.as_str();
         match key.as_str() {
@@ -143,7 +145,11 @@ fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SimulationParams, GrancdErr
                     "backward" => SweepDirection::Backward,
                     "alternating" => SweepDirection::Alternating,
                     other => {
-                        return Err(bad(n, other, "\"forward\", \"backward\" or \"alternating\""))
+                        return Err(bad(
+                            n,
+                            other,
+                            "\"forward\", \"backward\" or \"alternating\"",
+                        ))
                     }
                 }
             }
@@ -166,7 +172,13 @@ fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SimulationParams, GrancdErr
             max_inner_sweeps: inner_sweeps,
             inner_tol_factor: inner_tol,
         },
-        other => return Err(bad("solver.nlgs_variant", other, "\"plain\" or \"pair_block\"")),
+        other => {
+            return Err(bad(
+                "solver.nlgs_variant",
+                other,
+                "\"plain\" or \"pair_block\"",
+            ))
+        }
     };
     p.validate()?;
     Ok(p)
@@ -263,7 +275,13 @@ impl Simulation {
         let element = match element {
             "t3" => ElementKind::T3,
             "averaged_nodal_j" => ElementKind::AveragedNodalJ,
-            other => return Err(err(bad("mesh.element", other, "\"t3\" or \"averaged_nodal_j\""))),
+            other => {
+                return Err(err(bad(
+                    "mesh.element",
+                    other,
+                    "\"t3\" or \"averaged_nodal_j\"",
+                )))
+            }
         };
         let mass = match mass {
             "lumped" => MassKind::Lumped,
@@ -274,14 +292,20 @@ impl Simulation {
         for (i, (tri, bnd)) in templates.iter().enumerate() {
             let shape = tri.shape();
             if shape[1] != 3 {
-                return Err(config_error(py, format!("template {i}: triangles must have shape (m, 3)")));
+                return Err(config_error(
+                    py,
+                    format!("template {i}: triangles must have shape (m, 3)"),
+                ));
             }
             let tri = tri.as_array();
             let mut triangles = Vec::with_capacity(shape[0]);
             for row in tri.outer_iter() {
                 let t = [row[0], row[1], row[2]];
                 if t.iter().any(|&x| x < 0) {
-                    return Err(config_error(py, format!("template {i}: negative node index")));
+                    return Err(config_error(
+                        py,
+                        format!("template {i}: negative node index"),
+                    ));
                 }
                 triangles.push([t[0] as usize, t[1] as usize, t[2] as usize]);
             }
@@ -306,7 +330,10 @@ impl Simulation {
             })?;
             let shape = nodes.shape();
             if shape[1] != 2 {
-                return Err(config_error(py, format!("particle {p}: nodes must have shape (n, 2)")));
+                return Err(config_error(
+                    py,
+                    format!("particle {p}: nodes must have shape (n, 2)"),
+                ));
             }
             let xy: Vec<[f64; 2]> = nodes
                 .as_array()
@@ -330,7 +357,9 @@ impl Simulation {
         }
         let walls = walls
             .into_iter()
-            .map(|(point, normal, velocity, mu)| Wall::new(point, normal, velocity)?.with_friction(mu))
+            .map(|(point, normal, velocity, mu)| {
+                Wall::new(point, normal, velocity)?.with_friction(mu)
+            })
             .collect::<Result<Vec<_>, _>>()
             .map_err(err)?;
         let inner = run_detached(py, move || {
@@ -400,10 +429,18 @@ impl Simulation {
 
     /// Restore the clock and the wall positions (resume from a checkpoint).
     fn set_clock(&mut self, py: Python<'_>, time: f64, step: u64, dt: f64) -> PyResult<()> {
-        self.inner.set_clock(time, step, dt).map_err(|e| to_py_err(py, e))
+        self.inner
+            .set_clock(time, step, dt)
+            .map_err(|e| to_py_err(py, e))
     }
 
-    fn set_wall(&mut self, py: Python<'_>, w: usize, point: [f64; 2], velocity: [f64; 2]) -> PyResult<()> {
+    fn set_wall(
+        &mut self,
+        py: Python<'_>,
+        w: usize,
+        point: [f64; 2],
+        velocity: [f64; 2],
+    ) -> PyResult<()> {
         self.inner
             .set_wall_point(w, point)
             .and_then(|_| self.inner.set_wall_velocity(w, velocity))
@@ -435,7 +472,9 @@ impl Simulation {
     )> {
         let body = self.body(py, p)?;
         let q = body.q().to_vec();
-        let stress = body.element_cauchy(&q).map_err(|e| to_py_err(py, e.in_particle(p)))?;
+        let stress = body
+            .element_cauchy(&q)
+            .map_err(|e| to_py_err(py, e.in_particle(p)))?;
         let js = body.element_jacobians(&q).map_err(|e| to_py_err(py, e))?;
         let areas: Vec<f64> = body.reference_elements().iter().map(|t| t.area).collect();
         let flat: Vec<f64> = stress
@@ -550,6 +589,190 @@ impl Simulation {
             PyArray1::from_vec(py, f).reshape([nw, 2])?,
             PyArray1::from_vec(py, normal),
         ))
+    }
+
+    /// The complete state (checkpoint) as a flat dict of arrays, ready for `numpy.savez`.
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let st = self.inner.state();
+        let n = st.particles.len();
+        let mut positions = Vec::new();
+        let mut velocities = Vec::new();
+        let mut dof_offsets = vec![0i64];
+        let mut refresh_positions = Vec::new();
+        let mut refresh_offsets = vec![0i64];
+        let mut refresh_h = vec![0.0; n];
+        let mut refresh_theta = vec![0.0; n];
+        let mut refresh_step = vec![0i64; n];
+        let mut refresh_valid = vec![0i8; n];
+        for (p, ps) in st.particles.iter().enumerate() {
+            positions.extend_from_slice(&ps.positions);
+            velocities.extend_from_slice(&ps.velocities);
+            dof_offsets.push(positions.len() as i64);
+            if let Some(r) = &ps.refresh {
+                refresh_positions.extend_from_slice(&r.positions);
+                refresh_h[p] = r.h;
+                refresh_theta[p] = r.theta;
+                refresh_step[p] = r.step as i64;
+                refresh_valid[p] = 1;
+            }
+            refresh_offsets.push(refresh_positions.len() as i64);
+        }
+        let m = st.warm_start.len();
+        let mut keys = Vec::with_capacity(4 * m);
+        let mut imp: Vec<f64> = Vec::with_capacity(2 * m);
+        for (k, g) in &st.warm_start {
+            keys.extend([
+                k.candidate as i64,
+                k.node as i64,
+                k.antagonist_particle.map_or(-1, |a| a as i64),
+                k.wall.map_or(-1, |w| w as i64),
+            ]);
+            imp.extend(g);
+        }
+        let walls: Vec<f64> = st
+            .walls
+            .iter()
+            .flat_map(|w| {
+                [
+                    w.point[0],
+                    w.point[1],
+                    w.normal[0],
+                    w.normal[1],
+                    w.velocity[0],
+                    w.velocity[1],
+                    w.friction,
+                ]
+            })
+            .collect();
+        let nw = st.walls.len();
+        let d = PyDict::new(py);
+        d.set_item("positions", PyArray1::from_vec(py, positions))?;
+        d.set_item("velocities", PyArray1::from_vec(py, velocities))?;
+        d.set_item("dof_offsets", PyArray1::from_vec(py, dof_offsets))?;
+        d.set_item(
+            "refresh_positions",
+            PyArray1::from_vec(py, refresh_positions),
+        )?;
+        d.set_item("refresh_offsets", PyArray1::from_vec(py, refresh_offsets))?;
+        d.set_item("refresh_h", PyArray1::from_vec(py, refresh_h))?;
+        d.set_item("refresh_theta", PyArray1::from_vec(py, refresh_theta))?;
+        d.set_item("refresh_step", PyArray1::from_vec(py, refresh_step))?;
+        d.set_item("refresh_valid", PyArray1::from_vec(py, refresh_valid))?;
+        d.set_item("warm_keys", PyArray1::from_vec(py, keys).reshape([m, 4])?)?;
+        d.set_item(
+            "warm_impulses",
+            PyArray1::from_vec(py, imp).reshape([m, 2])?,
+        )?;
+        d.set_item("walls", PyArray1::from_vec(py, walls).reshape([nw, 7])?)?;
+        d.set_item("clock", PyArray1::from_vec(py, vec![st.time, st.dt]))?;
+        d.set_item(
+            "counters",
+            PyArray1::from_vec(py, vec![st.step as i64, st.good_steps_since_cut as i64]),
+        )?;
+        Ok(d)
+    }
+
+    /// Continue from a dict produced by `get_state` (for the same particles, walls, params).
+    fn set_state_all(&mut self, py: Python<'_>, state: &Bound<'_, PyDict>) -> PyResult<()> {
+        fn get<'py, T: numpy::Element + Copy>(
+            py: Python<'py>,
+            d: &Bound<'py, PyDict>,
+            key: &str,
+        ) -> PyResult<Vec<T>> {
+            let item = d
+                .get_item(key)?
+                .ok_or_else(|| config_error(py, format!("checkpoint lacks `{key}`")))?;
+            let arr = item.cast_into::<numpy::PyArrayDyn<T>>().map_err(|_| {
+                config_error(py, format!("checkpoint field `{key}` has the wrong type"))
+            })?;
+            let ro = arr.readonly();
+            Ok(ro.as_array().iter().copied().collect())
+        }
+        let positions: Vec<f64> = get(py, state, "positions")?;
+        let velocities: Vec<f64> = get(py, state, "velocities")?;
+        let dof_offsets: Vec<i64> = get(py, state, "dof_offsets")?;
+        let refresh_positions: Vec<f64> = get(py, state, "refresh_positions")?;
+        let refresh_offsets: Vec<i64> = get(py, state, "refresh_offsets")?;
+        let refresh_h: Vec<f64> = get(py, state, "refresh_h")?;
+        let refresh_theta: Vec<f64> = get(py, state, "refresh_theta")?;
+        let refresh_step: Vec<i64> = get(py, state, "refresh_step")?;
+        let refresh_valid: Vec<i8> = get(py, state, "refresh_valid")?;
+        let keys: Vec<i64> = get(py, state, "warm_keys")?;
+        let imp: Vec<f64> = get(py, state, "warm_impulses")?;
+        let walls: Vec<f64> = get(py, state, "walls")?;
+        let clock: Vec<f64> = get(py, state, "clock")?;
+        let counters: Vec<i64> = get(py, state, "counters")?;
+        let n = refresh_h.len();
+        let consistent = dof_offsets.len() == n + 1
+            && refresh_offsets.len() == n + 1
+            && refresh_theta.len() == n
+            && refresh_step.len() == n
+            && refresh_valid.len() == n
+            && positions.len() == velocities.len()
+            && keys.len() % 4 == 0
+            && imp.len() * 2 == keys.len()
+            && walls.len() % 7 == 0
+            && clock.len() == 2
+            && counters.len() == 2;
+        if !consistent {
+            return Err(config_error(
+                py,
+                "checkpoint arrays have inconsistent sizes",
+            ));
+        }
+        let range = |o: &[i64], p: usize, len: usize| -> PyResult<std::ops::Range<usize>> {
+            let (a, b) = (o[p], o[p + 1]);
+            if a < 0 || b < a || b as usize > len {
+                return Err(config_error(py, "checkpoint offsets out of range"));
+            }
+            Ok(a as usize..b as usize)
+        };
+        let mut particles = Vec::with_capacity(n);
+        for p in 0..n {
+            let r = range(&dof_offsets, p, positions.len())?;
+            let rr = range(&refresh_offsets, p, refresh_positions.len())?;
+            particles.push(ParticleState {
+                positions: positions[r.clone()].to_vec(),
+                velocities: velocities[r].to_vec(),
+                refresh: (refresh_valid[p] != 0).then(|| RefreshState {
+                    positions: refresh_positions[rr].to_vec(),
+                    h: refresh_h[p],
+                    theta: refresh_theta[p],
+                    step: refresh_step[p].max(0) as u64,
+                }),
+            });
+        }
+        let warm_start = keys
+            .chunks(4)
+            .zip(imp.chunks(2))
+            .map(|(k, g)| {
+                (
+                    ContactKey {
+                        candidate: k[0].max(0) as usize,
+                        node: k[1].max(0) as usize,
+                        antagonist_particle: (k[2] >= 0).then_some(k[2] as usize),
+                        wall: (k[3] >= 0).then_some(k[3] as usize),
+                    },
+                    [g[0], g[1]],
+                )
+            })
+            .collect();
+        let walls = walls
+            .chunks(7)
+            .map(|w| Wall::new([w[0], w[1]], [w[2], w[3]], [w[4], w[5]])?.with_friction(w[6]))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| to_py_err(py, e))?;
+        let st = SimulationState {
+            particles,
+            warm_start,
+            walls,
+            time: clock[0],
+            step: counters[0].max(0) as u64,
+            dt: clock[1],
+            good_steps_since_cut: counters[1].max(0) as u64,
+        };
+        let inner = &mut self.inner;
+        run_detached(py, move || inner.restore(&st))
     }
 
     /// Counters of the last accepted step.

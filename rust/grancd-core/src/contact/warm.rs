@@ -63,6 +63,19 @@ impl WarmStart {
     pub fn clear(&mut self) {
         self.map.clear();
     }
+
+    /// Every stored entry, sorted by key (for checkpoints).
+    pub fn entries(&self) -> Vec<(ContactKey, [f64; 2])> {
+        let mut e: Vec<_> = self.map.iter().map(|(k, v)| (*k, *v)).collect();
+        e.sort_by(|a, b| a.0.cmp(&b.0));
+        e
+    }
+
+    /// Replace the stored entries (restoring a checkpoint).
+    pub fn set_entries(&mut self, entries: impl IntoIterator<Item = (ContactKey, [f64; 2])>) {
+        self.map.clear();
+        self.map.extend(entries);
+    }
 }
 
 #[cfg(test)]

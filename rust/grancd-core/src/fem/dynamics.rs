@@ -85,15 +85,27 @@ impl ThetaParams {
         };
         pos("h", self.h)?;
         if !(self.theta.is_finite() && (0.5..=1.0).contains(&self.theta)) {
-            return Err(GrancdError::invalid_parameter("theta", self.theta, "0.5 <= theta <= 1"));
+            return Err(GrancdError::invalid_parameter(
+                "theta",
+                self.theta,
+                "0.5 <= theta <= 1",
+            ));
         }
         pos("tol_v", self.tol_v)?;
         pos("tol_r", self.tol_r)?;
         if self.max_iter == 0 {
-            return Err(GrancdError::invalid_parameter("max_iter", 0, "max_iter >= 1"));
+            return Err(GrancdError::invalid_parameter(
+                "max_iter",
+                0,
+                "max_iter >= 1",
+            ));
         }
         if !(self.j_min.is_finite() && (0.0..1.0).contains(&self.j_min)) {
-            return Err(GrancdError::invalid_parameter("j_min", self.j_min, "0 <= j_min < 1"));
+            return Err(GrancdError::invalid_parameter(
+                "j_min",
+                self.j_min,
+                "0 <= j_min < 1",
+            ));
         }
         nonneg("v_ref", self.v_ref)?;
         nonneg("f_ref", self.f_ref)?;
@@ -236,7 +248,9 @@ impl BodyStepper {
     /// Uniform body-force acceleration (e.g. gravity, m/s²): contributes f_ext = M g.
     pub fn set_gravity(&mut self, g: [f64; 2]) -> Result<()> {
         if !(g[0].is_finite() && g[1].is_finite()) {
-            return Err(GrancdError::InvalidInput(format!("non-finite gravity {g:?}")));
+            return Err(GrancdError::InvalidInput(format!(
+                "non-finite gravity {g:?}"
+            )));
         }
         self.gravity = g;
         self.update_external()
@@ -304,9 +318,14 @@ impl BodyStepper {
         let dv: Vec<f64> = v.iter().zip(self.body.v()).map(|(a, b)| a - b).collect();
         self.body.mass_times(&dv, r);
         let inertia = max_abs(r);
-        for i in 0..n {
-            r[i] -= p.h * (1.0 - p.theta) * self.force_n[i]
-                + p.h * p.theta * (self.external_force[i] - self.cache_f_int[i]);
+        let (a, b) = (p.h * (1.0 - p.theta), p.h * p.theta);
+        for (((ri, fn_i), fe), fi) in r
+            .iter_mut()
+            .zip(&self.force_n)
+            .zip(&self.external_force)
+            .zip(&self.cache_f_int)
+        {
+            *ri -= a * fn_i + b * (fe - fi);
         }
         Ok(ResidualNorms {
             residual: max_abs(r),
@@ -321,15 +340,27 @@ impl BodyStepper {
         let n = self.body.n_dofs();
         let mut q = vec![0.0; n];
         self.positions_for(v, p, &mut q);
-        let mut f = vec![0.0; n];
+        self.refresh_iteration_matrix_at(&q, p.h, p.theta, p.j_min)
+    }
+
+    /// Assemble and factorise A = M + θ²h² K_T(q) at given positions `q` (a resumed run uses it
+    /// to rebuild the exact matrix of the interrupted one).
+    pub fn refresh_iteration_matrix_at(
+        &mut self,
+        q: &[f64],
+        h: f64,
+        theta: f64,
+        j_min: f64,
+    ) -> Result<()> {
+        let mut f = vec![0.0; self.body.n_dofs()];
         self.factor_params = None;
         self.body
-            .internal_force_and_tangent(&q, p.j_min, &mut f, &mut self.matrix_values)?;
-        let s = p.theta * p.theta * p.h * p.h;
+            .internal_force_and_tangent(q, j_min, &mut f, &mut self.matrix_values)?;
+        let s = theta * theta * h * h;
         self.matrix_values.iter_mut().for_each(|k| *k *= s);
         self.body.add_mass_to(&mut self.matrix_values, 1.0);
         self.factor.refactor(&self.matrix_values)?;
-        self.factor_params = Some((p.h, p.theta));
+        self.factor_params = Some((h, theta));
         Ok(())
     }
 

@@ -16,6 +16,7 @@ mod params;
 mod report;
 
 pub use params::SimulationParams;
+
 pub use report::{RunCounters, StepReport, WallForce};
 
 use std::time::Instant;
@@ -23,7 +24,7 @@ use std::time::Instant;
 use nalgebra::{DMatrix, Matrix2};
 use rayon::prelude::*;
 
-use crate::contact::{Antagonist, Contact, DetectionParams, Detector, Wall, WarmStart};
+use crate::contact::{Antagonist, Contact, ContactKey, DetectionParams, Detector, Wall, WarmStart};
 use crate::error::{GrancdError, Result};
 use crate::fem::{Body, BodyStepper, ResidualNorms, ThetaParams};
 use crate::solver::{boundary_impulses, ContactProblem, LocalStatus, NlgsReport, NlgsSolver};
@@ -35,6 +36,9 @@ struct Particle {
     /// Deformation gradients when the iteration matrix was last refreshed.
     f_at_refresh: Vec<Matrix2<f64>>,
     refreshed_at_step: u64,
+    /// Where and with which (h, θ) the current iteration matrix was assembled (checkpoints
+    /// store it so that a resumed run refactorises the same matrix).
+    refresh_state: Option<RefreshState>,
     compliance_valid: bool,
     /// Newton iterate, next iterate, residual R(v) and free velocity.
     v: Vec<f64>,
@@ -51,6 +55,7 @@ impl Particle {
             stepper: BodyStepper::new(body)?,
             f_at_refresh: Vec::new(),
             refreshed_at_step: 0,
+            refresh_state: None,
             compliance_valid: false,
             v: vec![0.0; n],
             v_next: vec![0.0; n],
@@ -84,12 +89,29 @@ impl Particle {
     }
 
     fn refresh(&mut self, tp: &ThetaParams, step: u64) -> Result<()> {
-        self.stepper.refresh_iteration_matrix(&self.v, tp)?;
         let mut q = vec![0.0; self.v.len()];
         self.stepper.positions_for(&self.v, tp, &mut q);
-        self.f_at_refresh = self.stepper.body().deformation_gradients(&q)?;
-        self.refreshed_at_step = step;
+        self.refresh_at(
+            RefreshState {
+                positions: q,
+                h: tp.h,
+                theta: tp.theta,
+                step,
+            },
+            tp.j_min,
+        )
+    }
+
+    fn refresh_at(&mut self, state: RefreshState, j_min: f64) -> Result<()> {
+        self.stepper
+            .refresh_iteration_matrix_at(&state.positions, state.h, state.theta, j_min)?;
+        self.f_at_refresh = self
+            .stepper
+            .body()
+            .deformation_gradients(&state.positions)?;
+        self.refreshed_at_step = state.step;
         self.compliance_valid = false;
+        self.refresh_state = Some(state);
         Ok(())
     }
 }
@@ -726,6 +748,69 @@ impl Simulation {
         Ok(())
     }
 
+    /// Everything a resumed run needs to continue exactly as this one would.
+    pub fn state(&self) -> SimulationState {
+        SimulationState {
+            particles: self
+                .particles
+                .iter()
+                .map(|p| ParticleState {
+                    positions: p.stepper.body().q().to_vec(),
+                    velocities: p.stepper.body().v().to_vec(),
+                    refresh: p.refresh_state.clone(),
+                })
+                .collect(),
+            warm_start: self.warm.entries(),
+            walls: self.walls.clone(),
+            time: self.time,
+            step: self.step,
+            dt: self.h,
+            good_steps_since_cut: self.good_steps_since_cut,
+        }
+    }
+
+    /// Continue from a state returned by [`Simulation::state`] of a simulation built from the
+    /// same bodies, walls and parameters: positions, velocities, the iteration matrices (refactorised
+    /// where they were assembled), warm-start impulses, walls and clock.
+    pub fn restore(&mut self, state: &SimulationState) -> Result<()> {
+        if state.particles.len() != self.particles.len() || state.walls.len() != self.walls.len() {
+            return Err(GrancdError::InvalidInput(format!(
+                "checkpoint has {} particles and {} walls, the simulation {} and {}",
+                state.particles.len(),
+                state.walls.len(),
+                self.particles.len(),
+                self.walls.len()
+            )));
+        }
+        let j_min = self.params.j_min;
+        let results: Vec<Result<()>> = self
+            .particles
+            .par_iter_mut()
+            .zip(state.particles.par_iter())
+            .map(|(part, ps)| {
+                part.stepper.set_state(&ps.positions, &ps.velocities)?;
+                part.f_at_refresh.clear();
+                part.refresh_state = None;
+                part.compliance_valid = false;
+                if let Some(r) = &ps.refresh {
+                    part.refresh_at(r.clone(), j_min)?;
+                }
+                Ok(())
+            })
+            .collect();
+        first_error(results)?;
+        self.warm.set_entries(state.warm_start.iter().copied());
+        self.walls = state.walls.clone();
+        self.time = state.time;
+        self.step = state.step;
+        self.h = state.dt;
+        self.good_steps_since_cut = state.good_steps_since_cut;
+        self.contacts.clear();
+        self.impulses.clear();
+        self.statuses.clear();
+        Ok(())
+    }
+
     /// Σ_p of the deformed particle areas (m² per unit thickness).
     pub fn total_particle_area(&self) -> Result<f64> {
         self.particles
@@ -745,6 +830,35 @@ impl Simulation {
         }
         Ok((kinetic, elastic))
     }
+}
+
+/// Where a particle's iteration matrix was assembled: positions, (h, θ), and the step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefreshState {
+    pub positions: Vec<f64>,
+    pub h: f64,
+    pub theta: f64,
+    pub step: u64,
+}
+
+/// State of one particle in a checkpoint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParticleState {
+    pub positions: Vec<f64>,
+    pub velocities: Vec<f64>,
+    pub refresh: Option<RefreshState>,
+}
+
+/// A complete checkpoint of a [`Simulation`] (plain data; the Python side stores it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimulationState {
+    pub particles: Vec<ParticleState>,
+    pub warm_start: Vec<(ContactKey, [f64; 2])>,
+    pub walls: Vec<Wall>,
+    pub time: f64,
+    pub step: u64,
+    pub dt: f64,
+    pub good_steps_since_cut: u64,
 }
 
 /// When a particle's iteration matrix is refreshed (ALGORITHMS.md §3.4).
