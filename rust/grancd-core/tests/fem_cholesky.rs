@@ -19,7 +19,10 @@ fn disk_body(kind: ElementKind, mass: MassKind) -> Body {
         Mesh::polar_disk(R, 64).unwrap(),
         NeoHookean::new(0.45e6, 0.34).unwrap(),
         1180.0,
-        BodyOptions { element: kind, mass },
+        BodyOptions {
+            element: kind,
+            mass,
+        },
     )
     .unwrap()
 }
@@ -29,7 +32,8 @@ fn iteration_matrix(b: &Body, s: f64) -> Vec<f64> {
     let q = wavy_positions(b.mesh(), 0.03, 0.002, 9);
     let mut f = vec![0.0; q.len()];
     let mut a = vec![0.0; b.symbolic().nnz()];
-    b.internal_force_and_tangent(&q, 0.0, &mut f, &mut a).unwrap();
+    b.internal_force_and_tangent(&q, 0.0, &mut f, &mut a)
+        .unwrap();
     a.iter_mut().for_each(|x| *x *= s);
     b.add_mass_to(&mut a, 1.0);
     a
@@ -59,7 +63,10 @@ fn boundary_compliance_matches_dense_inverse() {
             }
         }
         let rel = worst / g.amax();
-        assert!(rel < 1e-10, "{kind:?} {mass:?}: max |G - G_dense| / max |G| = {rel:.3e}");
+        assert!(
+            rel < 1e-10,
+            "{kind:?} {mass:?}: max |G - G_dense| / max |G| = {rel:.3e}"
+        );
         assert_eq!(g, g.transpose());
         // single and multi-RHS solves agree and solve A x = b
         let n = b.n_dofs();
@@ -83,7 +90,13 @@ fn boundary_compliance_matches_dense_inverse() {
 fn pattern_and_symbolic_are_shared_and_reused() {
     let template = Mesh::polar_disk(1.0, 64).unwrap();
     let m = NeoHookean::new(0.45e6, 0.34).unwrap();
-    let first = Body::new(template.transformed(R, 0.3, [0.0, 0.0]).unwrap(), m, 1180.0, BodyOptions::default()).unwrap();
+    let first = Body::new(
+        template.transformed(R, 0.3, [0.0, 0.0]).unwrap(),
+        m,
+        1180.0,
+        BodyOptions::default(),
+    )
+    .unwrap();
     let second = Body::with_topology(
         first.topology().clone(),
         template.transformed(0.8 * R, 2.1, [0.05, 0.02]).unwrap(),
@@ -99,11 +112,16 @@ fn pattern_and_symbolic_are_shared_and_reused() {
     assert!(!Arc::ptr_eq(first.symbolic(), third.symbolic()));
     // a mesh of another connectivity is refused
     let other = Mesh::polar_disk(R, 32).unwrap();
-    assert!(Body::with_topology(first.topology().clone(), other, m, 1180.0, MassKind::Lumped).is_err());
+    assert!(
+        Body::with_topology(first.topology().clone(), other, m, 1180.0, MassKind::Lumped).is_err()
+    );
 
     let mut s1 = BodyStepper::new(first).unwrap();
     let mut s2 = BodyStepper::new(second).unwrap();
-    let p = ThetaParams { h: 1e-4, ..Default::default() };
+    let p = ThetaParams {
+        h: 1e-4,
+        ..Default::default()
+    };
     let sym = s1.body().symbolic().clone();
     for (k, s) in [&mut s1, &mut s2].into_iter().enumerate() {
         let v = vec![0.01 * (k as f64 + 1.0); s.body().n_dofs()];
@@ -116,7 +134,10 @@ fn pattern_and_symbolic_are_shared_and_reused() {
     // both factors + 2 bodies' topology + our handle (symbolic is held by the topology)
     assert!(Arc::strong_count(&sym) >= 4);
     // the two bodies have different geometry, so different compliances, of the same size
-    let (g1, g2) = (s1.boundary_compliance().unwrap(), s2.boundary_compliance().unwrap());
+    let (g1, g2) = (
+        s1.boundary_compliance().unwrap(),
+        s2.boundary_compliance().unwrap(),
+    );
     assert_eq!(g1.shape(), g2.shape());
     assert!((g1 - g2).amax() > 0.0);
 }
@@ -130,7 +151,9 @@ fn non_spd_matrix_fails_cleanly() {
     let s = b.symbolic().diagonal_slot(17);
     a[s] = -a[s];
     match factor.refactor(&a) {
-        Err(GrancdError::FactorisationFailed { detail, .. }) => assert!(detail.contains("positive definite"), "{detail}"),
+        Err(GrancdError::FactorisationFailed { detail, .. }) => {
+            assert!(detail.contains("positive definite"), "{detail}")
+        }
         other => panic!("expected FactorisationFailed, got {other:?}"),
     }
     assert!(!factor.is_factored());
@@ -142,7 +165,8 @@ fn non_spd_matrix_fails_cleanly() {
     let q = affine_positions(b.mesh(), [[0.8, 0.0], [0.0, 0.8]], [0.0, 0.0]);
     let mut f = vec![0.0; q.len()];
     let mut k = vec![0.0; b.symbolic().nnz()];
-    b.internal_force_and_tangent(&q, 0.0, &mut f, &mut k).unwrap();
+    b.internal_force_and_tangent(&q, 0.0, &mut f, &mut k)
+        .unwrap();
     let err = factor.refactor(&k).unwrap_err();
     assert!(matches!(err, GrancdError::FactorisationFailed { .. }));
     assert!(err.in_particle(3).to_string().contains("particle 3"));

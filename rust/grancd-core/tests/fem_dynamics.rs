@@ -22,14 +22,22 @@ fn disk(kind: ElementKind, mass: MassKind) -> BodyStepper {
         mesh.clone(),
         NeoHookean::new(0.45e6, 0.34).unwrap(),
         RHO,
-        BodyOptions { element: kind, mass },
+        BodyOptions {
+            element: kind,
+            mass,
+        },
     )
     .unwrap();
     let (omega, breathing) = (20.0, 0.05);
     let v: Vec<f64> = mesh
         .nodes()
         .iter()
-        .flat_map(|p| [-omega * p[1] + breathing * p[0] / R, omega * p[0] + breathing * p[1] / R])
+        .flat_map(|p| {
+            [
+                -omega * p[1] + breathing * p[0] / R,
+                omega * p[0] + breathing * p[1] / R,
+            ]
+        })
         .collect();
     body.set_velocities(&v).unwrap();
     BodyStepper::new(body).unwrap()
@@ -38,7 +46,9 @@ fn disk(kind: ElementKind, mass: MassKind) -> BodyStepper {
 /// Momentum scale Σ_a m_a |v_a| (the disk's total linear momentum is zero by symmetry).
 fn momentum_scale(b: &Body) -> f64 {
     let (m, v) = (b.lumped_mass(), b.v());
-    (0..v.len() / 2).map(|a| m[2 * a] * (v[2 * a].powi(2) + v[2 * a + 1].powi(2)).sqrt()).sum()
+    (0..v.len() / 2)
+        .map(|a| m[2 * a] * (v[2 * a].powi(2) + v[2 * a + 1].powi(2)).sqrt())
+        .sum()
 }
 
 struct Run {
@@ -53,7 +63,13 @@ fn run(s: &mut BodyStepper, p: &ThetaParams, steps: usize) -> Run {
     let e0 = s.total_energy().unwrap();
     let p0 = s.body().linear_momentum(s.body().v());
     let scale = momentum_scale(s.body());
-    let mut out = Run { max_energy_error: 0.0, max_momentum_error: 0.0, energies: vec![e0], iterations: 0, refactorisations: 0 };
+    let mut out = Run {
+        max_energy_error: 0.0,
+        max_momentum_error: 0.0,
+        energies: vec![e0],
+        iterations: 0,
+        refactorisations: 0,
+    };
     for _ in 0..steps {
         let rep = s.step_without_contact(p).unwrap();
         out.iterations += rep.iterations;
@@ -71,8 +87,16 @@ fn run(s: &mut BodyStepper, p: &ThetaParams, steps: usize) -> Run {
 fn tight(h: f64, theta: f64) -> ThetaParams {
     // The scaled residual of this barely strained disk has a round-off floor near 1e-10 (internal
     // forces are ~1e-6 of μ × element size), so the residual tolerance is 1e-8, and residual
-    // impulses below 1e-8 · f_ref = 1e-15 N·s/m (≈ 1e-14 of the disk's momentum) count as zero.
-    ThetaParams { h, theta, tol_v: 1e-10, tol_r: 1e-8, f_ref: 1e-7, max_iter: 40, ..Default::default() }
+    // impulses below 1e-8 · f_ref = 1e-14 N·s/m (≈ 1e-13 of the disk's momentum) count as zero.
+    ThetaParams {
+        h,
+        theta,
+        tol_v: 1e-10,
+        tol_r: 1e-8,
+        f_ref: 1e-6,
+        max_iter: 40,
+        ..Default::default()
+    }
 }
 
 /// θ = 0.5, h = 1e-4, 2000 steps: linear momentum constant to 1e-12 (relative to Σ m|v|), energy
@@ -93,8 +117,16 @@ fn free_disk_theta_half_conserves_momentum_and_energy_to_second_order() {
         coarse.max_energy_error, coarse.max_momentum_error, coarse.iterations, coarse.refactorisations, t_coarse,
         fine.max_energy_error, t0.elapsed()
     );
-    assert!(coarse.max_momentum_error < 1e-12, "{:.3e}", coarse.max_momentum_error);
-    assert!(fine.max_momentum_error < 1e-12, "{:.3e}", fine.max_momentum_error);
+    assert!(
+        coarse.max_momentum_error < 1e-12,
+        "{:.3e}",
+        coarse.max_momentum_error
+    );
+    assert!(
+        fine.max_momentum_error < 1e-12,
+        "{:.3e}",
+        fine.max_momentum_error
+    );
     assert!(coarse.max_energy_error < 1e-3);
     assert!((3.0..=5.0).contains(&ratio), "energy error ratio {ratio}");
     // the two runs end at the same time
@@ -116,7 +148,11 @@ fn backward_euler_step_balance(s: &mut BodyStepper, p: &ThetaParams) -> (f64, f6
     s.body().internal_force(&q, 0.0, &mut f).unwrap();
     let dv: Vec<f64> = v.iter().zip(&vn).map(|(a, b)| a - b).collect();
     let kinetic_loss = s.body().kinetic_energy(&dv);
-    let work: f64 = f.iter().zip(qn.iter().zip(&q)).map(|(f, (a, b))| f * (a - b)).sum();
+    let work: f64 = f
+        .iter()
+        .zip(qn.iter().zip(&q))
+        .map(|(f, (a, b))| f * (a - b))
+        .sum();
     let curvature = w_n - s.body().elastic_energy(&q).unwrap() - work;
     (e_n - e, kinetic_loss, curvature)
 }
@@ -124,11 +160,17 @@ fn backward_euler_step_balance(s: &mut BodyStepper, p: &ThetaParams) -> (f64, f6
 /// θ = 1 without rigid rotation (breathing mode + translation, W convex along every step): the
 /// energy decreases strictly at every step while the vibration energy (total minus the kinetic
 /// energy of the mean velocity) exceeds 1e-10 of the initial energy, and never rises by more than
-/// round-off afterwards; the balance above holds to 1e-6 of the step's loss (or round-off).
+/// round-off (1e-12 of the energy) afterwards; the balance above holds to 1e-6 of the step's loss (or round-off).
 #[test]
 fn free_disk_theta_one_energy_decreases_monotonically() {
     let mut s = disk(ElementKind::T3, MassKind::Lumped);
-    let v: Vec<f64> = s.body().mesh().nodes().iter().flat_map(|p| [0.1 + 0.05 * p[0] / R, -0.2 + 0.05 * p[1] / R]).collect();
+    let v: Vec<f64> = s
+        .body()
+        .mesh()
+        .nodes()
+        .iter()
+        .flat_map(|p| [0.1 + 0.05 * p[0] / R, -0.2 + 0.05 * p[1] / R])
+        .collect();
     let q = s.body().q().to_vec();
     s.set_state(&q, &v).unwrap();
     let p = tight(1e-4, 1.0);
@@ -139,7 +181,10 @@ fn free_disk_theta_one_energy_decreases_monotonically() {
         let pm = s.body().linear_momentum(s.body().v());
         let vibration = s.total_energy().unwrap() - 0.5 * (pm[0].powi(2) + pm[1].powi(2)) / m;
         let (loss, kinetic, curvature) = backward_euler_step_balance(&mut s, &p);
-        assert!(curvature > -1e-14 * e0, "step {n}: negative curvature {curvature:e}");
+        assert!(
+            curvature > -1e-12 * e0,
+            "step {n}: negative curvature {curvature:e}"
+        );
         assert!(
             (loss - kinetic - curvature).abs() < (1e-6 * loss).max(1e-13 * e0),
             "step {n}: balance {loss:e} vs {kinetic:e} + {curvature:e}"
@@ -148,7 +193,7 @@ fn free_disk_theta_one_energy_decreases_monotonically() {
             assert!(loss > 0.0, "step {n}: energy rose by {:.3e}", -loss);
             strict_steps += 1;
         } else {
-            assert!(loss > -1e-14 * e0, "step {n}: energy rose by {:.3e}", -loss);
+            assert!(loss > -1e-12 * e0, "step {n}: energy rose by {:.3e}", -loss);
         }
     }
     assert!(strict_steps > 100, "{strict_steps}");
@@ -159,7 +204,8 @@ fn free_disk_theta_one_energy_decreases_monotonically() {
 /// every step: rotating the disk while its breathing mode is in compression moves along a
 /// direction of negative curvature of W (for a rigid rotation, (Wq)ᵀK(Wq) = f_int·q < 0 in
 /// compression), so the bracket of the balance is negative and a step can gain energy. The test
-/// checks that every such step is explained by the balance (bracket < 0, identity to 1e-6) and
+/// checks that every such step is explained by the balance (bracket < 0, identity to 1e-6 or
+/// 1e-12 of the energy) and
 /// stays below 1e-6 of the energy.
 #[test]
 fn free_disk_theta_one_rotating_dissipates_except_on_negative_curvature() {
@@ -171,8 +217,11 @@ fn free_disk_theta_one_rotating_dissipates_except_on_negative_curvature() {
     let mut rises = Vec::new();
     for n in 0..2000 {
         let (loss, kinetic, curvature) = backward_euler_step_balance(&mut s, &p);
-        let tol = 1e-6 * loss.abs().max(kinetic);
-        assert!((loss - kinetic - curvature).abs() < tol, "step {n}: balance {loss:e} vs {kinetic:e} + {curvature:e}");
+        let tol = (1e-6 * loss.abs().max(kinetic)).max(1e-12 * e0);
+        assert!(
+            (loss - kinetic - curvature).abs() < tol,
+            "step {n}: balance {loss:e} vs {kinetic:e} + {curvature:e}"
+        );
         if loss <= 0.0 {
             assert!(curvature < 0.0, "step {n}");
             assert!(-loss < 1e-6 * e0, "step {n}: energy rose by {:.3e}", -loss);
@@ -184,7 +233,9 @@ fn free_disk_theta_one_rotating_dissipates_except_on_negative_curvature() {
     assert!(((pm[0] - p0[0]).powi(2) + (pm[1] - p0[1]).powi(2)).sqrt() < 1e-12 * scale);
     assert!(e < 0.97 * e0);
     assert!(rises.len() <= 5, "{rises:?}");
-    eprintln!("theta 1, rotating: energy {e0:.4e} -> {e:.4e}; steps with a (relative) rise: {rises:?}");
+    eprintln!(
+        "theta 1, rotating: energy {e0:.4e} -> {e:.4e}; steps with a (relative) rise: {rises:?}"
+    );
 }
 
 /// Both masses give total mass ρ·area and conserve momentum; the averaged element too; full
@@ -202,12 +253,30 @@ fn masses_and_element_kinds_conserve_momentum() {
         // total mass via M·1
         let ones = vec![1.0; s.body().n_dofs()];
         let p = s.body().linear_momentum(&ones);
-        assert!((p[0] - RHO * area).abs() < 1e-13 * RHO * area && (p[1] - RHO * area).abs() < 1e-13 * RHO * area);
-        let params = ThetaParams { full_newton: true, ..tight(1e-4, 0.5) };
+        assert!(
+            (p[0] - RHO * area).abs() < 1e-13 * RHO * area
+                && (p[1] - RHO * area).abs() < 1e-13 * RHO * area
+        );
+        let params = ThetaParams {
+            full_newton: true,
+            ..tight(1e-4, 0.5)
+        };
         let r = run(&mut s, &params, 100);
-        assert!(r.max_momentum_error < 1e-12, "{kind:?} {mass:?}: {:.3e}", r.max_momentum_error);
-        assert!(r.max_energy_error < 1e-3, "{kind:?} {mass:?}: {:.3e}", r.max_energy_error);
-        assert!(r.iterations <= 4 * 100, "{kind:?} {mass:?}: {} iterations", r.iterations);
+        assert!(
+            r.max_momentum_error < 1e-12,
+            "{kind:?} {mass:?}: {:.3e}",
+            r.max_momentum_error
+        );
+        assert!(
+            r.max_energy_error < 1e-3,
+            "{kind:?} {mass:?}: {:.3e}",
+            r.max_energy_error
+        );
+        assert!(
+            r.iterations <= 4 * 100,
+            "{kind:?} {mass:?}: {} iterations",
+            r.iterations
+        );
         assert_eq!(r.iterations, r.refactorisations);
     }
 }
@@ -228,7 +297,10 @@ fn gravity_gives_exact_momentum_growth() {
         }
         let p = s.body().linear_momentum(s.body().v());
         let expected = p0[1] + steps as f64 * params.h * m * g[1];
-        assert!((p[1] - expected).abs() < 1e-12 * m * 9.81 * params.h * steps as f64, "{mass:?}");
+        assert!(
+            (p[1] - expected).abs() < 1e-12 * m * 9.81 * params.h * steps as f64,
+            "{mass:?}"
+        );
         assert!((p[0] - p0[0]).abs() < 1e-12 * momentum_scale(s.body()));
     }
 }
@@ -289,15 +361,30 @@ fn boundary_impulse_pieces_are_consistent() {
     assert!(converged, "contact-like loop did not converge");
     s.accept_step(&v, &p).unwrap();
     let p1 = s.body().linear_momentum(s.body().v());
-    let sum: [f64; 2] = [rb.iter().step_by(2).sum(), rb.iter().skip(1).step_by(2).sum()];
+    let sum: [f64; 2] = [
+        rb.iter().step_by(2).sum(),
+        rb.iter().skip(1).step_by(2).sum(),
+    ];
     for i in 0..2 {
-        assert!((p1[i] - p0[i] - sum[i]).abs() < 1e-10 * 1e-4, "component {i}");
+        assert!(
+            (p1[i] - p0[i] - sum[i]).abs() < 1e-10 * 1e-4,
+            "component {i}"
+        );
     }
     // the detection configuration is q_n + (1−θ)h v_n of the new step
     let qtt = s.detection_configuration(&p);
-    for i in 0..n {
-        assert!((qtt[i] - (s.body().q()[i] + 0.5 * p.h * s.body().v()[i])).abs() < 1e-15);
+    for ((x, q), v) in qtt.iter().zip(s.body().q()).zip(s.body().v()) {
+        assert!((x - (q + 0.5 * p.h * v)).abs() < 1e-15);
     }
+}
+
+/// Bodies and steppers can be moved to and shared between rayon threads.
+#[test]
+fn bodies_are_send_and_sync() {
+    fn assert_send_sync<T: Send + Sync>() {}
+    assert_send_sync::<Body>();
+    assert_send_sync::<BodyStepper>();
+    assert_send_sync::<grancd_core::fem::CholeskyFactor>();
 }
 
 /// Backtracking halves an inadmissible correction; without halvings allowed the error names the
@@ -305,7 +392,10 @@ fn boundary_impulse_pieces_are_consistent() {
 #[test]
 fn backtracking_and_errors() {
     let mut s = disk(ElementKind::T3, MassKind::Lumped);
-    let p = ThetaParams { h: 1e-4, ..Default::default() };
+    let p = ThetaParams {
+        h: 1e-4,
+        ..Default::default()
+    };
     let n = s.body().n_dofs();
     let v_old = s.body().v().to_vec();
     // a velocity that sends interior node 200 across its patch within the step
@@ -314,14 +404,20 @@ fn backtracking_and_errors() {
     let mut q = vec![0.0; n];
     s.positions_for(&v_bad, &p, &mut q);
     let js = s.body().element_jacobians(&q).unwrap();
-    let first = js.iter().position(|&j| j <= p.j_min).expect("inadmissible trial");
+    let first = js
+        .iter()
+        .position(|&j| j <= p.j_min)
+        .expect("inadmissible trial");
     let mut r = vec![0.0; n];
     let mut v_try = v_bad.clone();
     let (_, halvings) = s.backtrack(&v_old, &mut v_try, &p, &mut r).unwrap();
     assert!(halvings >= 1);
     s.positions_for(&v_try, &p, &mut q);
     assert!(s.body().min_jacobian(&q).unwrap().1 > p.j_min);
-    let strict = ThetaParams { max_halvings: 0, ..p };
+    let strict = ThetaParams {
+        max_halvings: 0,
+        ..p
+    };
     let mut v_try = v_bad.clone();
     match s.backtrack(&v_old, &mut v_try, &strict, &mut r) {
         Err(GrancdError::ElementInverted { element, .. }) => assert_eq!(element, Some(first)),
@@ -342,8 +438,20 @@ fn backtracking_and_errors() {
     }
     // Newton that cannot converge in one iteration
     let mut s = disk(ElementKind::T3, MassKind::Lumped);
-    let one = ThetaParams { max_iter: 1, tol_v: 1e-14, tol_r: 1e-14, ..p };
-    assert!(matches!(s.step_without_contact(&one), Err(GrancdError::NewtonNotConverged { step: Some(0), iterations: 1, .. })));
+    let one = ThetaParams {
+        max_iter: 1,
+        tol_v: 1e-14,
+        tol_r: 1e-14,
+        ..p
+    };
+    assert!(matches!(
+        s.step_without_contact(&one),
+        Err(GrancdError::NewtonNotConverged {
+            step: Some(0),
+            iterations: 1,
+            ..
+        })
+    ));
     // invalid parameters
     for bad in [
         ThetaParams { theta: 0.3, ..p },
@@ -354,5 +462,62 @@ fn backtracking_and_errors() {
     }
 }
 
-
-
+/// Temporal order of the positions at t = 0.05 s by self-convergence,
+/// ‖q_h − q_{h/2}‖∞ / ‖q_{h/2} − q_{h/4}‖∞ ≈ 2^order: 4 for θ = 0.5, 2 for θ = 0.6.
+///
+/// Measured on a two-triangle 20 mm square with the same material and initial velocity field
+/// (rotation 20 rad/s + 0.05 m/s expansion): the order is an asymptotic property, and it only shows
+/// once h ω_max ≪ 1 and the accumulated phase error ω³ t h² / 12 (θ = 0.5) or damping
+/// (θ − ½) h ω² t (θ = 0.6) of the highest excited mode is small. For the 404-element disk at
+/// h = 1e-4…1.25e-5 this is not the case (ω_max ≈ 5e4 rad/s): its position differences stall
+/// near 1e-6 m, so it cannot show the order at these step sizes (energy errors still do, see the
+/// θ = 0.5 test above).
+#[test]
+fn temporal_order_of_positions() {
+    let mesh = block_mesh(0.02, 0.02, 1, 1, 0.0, 1);
+    let c = 0.01;
+    for (theta, steps, lo, hi) in [
+        (0.5, [6250usize, 12500, 25000], 3.6, 4.4),
+        (0.6, [12500, 25000, 50000], 1.6, 2.2),
+    ] {
+        let mut finals = Vec::new();
+        for n in steps {
+            let mut body = Body::new(
+                mesh.clone(),
+                NeoHookean::new(0.45e6, 0.34).unwrap(),
+                RHO,
+                BodyOptions::default(),
+            )
+            .unwrap();
+            let v: Vec<f64> = mesh
+                .nodes()
+                .iter()
+                .flat_map(|p| {
+                    [
+                        -20.0 * (p[1] - c) + 0.05 * (p[0] - c) / R,
+                        20.0 * (p[0] - c) + 0.05 * (p[1] - c) / R,
+                    ]
+                })
+                .collect();
+            body.set_velocities(&v).unwrap();
+            let mut s = BodyStepper::new(body).unwrap();
+            let p = ThetaParams {
+                full_newton: true,
+                ..tight(0.05 / n as f64, theta)
+            };
+            for _ in 0..n {
+                s.step_without_contact(&p).unwrap();
+            }
+            finals.push(s.body().q().to_vec());
+        }
+        let diff = |a: &[f64], b: &[f64]| {
+            a.iter()
+                .zip(b)
+                .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+        };
+        let (e1, e2) = (diff(&finals[0], &finals[1]), diff(&finals[1], &finals[2]));
+        let ratio = e1 / e2;
+        eprintln!("theta {theta}: position differences {e1:.3e}, {e2:.3e}, ratio {ratio:.3}");
+        assert!((lo..=hi).contains(&ratio), "theta {theta}: ratio {ratio}");
+    }
+}

@@ -63,7 +63,11 @@ fn boundary_conditions(mesh: &Mesh, loading: Loading) -> Vec<(usize, f64)> {
     }
     match loading {
         Loading::Confined | Loading::Biaxial => {
-            let right_x = if matches!(loading, Loading::Biaxial) { 0.9 * L } else { L };
+            let right_x = if matches!(loading, Loading::Biaxial) {
+                0.9 * L
+            } else {
+                L
+            };
             for a in nodes_on(mesh, 0, 0.0) {
                 bc.push((2 * a, 0.0));
             }
@@ -81,7 +85,10 @@ fn boundary_conditions(mesh: &Mesh, loading: Loading) -> Vec<(usize, f64)> {
 }
 
 fn sci(x: &[f64]) -> String {
-    x.iter().map(|v| format!("{v:.3e}")).collect::<Vec<_>>().join(", ")
+    x.iter()
+        .map(|v| format!("{v:.3e}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn run_case(nu: f64, loading: Loading, kind: ElementKind) -> Vec<f64> {
@@ -106,7 +113,12 @@ fn run_case(nu: f64, loading: Loading, kind: ElementKind) -> Vec<f64> {
     let stresses = body.element_cauchy(body.q()).unwrap();
     let mut worst = 0.0f64;
     for s in &stresses {
-        let got = [s.in_plane[(0, 0)], s.in_plane[(1, 1)], s.in_plane[(0, 1)], s.zz];
+        let got = [
+            s.in_plane[(0, 0)],
+            s.in_plane[(1, 1)],
+            s.in_plane[(0, 1)],
+            s.zz,
+        ];
         assert!((s.in_plane[(0, 1)] - s.in_plane[(1, 0)]).abs() <= 1e-12 * scale);
         for c in 0..4 {
             worst = worst.max((got[c] - exact[c]).abs() / scale);
@@ -123,7 +135,10 @@ fn run_case(nu: f64, loading: Loading, kind: ElementKind) -> Vec<f64> {
         .iter()
         .zip(&affine)
         .fold(0.0f64, |w, (a, b)| w.max((a - b).abs()));
-    assert!(err < 1e-10 * L, "nu {nu} {loading:?} {kind:?}: position error {err:.3e}");
+    assert!(
+        err < 1e-10 * L,
+        "nu {nu} {loading:?} {kind:?}: position error {err:.3e}"
+    );
     report.residuals
 }
 
@@ -156,12 +171,66 @@ fn static_newton_converges_quadratically() {
             let mut checked = 0;
             for w in rel.windows(2) {
                 if w[0] < 0.1 && w[1] > floor {
-                    assert!(w[1] <= 10.0 * w[0] * w[0], "{kind:?} nu {nu}: {}", sci(&rel));
+                    assert!(
+                        w[1] <= 10.0 * w[0] * w[0],
+                        "{kind:?} nu {nu}: {}",
+                        sci(&rel)
+                    );
                     checked += 1;
                 }
             }
-            assert!(checked >= 1, "{kind:?} nu {nu}: no quadratic phase in {}", sci(&rel));
-            assert!(hist.len() <= 10, "{kind:?} nu {nu}: too many iterations {}", hist.len());
+            assert!(
+                checked >= 1,
+                "{kind:?} nu {nu}: no quadratic phase in {}",
+                sci(&rel)
+            );
+            assert!(
+                hist.len() <= 10,
+                "{kind:?} nu {nu}: too many iterations {}",
+                hist.len()
+            );
         }
     }
+}
+
+/// Too few iterations is an error, not a silently wrong state; bad input is an input error.
+#[test]
+fn static_newton_reports_failure() {
+    let mesh = block_mesh(L, L, 4, 4, 0.25, 2);
+    let mut body = Body::new(
+        mesh.clone(),
+        NeoHookean::new(E, 0.34).unwrap(),
+        1180.0,
+        BodyOptions::default(),
+    )
+    .unwrap();
+    let bc = boundary_conditions(&mesh, Loading::FreeSides);
+    let one = StaticParams {
+        max_iter: 1,
+        ..Default::default()
+    };
+    let q0 = body.q().to_vec();
+    match solve_static(&mut body, &bc, None, &one) {
+        Err(grancd_core::GrancdError::NewtonNotConverged { iterations, .. }) => {
+            assert_eq!(iterations, 1)
+        }
+        other => panic!("expected NewtonNotConverged, got {other:?}"),
+    }
+    assert_eq!(
+        body.q(),
+        q0.as_slice(),
+        "a failed solve leaves the body unchanged"
+    );
+    let dup = vec![(0, 0.0), (0, 0.0)];
+    assert!(
+        solve_static(&mut body, &dup, None, &StaticParams::default())
+            .unwrap_err()
+            .is_input_error()
+    );
+    let out = vec![(2 * mesh.n_nodes(), 0.0)];
+    assert!(
+        solve_static(&mut body, &out, None, &StaticParams::default())
+            .unwrap_err()
+            .is_input_error()
+    );
 }

@@ -54,13 +54,19 @@ fn affine_patch_test() {
                 for &a in &interior {
                     for i in 0..2 {
                         let err = (b.q()[2 * a + i] - exact[2 * a + i]).abs();
-                        assert!(err < 1e-10 * SIZE, "{kind:?} nu {nu}: node {a} error {err:.3e}");
+                        assert!(
+                            err < 1e-10 * SIZE,
+                            "{kind:?} nu {nu}: node {a} error {err:.3e}"
+                        );
                     }
                 }
                 let p_exact = b.material().piola(&fbar).unwrap();
                 for (e, p) in b.element_first_piola(b.q()).unwrap().iter().enumerate() {
                     let err = (p - p_exact).amax() / p_exact.amax();
-                    assert!(err < 1e-10, "{kind:?} nu {nu}: element {e} P error {err:.3e}");
+                    assert!(
+                        err < 1e-10,
+                        "{kind:?} nu {nu}: element {e} P error {err:.3e}"
+                    );
                 }
             }
         }
@@ -86,11 +92,18 @@ fn rigid_rotation_is_stress_free() {
                     .iter()
                     .map(|s| s.in_plane.amax().max(s.zz.abs()))
                     .fold(0.0, f64::max);
-                assert!(worst < 1e-10 * E, "{kind:?} nu {nu} increment {inc}: |σ| = {worst:.3e}");
+                assert!(
+                    worst < 1e-10 * E,
+                    "{kind:?} nu {nu} increment {inc}: |σ| = {worst:.3e}"
+                );
             }
             // the final interior is the 90° rotation of the reference
             let exact = affine_positions(b.mesh(), [[0.0, -1.0], [1.0, 0.0]], [0.0, 0.0]);
-            let err = b.q().iter().zip(&exact).fold(0.0f64, |m, (a, c)| m.max((a - c).abs()));
+            let err = b
+                .q()
+                .iter()
+                .zip(&exact)
+                .fold(0.0f64, |m, (a, c)| m.max((a - c).abs()));
             assert!(err < 1e-10 * SIZE, "{kind:?}: {err:.3e}");
         }
     }
@@ -103,7 +116,16 @@ fn internal_forces_have_zero_resultant_and_moment() {
         for seed in 0..5 {
             let mesh = block_mesh(0.02, 0.015, 6, 5, 0.25, 100 + seed);
             let m = NeoHookean::new(E, 0.34).unwrap();
-            let b = Body::new(mesh.clone(), m, 1180.0, BodyOptions { element: kind, ..Default::default() }).unwrap();
+            let b = Body::new(
+                mesh.clone(),
+                m,
+                1180.0,
+                BodyOptions {
+                    element: kind,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
             let q = wavy_positions(&mesh, 0.08, 0.01, seed);
             let mut f = vec![0.0; q.len()];
             b.internal_force(&q, 0.0, &mut f).unwrap();
@@ -117,8 +139,14 @@ fn internal_forces_have_zero_resultant_and_moment() {
                 abs_m += (x * fy).abs() + (y * fx).abs();
             }
             assert!(abs_f > 0.0);
-            assert!(sx.abs() < 1e-13 * abs_f && sy.abs() < 1e-13 * abs_f, "{kind:?}: {sx:e} {sy:e} vs {abs_f:e}");
-            assert!(mz.abs() < 1e-13 * abs_m, "{kind:?}: moment {mz:e} vs {abs_m:e}");
+            assert!(
+                sx.abs() < 1e-13 * abs_f && sy.abs() < 1e-13 * abs_f,
+                "{kind:?}: {sx:e} {sy:e} vs {abs_f:e}"
+            );
+            assert!(
+                mz.abs() < 1e-13 * abs_m,
+                "{kind:?}: moment {mz:e} vs {abs_m:e}"
+            );
         }
     }
 }
@@ -127,7 +155,13 @@ fn internal_forces_have_zero_resultant_and_moment() {
 #[test]
 fn deformed_area_equals_boundary_polygon_area() {
     let mesh = block_mesh(0.02, 0.015, 6, 5, 0.25, 3);
-    let b = Body::new(mesh.clone(), NeoHookean::new(E, 0.34).unwrap(), 1180.0, BodyOptions::default()).unwrap();
+    let b = Body::new(
+        mesh.clone(),
+        NeoHookean::new(E, 0.34).unwrap(),
+        1180.0,
+        BodyOptions::default(),
+    )
+    .unwrap();
     let q = wavy_positions(&mesh, 0.08, 0.01, 1);
     let a1 = b.deformed_area(&q).unwrap();
     let a2 = b.boundary_polygon_area(&q).unwrap();
@@ -147,25 +181,48 @@ fn inverted_element_is_named() {
         q[2 * a] += 0.8 * SIZE;
         q[2 * a + 1] += 0.8 * SIZE;
         let js = b.element_jacobians(&q).unwrap();
-        let first = js.iter().position(|&j| j <= 0.0).expect("an inverted element");
+        let first = js
+            .iter()
+            .position(|&j| j <= 0.0)
+            .expect("an inverted element");
         let mut f = vec![0.0; q.len()];
         match b.internal_force(&q, 0.0, &mut f) {
-            Err(GrancdError::ElementInverted { element, jacobian, .. }) => {
+            Err(GrancdError::ElementInverted {
+                element, jacobian, ..
+            }) => {
                 assert_eq!(element, Some(first));
                 assert_eq!(jacobian, js[first]);
             }
             other => panic!("{kind:?}: expected ElementInverted, got {other:?}"),
         }
-        assert!(matches!(b.elastic_energy(&q), Err(GrancdError::ElementInverted { element: Some(e), .. }) if e == first));
+        assert!(
+            matches!(b.elastic_energy(&q), Err(GrancdError::ElementInverted { element: Some(e), .. }) if e == first)
+        );
         assert!(b.element_cauchy(&q).is_err());
         // J below j_min (not inverted): a uniform 50 % area reduction with j_min = 0.6
-        let q_half = affine_positions(b.mesh(), [[0.5f64.sqrt(), 0.0], [0.0, 0.5f64.sqrt()]], [0.0, 0.0]);
+        let q_half = affine_positions(
+            b.mesh(),
+            [[0.5f64.sqrt(), 0.0], [0.0, 0.5f64.sqrt()]],
+            [0.0, 0.0],
+        );
         assert!(b.internal_force(&q_half, 0.0, &mut f).is_ok());
         let err = b.internal_force(&q_half, 0.6, &mut f).unwrap_err();
-        assert!(matches!(err, GrancdError::ElementInverted { element: Some(0), .. }), "{err:?}");
+        assert!(
+            matches!(
+                err,
+                GrancdError::ElementInverted {
+                    element: Some(0),
+                    ..
+                }
+            ),
+            "{err:?}"
+        );
         let msg = err.in_particle(4).at_step(17).to_string();
         assert!(msg.contains("element 0 of particle 4"), "{msg}");
         // invalid j_min is a parameter error
-        assert!(b.internal_force(b.q(), 1.5, &mut f).unwrap_err().is_input_error());
+        assert!(b
+            .internal_force(b.q(), 1.5, &mut f)
+            .unwrap_err()
+            .is_input_error());
     }
 }

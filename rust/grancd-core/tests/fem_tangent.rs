@@ -22,14 +22,21 @@ fn make(mesh: &Mesh, kind: ElementKind, nu: f64) -> Body {
         mesh.clone(),
         NeoHookean::new(0.45e6, nu).unwrap(),
         1180.0,
-        BodyOptions { element: kind, ..Default::default() },
+        BodyOptions {
+            element: kind,
+            ..Default::default()
+        },
     )
     .unwrap()
 }
 
 /// Smallest element edge-ish length: sqrt of the smallest element area.
 fn element_size(b: &Body) -> f64 {
-    b.reference_elements().iter().map(|t| t.area).fold(f64::INFINITY, f64::min).sqrt()
+    b.reference_elements()
+        .iter()
+        .map(|t| t.area)
+        .fold(f64::INFINITY, f64::min)
+        .sqrt()
 }
 
 #[test]
@@ -43,7 +50,8 @@ fn tangent_matches_finite_differences_of_force() {
                 let sym = b.symbolic().clone();
                 let mut f = vec![0.0; n];
                 let mut k = vec![0.0; sym.nnz()];
-                b.internal_force_and_tangent(&q, 0.0, &mut f, &mut k).unwrap();
+                b.internal_force_and_tangent(&q, 0.0, &mut f, &mut k)
+                    .unwrap();
                 let kd = sym.to_dense(&k);
                 let eps = 1e-6 * element_size(&b);
                 let (mut fp, mut fm) = (vec![0.0; n], vec![0.0; n]);
@@ -85,7 +93,8 @@ fn force_matches_finite_differences_of_energy() {
                     let mut qm = q.clone();
                     qp[d] += eps;
                     qm[d] -= eps;
-                    let fd = (b.elastic_energy(&qp).unwrap() - b.elastic_energy(&qm).unwrap()) / (2.0 * eps);
+                    let fd = (b.elastic_energy(&qp).unwrap() - b.elastic_energy(&qm).unwrap())
+                        / (2.0 * eps);
                     worst = worst.max((fd - f[d]).abs());
                 }
                 let rel = worst / max_abs(&f);
@@ -101,7 +110,10 @@ fn force_matches_finite_differences_of_energy() {
 #[test]
 fn averaged_kind_differs_only_for_nonuniform_j() {
     let mesh = block_mesh(0.02, 0.015, 6, 5, 0.25, 5);
-    let (t3, avg) = (make(&mesh, ElementKind::T3, 0.495), make(&mesh, ElementKind::AveragedNodalJ, 0.495));
+    let (t3, avg) = (
+        make(&mesh, ElementKind::T3, 0.495),
+        make(&mesh, ElementKind::AveragedNodalJ, 0.495),
+    );
     let n = mesh.n_dofs();
     let (mut f1, mut f2) = (vec![0.0; n], vec![0.0; n]);
     let q = wavy_positions(&mesh, 0.06, 0.01, 4);
@@ -114,6 +126,9 @@ fn averaged_kind_differs_only_for_nonuniform_j() {
     avg.internal_force(&q, 0.0, &mut f2).unwrap();
     let diff: Vec<f64> = f1.iter().zip(&f2).map(|(a, b)| a - b).collect();
     assert!(max_abs(&diff) < 1e-10 * max_abs(&f1));
-    let (e1, e2) = (t3.elastic_energy(&q).unwrap(), avg.elastic_energy(&q).unwrap());
+    let (e1, e2) = (
+        t3.elastic_energy(&q).unwrap(),
+        avg.elastic_energy(&q).unwrap(),
+    );
     assert!((e1 - e2).abs() < 1e-12 * e1);
 }

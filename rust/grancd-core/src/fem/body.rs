@@ -155,7 +155,8 @@ impl Topology {
             None => SymbolicFactor::from_entries(
                 n,
                 tris.iter().flat_map(|t| {
-                    (0..6).flat_map(move |r| (r..6).map(move |c| (local_dof(t, r), local_dof(t, c))))
+                    (0..6)
+                        .flat_map(move |r| (r..6).map(move |c| (local_dof(t, r), local_dof(t, c))))
                 }),
             )?,
             Some(sn) => SymbolicFactor::from_entries(
@@ -205,7 +206,11 @@ impl Topology {
                 st.own_pos.push([pos(t[0]), pos(t[1]), pos(t[2])]);
                 let mut patch: Vec<usize> = t
                     .iter()
-                    .flat_map(|&a| node_elem[node_elem_ptr[a]..node_elem_ptr[a + 1]].iter().copied())
+                    .flat_map(|&a| {
+                        node_elem[node_elem_ptr[a]..node_elem_ptr[a + 1]]
+                            .iter()
+                            .copied()
+                    })
                     .collect();
                 patch.sort_unstable();
                 patch.dedup();
@@ -283,7 +288,11 @@ fn check_j_min(j_min: f64) -> Result<()> {
     if j_min.is_finite() && (0.0..1.0).contains(&j_min) {
         Ok(())
     } else {
-        Err(GrancdError::invalid_parameter("j_min", j_min, "0 <= j_min < 1"))
+        Err(GrancdError::invalid_parameter(
+            "j_min",
+            j_min,
+            "0 <= j_min < 1",
+        ))
     }
 }
 
@@ -308,7 +317,12 @@ struct AveragedState {
 impl Body {
     /// A body with its own (new) [`Topology`]. Positions start at the reference configuration,
     /// velocities at zero.
-    pub fn new(mesh: Mesh, material: NeoHookean, density: f64, options: BodyOptions) -> Result<Body> {
+    pub fn new(
+        mesh: Mesh,
+        material: NeoHookean,
+        density: f64,
+        options: BodyOptions,
+    ) -> Result<Body> {
         let topology = Topology::new(&mesh, options.element)?;
         Body::with_topology(topology, mesh, material, density, options.mass)
     }
@@ -497,13 +511,19 @@ impl Body {
     pub fn deformation_gradients(&self, q: &[f64]) -> Result<Vec<Matrix2<f64>>> {
         self.check_len("positions", q)?;
         Ok((0..self.elements.len())
-            .map(|e| element::deformation_gradient(&self.elements[e], &self.element_positions(q, e)))
+            .map(|e| {
+                element::deformation_gradient(&self.elements[e], &self.element_positions(q, e))
+            })
             .collect())
     }
 
     /// J = det F of every element at `q` (raw values, possibly ≤ 0; no error).
     pub fn element_jacobians(&self, q: &[f64]) -> Result<Vec<f64>> {
-        Ok(self.deformation_gradients(q)?.iter().map(|f| f.determinant()).collect())
+        Ok(self
+            .deformation_gradients(q)?
+            .iter()
+            .map(|f| f.determinant())
+            .collect())
     }
 
     /// Smallest element J at `q` and the element where it occurs.
@@ -513,7 +533,10 @@ impl Body {
             .iter()
             .copied()
             .enumerate()
-            .fold((0, f64::INFINITY), |acc, (e, j)| if j < acc.1 { (e, j) } else { acc }))
+            .fold(
+                (0, f64::INFINITY),
+                |acc, (e, j)| if j < acc.1 { (e, j) } else { acc },
+            ))
     }
 
     /// Gradients with J checked against `j_min`, naming the first offending element.
@@ -541,8 +564,8 @@ impl Body {
                 nodal_j[a] += aj;
             }
         }
-        for a in 0..n_nodes {
-            nodal_j[a] /= self.patch_area[a];
+        for (j, area) in nodal_j.iter_mut().zip(&self.patch_area) {
+            *j /= area;
         }
         let mut jbar = Vec::with_capacity(fs.len());
         let mut points = Vec::with_capacity(fs.len());
@@ -550,22 +573,24 @@ impl Body {
             let jb = (nodal_j[t[0]] + nodal_j[t[1]] + nodal_j[t[2]]) / 3.0;
             jbar.push(jb);
             points.push(
-                element::averaged_j_point(&self.material, &fs[e], jb, with_tangent)
-                    .map_err(|err| match err {
+                element::averaged_j_point(&self.material, &fs[e], jb, with_tangent).map_err(
+                    |err| match err {
                         GrancdError::ElementInverted { jacobian, .. } => inverted(e, jacobian),
                         other => other,
-                    })?,
+                    },
+                )?,
             );
         }
-        let mut nodal_p = vec![0.0; n_nodes];
-        for a in 0..n_nodes {
-            let s: f64 = topo
-                .elements_of_node(a)
-                .iter()
-                .map(|&e| self.elements[e].area * points[e].pressure)
-                .sum();
-            nodal_p[a] = s / self.patch_area[a];
-        }
+        let nodal_p: Vec<f64> = (0..n_nodes)
+            .map(|a| {
+                let s: f64 = topo
+                    .elements_of_node(a)
+                    .iter()
+                    .map(|&e| self.elements[e].area * points[e].pressure)
+                    .sum();
+                s / self.patch_area[a]
+            })
+            .collect();
         let pressure_bar = topo
             .triangles
             .iter()
@@ -615,7 +640,13 @@ impl Body {
         }
     }
 
-    fn assemble_t3(&self, q: &[f64], j_min: f64, f: &mut [f64], mut k: Option<&mut [f64]>) -> Result<()> {
+    fn assemble_t3(
+        &self,
+        q: &[f64],
+        j_min: f64,
+        f: &mut [f64],
+        mut k: Option<&mut [f64]>,
+    ) -> Result<()> {
         check_j_min(j_min)?;
         f.iter_mut().for_each(|x| *x = 0.0);
         if let Some(k) = k.as_deref_mut() {
@@ -631,7 +662,10 @@ impl Body {
             let piola = match k.as_deref_mut() {
                 None => self.material.piola(&fe).map_err(|_| inverted(e, j))?,
                 Some(k) => {
-                    let (p, a) = self.material.piola_and_tangent(&fe).map_err(|_| inverted(e, j))?;
+                    let (p, a) = self
+                        .material
+                        .piola_and_tangent(&fe)
+                        .map_err(|_| inverted(e, j))?;
                     let ke = element::stiffness(tri, &a);
                     let slots = &self.topology.element_slots[e];
                     for r in 0..6 {
@@ -661,7 +695,8 @@ impl Body {
         let topo = &self.topology;
         f.iter_mut().for_each(|x| *x = 0.0);
         for (e, tri) in self.elements.iter().enumerate() {
-            let p_eff = st.points[e].piola_at_fixed_jbar + element::cofactor(&st.f[e]) * st.pressure_bar[e];
+            let p_eff =
+                st.points[e].piola_at_fixed_jbar + element::cofactor(&st.f[e]) * st.pressure_bar[e];
             let fl = element::internal_force(tri, &p_eff);
             let t = &topo.triangles[e];
             for r in 0..6 {
@@ -670,7 +705,10 @@ impl Body {
         }
         let Some(k) = k else { return Ok(()) };
         k.iter_mut().for_each(|x| *x = 0.0);
-        let sten = topo.stencils.as_ref().expect("averaged topology has stencils");
+        let sten = topo
+            .stencils
+            .as_ref()
+            .expect("averaged topology has stencils");
         let h = element::jacobian_hessian();
         // d_f^unit = A_f C_f : ∂F_f/∂q (6 local entries), reused by every stencil containing f.
         let dj: Vec<[f64; 6]> = self
@@ -711,13 +749,18 @@ impl Body {
                 }
             }
             // coupling through J̄: A_e [Gᵀ b dᵀ + d bᵀ G + c d dᵀ]
-            let b = Matrix2::new(pt.tangent_fj[0], pt.tangent_fj[1], pt.tangent_fj[2], pt.tangent_fj[3]);
+            let b = Matrix2::new(
+                pt.tangent_fj[0],
+                pt.tangent_fj[1],
+                pt.tangent_fj[2],
+                pt.tangent_fj[3],
+            );
             let wb = element::internal_force(tri, &b);
-            for r in 0..6 {
+            for (r, &wr) in wb.iter().enumerate() {
                 let lr = ldof(r);
-                for c in 0..m {
-                    kl[lr * m + c] += wb[r] * d[c];
-                    kl[c * m + lr] += d[c] * wb[r];
+                for (c, &dc) in d.iter().enumerate() {
+                    kl[lr * m + c] += wr * dc;
+                    kl[c * m + lr] += dc * wr;
                 }
             }
             let cc = tri.area * pt.tangent_jj;
@@ -772,7 +815,11 @@ impl Body {
                 let fs = self.checked_gradients(q, 0.0)?;
                 fs.iter()
                     .enumerate()
-                    .map(|(e, fe)| self.material.cauchy(fe).map_err(|_| inverted(e, fe.determinant())))
+                    .map(|(e, fe)| {
+                        self.material
+                            .cauchy(fe)
+                            .map_err(|_| inverted(e, fe.determinant()))
+                    })
                     .collect()
             }
             ElementKind::AveragedNodalJ => {
@@ -802,7 +849,11 @@ impl Body {
                 let fs = self.checked_gradients(q, 0.0)?;
                 fs.iter()
                     .enumerate()
-                    .map(|(e, fe)| self.material.piola(fe).map_err(|_| inverted(e, fe.determinant())))
+                    .map(|(e, fe)| {
+                        self.material
+                            .piola(fe)
+                            .map_err(|_| inverted(e, fe.determinant()))
+                    })
                     .collect()
             }
             ElementKind::AveragedNodalJ => {

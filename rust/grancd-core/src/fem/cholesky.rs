@@ -14,12 +14,25 @@ use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
-    SymmetricOrdering,
+    SymbolicCholeskyRaw, SymmetricOrdering,
 };
+use faer::sparse::linalg::SupernodalThreshold;
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
 use faer::{Conj, MatMut, Par, Side};
 use nalgebra::DMatrix;
 use std::sync::Arc;
+
+/// Which numeric LLᵀ variant the symbolic analysis prepares.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FactorVariant {
+    /// faer's choice from the flop count per factor entry (default).
+    #[default]
+    Auto,
+    /// Column-by-column (best for very sparse factors).
+    Simplicial,
+    /// Dense blocks of columns (best for larger fill).
+    Supernodal,
+}
 
 /// Sparsity pattern (upper triangle, CSC) of a symmetric matrix and its symbolic Cholesky
 /// analysis. Immutable; share it with `Arc`.
@@ -42,7 +55,10 @@ impl SymbolicFactor {
     /// Build the pattern from a list of (row, column) positions of a symmetric matrix of size `n`
     /// (either triangle, duplicates allowed; the diagonal is always included) and run the
     /// symbolic analysis with an AMD ordering.
-    pub fn from_entries(n: usize, entries: impl IntoIterator<Item = (usize, usize)>) -> Result<Self> {
+    pub fn from_entries(
+        n: usize,
+        entries: impl IntoIterator<Item = (usize, usize)>,
+    ) -> Result<Self> {
         let mut cols: Vec<Vec<usize>> = (0..n).map(|j| vec![j]).collect();
         for (r, c) in entries {
             if r >= n || c >= n {
@@ -68,6 +84,16 @@ impl SymbolicFactor {
     /// Build from an upper-triangular CSC pattern (rows sorted and unique in each column, every
     /// diagonal entry present).
     pub fn from_upper_csc(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>) -> Result<Self> {
+        Self::from_upper_csc_with(n, col_ptr, row_idx, FactorVariant::Auto)
+    }
+
+    /// [`SymbolicFactor::from_upper_csc`] with an explicit factorisation variant.
+    pub fn from_upper_csc_with(
+        n: usize,
+        col_ptr: Vec<usize>,
+        row_idx: Vec<usize>,
+        variant: FactorVariant,
+    ) -> Result<Self> {
         if n == 0 {
             return Err(GrancdError::InvalidInput("empty matrix pattern".into()));
         }
@@ -101,11 +127,19 @@ impl SymbolicFactor {
             diagonal_slots.push(e - 1);
         }
         let pattern = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        let params = CholeskySymbolicParams {
+            supernodal_flop_ratio_threshold: match variant {
+                FactorVariant::Auto => SupernodalThreshold::AUTO,
+                FactorVariant::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
+                FactorVariant::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
+            },
+            ..Default::default()
+        };
         let symbolic = factorize_symbolic_cholesky(
             pattern.as_ref(),
             Side::Upper,
             SymmetricOrdering::Amd,
-            CholeskySymbolicParams::default(),
+            params,
         )
         .map_err(|e| factorisation_failed(format!("symbolic analysis failed: {e:?}")))?;
         Ok(SymbolicFactor {
@@ -122,6 +156,19 @@ impl SymbolicFactor {
     /// Number of stored (upper-triangle) entries, i.e. the length of a values vector.
     pub fn nnz(&self) -> usize {
         self.pattern.row_idx().len()
+    }
+    /// Whether the numeric factorisation is supernodal (otherwise simplicial).
+    pub fn is_supernodal(&self) -> bool {
+        matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_))
+    }
+    /// The same pattern analysed for another factorisation variant.
+    pub fn with_variant(&self, variant: FactorVariant) -> Result<Self> {
+        Self::from_upper_csc_with(
+            self.n(),
+            self.col_ptr().to_vec(),
+            self.row_idx().to_vec(),
+            variant,
+        )
     }
     /// Number of stored entries of the Cholesky factor L.
     pub fn factor_nnz(&self) -> usize {
@@ -151,11 +198,11 @@ impl SymbolicFactor {
     pub fn symmetric_matvec(&self, values: &[f64], x: &[f64], y: &mut [f64]) {
         y.iter_mut().for_each(|v| *v = 0.0);
         for j in 0..self.n() {
-            for s in self.col_ptr()[j]..self.col_ptr()[j + 1] {
-                let i = self.row_idx()[s];
-                y[i] += values[s] * x[j];
+            let range = self.col_ptr()[j]..self.col_ptr()[j + 1];
+            for (&i, &a) in self.row_idx()[range.clone()].iter().zip(&values[range]) {
+                y[i] += a * x[j];
                 if i != j {
-                    y[j] += values[s] * x[i];
+                    y[j] += a * x[i];
                 }
             }
         }
@@ -166,10 +213,10 @@ impl SymbolicFactor {
         let n = self.n();
         let mut a = DMatrix::zeros(n, n);
         for j in 0..n {
-            for s in self.col_ptr()[j]..self.col_ptr()[j + 1] {
-                let i = self.row_idx()[s];
-                a[(i, j)] = values[s];
-                a[(j, i)] = values[s];
+            let range = self.col_ptr()[j]..self.col_ptr()[j + 1];
+            for (&i, &v) in self.row_idx()[range.clone()].iter().zip(&values[range]) {
+                a[(i, j)] = v;
+                a[(j, i)] = v;
             }
         }
         a

@@ -46,12 +46,11 @@ pub fn reference_triangle(x: [[f64; 2]; 3]) -> Result<ReferenceTriangle> {
 #[inline]
 pub fn deformation_gradient(tri: &ReferenceTriangle, x: &[[f64; 2]; 3]) -> Matrix2<f64> {
     let mut f = Matrix2::zeros();
-    for a in 0..3 {
-        let g = tri.grads[a];
-        f[(0, 0)] += x[a][0] * g[0];
-        f[(0, 1)] += x[a][0] * g[1];
-        f[(1, 0)] += x[a][1] * g[0];
-        f[(1, 1)] += x[a][1] * g[1];
+    for (xa, g) in x.iter().zip(&tri.grads) {
+        f[(0, 0)] += xa[0] * g[0];
+        f[(0, 1)] += xa[0] * g[1];
+        f[(1, 0)] += xa[1] * g[0];
+        f[(1, 1)] += xa[1] * g[1];
     }
     f
 }
@@ -79,7 +78,10 @@ pub fn stiffness(tri: &ReferenceTriangle, tangent: &Matrix4<f64>) -> Matrix6 {
             // 2×2 block A_i·k· over (J, L).
             let blk = [
                 [tangent[(2 * i, 2 * kk)], tangent[(2 * i, 2 * kk + 1)]],
-                [tangent[(2 * i + 1, 2 * kk)], tangent[(2 * i + 1, 2 * kk + 1)]],
+                [
+                    tangent[(2 * i + 1, 2 * kk)],
+                    tangent[(2 * i + 1, 2 * kk + 1)],
+                ],
             ];
             for b in 0..3 {
                 let t0 = blk[0][0] * g[b][0] + blk[0][1] * g[b][1];
@@ -248,7 +250,8 @@ mod tests {
             let p = m.piola(&deformation_gradient(&t, x)).unwrap();
             internal_force(&t, &p)
         };
-        let e_of = |x: &[[f64; 2]; 3]| element_energy(&t, m.energy(&deformation_gradient(&t, x)).unwrap());
+        let e_of =
+            |x: &[[f64; 2]; 3]| element_energy(&t, m.energy(&deformation_gradient(&t, x)).unwrap());
         let (_, a) = m.piola_and_tangent(&deformation_gradient(&t, &x)).unwrap();
         let k = stiffness(&t, &a);
         let f0 = f_of(&x);
@@ -260,7 +263,11 @@ mod tests {
             xp[d / 2][d % 2] += eps;
             xm[d / 2][d % 2] -= eps;
             let de = (e_of(&xp) - e_of(&xm)) / (2.0 * eps);
-            assert!((de - f0[d]).abs() < 1e-6 * fnorm, "dof {d}: {de} vs {}", f0[d]);
+            assert!(
+                (de - f0[d]).abs() < 1e-6 * fnorm,
+                "dof {d}: {de} vs {}",
+                f0[d]
+            );
             let (fp, fm) = (f_of(&xp), f_of(&xm));
             for r in 0..6 {
                 let fd = (fp[r] - fm[r]) / (2.0 * eps);
@@ -309,8 +316,14 @@ mod tests {
         let ej = 1e-7;
         let pp = averaged_j_point(&m, &f, jbar + ej, false).unwrap();
         let pm = averaged_j_point(&m, &f, jbar - ej, false).unwrap();
-        assert!(((pp.energy - pm.energy) / (2.0 * ej) - pt.pressure).abs() < 1e-6 * pt.pressure.abs().max(m.shear_modulus()));
-        assert!(((pp.pressure - pm.pressure) / (2.0 * ej) - pt.tangent_jj).abs() < 1e-6 * pt.tangent_jj.abs());
+        assert!(
+            ((pp.energy - pm.energy) / (2.0 * ej) - pt.pressure).abs()
+                < 1e-6 * pt.pressure.abs().max(m.shear_modulus())
+        );
+        assert!(
+            ((pp.pressure - pm.pressure) / (2.0 * ej) - pt.tangent_jj).abs()
+                < 1e-6 * pt.tangent_jj.abs()
+        );
         let dpj = flatten(&(pp.piola_at_fixed_jbar - pm.piola_at_fixed_jbar)) / (2.0 * ej);
         assert!((dpj - pt.tangent_fj).norm() < 1e-6 * pt.tangent_fj.norm());
     }

@@ -62,12 +62,15 @@ impl Mesh {
             .enumerate()
             .find(|(_, p)| !(p[0].is_finite() && p[1].is_finite()))
         {
-            return Err(invalid(format!("node {i} has non-finite coordinates {p:?}")));
+            return Err(invalid(format!(
+                "node {i} has non-finite coordinates {p:?}"
+            )));
         }
         let mut used = vec![false; n];
         // Directed edge -> owning triangle; an edge seen twice in the same direction means two
         // triangles overlap or disagree in orientation.
-        let mut directed: HashMap<(usize, usize), usize> = HashMap::with_capacity(3 * triangles.len());
+        let mut directed: HashMap<(usize, usize), usize> =
+            HashMap::with_capacity(3 * triangles.len());
         for (e, t) in triangles.iter().enumerate() {
             if let Some(&bad) = t.iter().find(|&&a| a >= n) {
                 return Err(invalid(format!(
@@ -83,7 +86,8 @@ impl Mesh {
                 .iter()
                 .map(|(p, q)| (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2))
                 .fold(0.0, f64::max);
-            if !(area2 > 1e-12 * longest2) {
+            // written so that a NaN area is rejected too
+            if area2.partial_cmp(&(1e-12 * longest2)) != Some(std::cmp::Ordering::Greater) {
                 return Err(invalid(format!(
                     "triangle {e} ({t:?}) is not counter-clockwise with positive area \
                      (signed area {:.6e})",
@@ -176,7 +180,10 @@ impl Mesh {
 
     /// Global DOF indices of the boundary DOFs in boundary order: `[2 b_0, 2 b_0 + 1, 2 b_1, …]`.
     pub fn boundary_dofs(&self) -> Vec<usize> {
-        self.boundary.iter().flat_map(|&b| [2 * b, 2 * b + 1]).collect()
+        self.boundary
+            .iter()
+            .flat_map(|&b| [2 * b, 2 * b + 1])
+            .collect()
     }
 
     /// Reference nodal positions as a flat node-major vector `(x0, y0, x1, y1, …)`.
@@ -196,7 +203,11 @@ impl Mesh {
     /// instance is made from a template mesh. `scale` must be positive and finite.
     pub fn transformed(&self, scale: f64, angle: f64, centre: [f64; 2]) -> Result<Mesh> {
         if !(scale.is_finite() && scale > 0.0) {
-            return Err(GrancdError::invalid_parameter("scale", scale, "0 < scale < inf"));
+            return Err(GrancdError::invalid_parameter(
+                "scale",
+                scale,
+                "0 < scale < inf",
+            ));
         }
         if !(angle.is_finite() && centre[0].is_finite() && centre[1].is_finite()) {
             return Err(invalid(format!(
@@ -231,7 +242,11 @@ impl Mesh {
     /// Triangles: Σ_k (n_k + n_{k+1}) + n_last.
     pub fn ring_disk(radius: f64, ring_nodes: &[usize]) -> Result<Mesh> {
         if !(radius.is_finite() && radius > 0.0) {
-            return Err(GrancdError::invalid_parameter("radius", radius, "0 < radius < inf"));
+            return Err(GrancdError::invalid_parameter(
+                "radius",
+                radius,
+                "0 < radius < inf",
+            ));
         }
         if ring_nodes.is_empty()
             || ring_nodes.iter().any(|&k| k < 3)
@@ -248,7 +263,11 @@ impl Mesh {
         let mut ring_offset = Vec::new();
         for (k, &nk) in ring_nodes.iter().enumerate() {
             let r = radius * nk as f64 / n_outer;
-            let offset = if k % 2 == 1 { 0.5 * TAU / nk as f64 } else { 0.0 };
+            let offset = if k % 2 == 1 {
+                0.5 * TAU / nk as f64
+            } else {
+                0.0
+            };
             ring_start.push(nodes.len());
             ring_offset.push(offset);
             for i in 0..nk {

@@ -14,7 +14,7 @@ pub mod mesh;
 pub mod newton;
 
 pub use body::{Body, BodyOptions, ElementKind, MassKind, Topology};
-pub use cholesky::{CholeskyFactor, SymbolicFactor};
+pub use cholesky::{CholeskyFactor, FactorVariant, SymbolicFactor};
 pub use dynamics::{BodyStepper, ResidualNorms, ThetaParams, ThetaReport};
 pub use element::{Matrix6, ReferenceTriangle};
 pub use mesh::Mesh;

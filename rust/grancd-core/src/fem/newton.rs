@@ -72,7 +72,9 @@ pub fn solve_static(
             )));
         }
         if fixed[d] {
-            return Err(GrancdError::InvalidInput(format!("DOF {d} prescribed twice")));
+            return Err(GrancdError::InvalidInput(format!(
+                "DOF {d} prescribed twice"
+            )));
         }
         if !x.is_finite() {
             return Err(GrancdError::InvalidInput(format!(
@@ -139,10 +141,10 @@ pub fn solve_static(
             .map(|i| if fixed[i] { dq_p[i] } else { -r[i] - kdq[i] })
             .collect();
         for j in 0..n {
-            for s in sym.col_ptr()[j]..sym.col_ptr()[j + 1] {
-                let i = sym.row_idx()[s];
+            let range = sym.col_ptr()[j]..sym.col_ptr()[j + 1];
+            for (&i, kv) in sym.row_idx()[range.clone()].iter().zip(&mut k[range]) {
                 if fixed[i] || fixed[j] {
-                    k[s] = if i == j { 1.0 } else { 0.0 };
+                    *kv = if i == j { 1.0 } else { 0.0 };
                 }
             }
         }
