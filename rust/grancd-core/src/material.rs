@@ -147,8 +147,8 @@ impl NeoHookean {
         let j = jacobian(f)?;
         let ln_j = j.ln();
         let b = f * f.transpose();
-        let in_plane =
-            (b - Matrix2::identity()) * (self.mu / j) + Matrix2::identity() * (self.lambda * ln_j / j);
+        let in_plane = (b - Matrix2::identity()) * (self.mu / j)
+            + Matrix2::identity() * (self.lambda * ln_j / j);
         Ok(CauchyStress {
             in_plane,
             zz: self.lambda * ln_j / j,
@@ -336,7 +336,14 @@ mod tests {
         ));
         assert!(m.piola(&Matrix2::new(f64::NAN, 0.0, 0.0, 1.0)).is_err());
         assert!(m.cauchy(&Matrix2::zeros()).is_err());
-        for (e, nu) in [(0.0, 0.3), (-1.0, 0.3), (f64::NAN, 0.3), (1e6, 0.5), (1e6, -1.0), (1e6, f64::INFINITY)] {
+        for (e, nu) in [
+            (0.0, 0.3),
+            (-1.0, 0.3),
+            (f64::NAN, 0.3),
+            (1e6, 0.5),
+            (1e6, -1.0),
+            (1e6, f64::INFINITY),
+        ] {
             let err = NeoHookean::new(e, nu).unwrap_err();
             assert!(err.is_input_error());
         }

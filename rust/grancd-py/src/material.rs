@@ -6,6 +6,9 @@ use nalgebra::Matrix2;
 use numpy::{PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray3, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 
+type Arr1<'py> = Bound<'py, PyArray1<f64>>;
+type Arr3<'py> = Bound<'py, PyArray3<f64>>;
+
 #[pyclass(module = "grancd._core", frozen)]
 pub struct NeoHookean {
     inner: material::NeoHookean,
@@ -158,7 +161,7 @@ impl NeoHookean {
         &self,
         py: Python<'py>,
         f: PyReadonlyArray3<'py, f64>,
-    ) -> PyResult<(Bound<'py, PyArray3<f64>>, Bound<'py, PyArray1<f64>>)> {
+    ) -> PyResult<(Arr3<'py>, Arr1<'py>)> {
         let fs = gradients(py, &f)?;
         let n = fs.len();
         let m = self.inner;

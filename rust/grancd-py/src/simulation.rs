@@ -226,6 +226,11 @@ fn node_array<'py>(py: Python<'py>, flat: &[f64]) -> PyResult<Bound<'py, PyArray
     PyArray1::from_slice(py, flat).reshape([flat.len() / 2, 2])
 }
 
+type Arr1<'py> = Bound<'py, PyArray1<f64>>;
+type Arr2<'py> = Bound<'py, PyArray2<f64>>;
+/// A wall as given by Python: point, inward normal, velocity, friction.
+type WallSpec = ([f64; 2], [f64; 2], [f64; 2], f64);
+
 #[pyclass(module = "grancd._core")]
 pub struct Simulation {
     inner: integrator::Simulation,
@@ -260,7 +265,7 @@ impl Simulation {
         e: f64,
         nu: f64,
         rho: f64,
-        walls: Vec<([f64; 2], [f64; 2], [f64; 2], f64)>,
+        walls: Vec<WallSpec>,
         friction: f64,
         params: &Bound<'_, PyDict>,
         element: &str,
@@ -464,12 +469,7 @@ impl Simulation {
         &self,
         py: Python<'py>,
         p: usize,
-    ) -> PyResult<(
-        Bound<'py, PyArray2<f64>>,
-        Bound<'py, PyArray1<f64>>,
-        Bound<'py, PyArray1<f64>>,
-        Bound<'py, PyArray1<f64>>,
-    )> {
+    ) -> PyResult<(Arr2<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>)> {
         let body = self.body(py, p)?;
         let q = body.q().to_vec();
         let stress = body
@@ -572,10 +572,7 @@ impl Simulation {
 
     /// Force of the particles on each wall over the last step: (n_walls, 2) vectors, and the
     /// summed normal forces (n_walls,), N per metre of thickness.
-    fn wall_forces<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<f64>>)> {
+    fn wall_forces<'py>(&self, py: Python<'py>) -> PyResult<(Arr2<'py>, Arr1<'py>)> {
         let nw = self.inner.walls().len();
         let rep = self.inner.last_report();
         let mut f = vec![0.0; 2 * nw];

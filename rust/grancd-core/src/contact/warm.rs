@@ -67,7 +67,7 @@ impl WarmStart {
     /// Every stored entry, sorted by key (for checkpoints).
     pub fn entries(&self) -> Vec<(ContactKey, [f64; 2])> {
         let mut e: Vec<_> = self.map.iter().map(|(k, v)| (*k, *v)).collect();
-        e.sort_by(|a, b| a.0.cmp(&b.0));
+        e.sort_by_key(|a| a.0);
         e
     }
 

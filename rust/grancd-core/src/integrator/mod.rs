@@ -542,7 +542,7 @@ impl Simulation {
             let speed_limit = self.params.max_velocity_ratio * tp.v_ref.max(1e-3);
             for (p, part) in self.particles.iter().enumerate() {
                 let speed = max_abs(&part.v_free);
-                if !(speed <= speed_limit) {
+                if speed.is_nan() || speed > speed_limit {
                     return Err(GrancdError::VelocityBlowUp {
                         step: Some(step + 1),
                         particle: p,
