@@ -75,8 +75,8 @@ def test_unknown_parameter_key_is_rejected() -> None:
     [
         ({"rho": 0.0}, "`material.rho`: 0.0"),
         ({"friction": -0.1}, "`contact.friction`: -0.1"),
-        ({"element": "q4"}, "`mesh.element`: q4"),
-        ({"mass": "heavy"}, "`mesh.mass`: heavy"),
+        ({"element": "q4"}, "`material.element`: q4"),
+        ({"mass": "heavy"}, "`material.mass`: heavy"),
     ],
 )
 def test_bad_system_inputs_are_named(kwargs: dict, fragment: str) -> None:

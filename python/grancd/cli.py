@@ -1,4 +1,4 @@
-"""Command line: ``grancd demo --out DIR`` (until the compaction driver lands, the main job)."""
+"""Command line: ``grancd run``, ``grancd resume``, ``grancd plot``, ``grancd demo``."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from . import __version__
+from ._core import __version__
 from .errors import GrancdError
 
 
@@ -109,6 +109,17 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--version", action="version", version=f"grancd {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
+    p_run = sub.add_parser("run", help="run a compaction from a TOML file or a preset")
+    p_run.add_argument("config", nargs="?", type=pathlib.Path, help="configuration (TOML)")
+    p_run.add_argument("--preset", help="built-in configuration: smoke, quick or paper")
+    p_run.add_argument("--out", type=pathlib.Path, required=True, help="run directory")
+    p_run.add_argument("--no-plot", action="store_true", help="do not write figures at the end")
+    p_run.add_argument("--quiet", action="store_true", help="no progress bar")
+    p_resume = sub.add_parser("resume", help="continue an interrupted run from its checkpoint")
+    p_resume.add_argument("dir", type=pathlib.Path)
+    p_resume.add_argument("--quiet", action="store_true")
+    p_plot = sub.add_parser("plot", help="write the figures of a run into DIR/figures")
+    p_plot.add_argument("dir", type=pathlib.Path)
     p_demo = sub.add_parser(
         "demo", help="squeeze a meshed disk between plates and compare with 2D Hertz"
     )
@@ -116,17 +127,52 @@ def main(argv: list[str] | None = None) -> int:
     p_demo.add_argument("--n-boundary", type=int, default=64)
     p_demo.add_argument("--nu", type=float, default=0.34)
     args = parser.parse_args(argv)
+    from .config import Config
+    from .plot import plot_run
+    from .simulation import Interrupted, Simulation, resume
+
     try:
-        if args.command == "demo":
+        if args.command == "run":
+            if (args.config is None) == (args.preset is None):
+                parser.error("give either a CONFIG file or --preset NAME")
+            cfg = Config.from_toml(args.config) if args.config else Config.preset(args.preset)
+            run = Simulation(cfg, args.out).run(progress=not args.quiet)
+            print(_run_summary(run))
+            if not args.no_plot:
+                for f in plot_run(args.out):
+                    print(f"wrote {f}")
+        elif args.command == "resume":
+            run = resume(args.dir, progress=not args.quiet)
+            print(_run_summary(run))
+        elif args.command == "plot":
+            written = plot_run(args.dir)
+            for f in written:
+                print(f"wrote {f}")
+            if not (args.dir / "final.vtu").exists():
+                print("note: no packing picture: the run has not finished (no final.vtu)")
+        elif args.command == "demo":
             summary = demo(args.out, n_boundary=args.n_boundary, nu=args.nu)
             errs = ", ".join(
                 f"Δ/D={k}: {v:+.2%}" for k, v in summary["relative_error_vs_hertz"].items()
             )
             print(f"wrote {args.out} ({summary['steps']} steps); force vs Hertz: {errs}")
+    except Interrupted as err:
+        print(f"grancd: {err}", file=sys.stderr)
+        return 130
     except GrancdError as err:
         print(f"grancd: error: {err}", file=sys.stderr)
         return 2
     return 0
+
+
+def _run_summary(run) -> str:
+    s = run.series
+    e_star = run.config.material().E_star
+    return (
+        f"{run.status}: {len(run)} outputs in {run.path}; final phi = {s['phi'][-1]:.4f}, "
+        f"strain = {s['strain'][-1]:.4f}, sigma_yy/E* = {s['sigma_yy_top'][-1] / e_star:.3e}, "
+        f"Z = {s['z'][-1]:.2f}"
+    )
 
 
 if __name__ == "__main__":

@@ -282,7 +282,7 @@ impl Simulation {
             "averaged_nodal_j" => ElementKind::AveragedNodalJ,
             other => {
                 return Err(err(bad(
-                    "mesh.element",
+                    "material.element",
                     other,
                     "\"t3\" or \"averaged_nodal_j\"",
                 )))
@@ -291,7 +291,7 @@ impl Simulation {
         let mass = match mass {
             "lumped" => MassKind::Lumped,
             "consistent" => MassKind::Consistent,
-            other => return Err(err(bad("mesh.mass", other, "\"lumped\" or \"consistent\""))),
+            other => return Err(err(bad("material.mass", other, "\"lumped\" or \"consistent\""))),
         };
         let mut connectivity = Vec::with_capacity(templates.len());
         for (i, (tri, bnd)) in templates.iter().enumerate() {

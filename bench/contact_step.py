@@ -1,0 +1,133 @@
+"""Benchmark of one contact-dynamics step (not a test): time per step and per stage, Newton
+iterations, NLGS sweeps and the refactorisation fraction, for a packing compressed just past
+jamming, plus the projected time of the paper's whole compaction.
+
+    python bench/contact_step.py --n 30 --n-boundary 16
+    python bench/contact_step.py --n 400 --n-boundary 64 --phi0 0.81
+
+The packing starts at ``phi0`` in a box of the paper's aspect ratio and is compressed at the
+paper's wall speed until the top-wall stress exceeds ``--jam`` × E* (the jamming threshold),
+then ``--blocks`` blocks of ``--steps`` steps are timed. Figures are medians over the blocks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import time
+
+import numpy as np
+
+import grancd
+from grancd.packing import PAPER_BOX
+
+STAGES = ["detection", "bulk", "factorisation", "free_velocity", "nlgs", "update"]
+
+
+def build(args: argparse.Namespace) -> tuple[grancd.ContactSystem, float, float]:
+    if args.n == 400:
+        packing = grancd.Packing.generate(n=400, phi0=args.phi0, box=PAPER_BOX, seed=args.seed)
+    else:
+        packing = grancd.Packing.generate(
+            n=args.n, phi0=args.phi0, d_min=0.0192, size_ratio=1.5, seed=args.seed
+        )
+    width, height = packing.box
+    mat = grancd.NeoHookean(E=0.45e6, nu=args.nu)
+    system = grancd.ContactSystem(
+        packing.meshes(args.n_boundary),
+        mat,
+        1180.0,
+        grancd.box_walls(width, height, top_velocity=0.035),
+        friction=args.friction,
+        params=grancd.SolverParams(dt=args.dt, nlgs_parallel=bool(args.parallel)),
+    )
+    return system, width, mat.E_star
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=30)
+    ap.add_argument("--n-boundary", type=int, default=16)
+    ap.add_argument("--phi0", type=float, default=0.74)
+    ap.add_argument("--nu", type=float, default=0.34)
+    ap.add_argument("--friction", type=float, default=0.2)
+    ap.add_argument("--dt", type=float, default=1.0179e-4)
+    ap.add_argument("--jam", type=float, default=1e-4, help="σ_yy/E* at which timing starts")
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--blocks", type=int, default=5)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--parallel", type=int, default=1)
+    ap.add_argument("--json", type=str, default=None, help="also write the figures here")
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    system, width, e_star = build(args)
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    approach_steps = 0
+    pre_jam_step_times = []
+    while True:
+        t1 = time.perf_counter()
+        system.advance(50)
+        pre_jam_step_times.append((time.perf_counter() - t1) / 50)
+        approach_steps += 50
+        _, normal = system.wall_forces()
+        # jammed: the load reaches the bottom wall through the packing, not just an impact
+        if min(normal[0], normal[1]) / width / e_star > args.jam:
+            break
+    approach = time.perf_counter() - t0
+
+    per_step, stages, newton, sweeps, refact, contacts = [], {s: [] for s in STAGES}, [], [], [], []
+    for _ in range(args.blocks):
+        t_block = time.perf_counter()
+        before = system.totals()
+        system.advance(args.steps)
+        after = system.totals()
+        per_step.append((time.perf_counter() - t_block) / args.steps)
+        for s in STAGES:
+            stages[s].append((after[f"time_{s}"] - before[f"time_{s}"]) / args.steps)
+        newton.append((after["newton_iterations"] - before["newton_iterations"]) / args.steps)
+        sweeps.append((after["nlgs_sweeps"] - before["nlgs_sweeps"]) / args.steps)
+        refact.append(
+            (after["refactorisations"] - before["refactorisations"])
+            / (after["newton_iterations"] - before["newton_iterations"])
+            / system.n_particles
+        )
+        contacts.append(system.last_report()["contacts"])
+
+    med = statistics.median
+    walls = system.walls()
+    phi = system.particle_areas().sum() / (width * (walls[1, 0, 1] - walls[0, 0, 1]))
+    figures = {
+        "n_particles": system.n_particles,
+        "n_boundary": args.n_boundary,
+        "dofs": int(sum(2 * m.n_nodes for m in system.meshes)),
+        "dt": args.dt,
+        "setup_s": setup,
+        "approach_steps": approach_steps,
+        "approach_s": approach,
+        "pre_jamming_step_ms_median": 1e3 * med(pre_jam_step_times),
+        "phi_at_timing": float(phi),
+        "contacts": int(med(contacts)),
+        "step_ms_median": 1e3 * med(per_step),
+        "stage_ms_median": {s: 1e3 * med(v) for s, v in stages.items()},
+        "newton_iterations_per_step": med(newton),
+        "nlgs_sweeps_per_step": med(sweeps),
+        "refactorisation_fraction": med(refact),
+    }
+    # Paper compaction (ALGORITHMS.md §5.2): ν = 0.495 needs 23 600 steps at the default h,
+    # about 20 % of them before jamming; compressible particles up to 2× more.
+    steps = 23_600 * 1.0179e-4 / args.dt
+    figures["projected_paper_run_h"] = (
+        0.2 * steps * med(pre_jam_step_times) + 0.8 * steps * med(per_step)
+    ) / 3600
+    print(json.dumps(figures, indent=2))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(figures, f, indent=2)
+    np.seterr(all="ignore")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1023 @@
+"""Run configuration: one frozen dataclass per TOML section and the top-level :class:`Config`.
+
+A configuration file (DESIGN.md §4) has the sections ``[packing]``, ``[box]``, ``[material]``,
+``[mesh]``, ``[contact]``, ``[loading]``, ``[solver]``, ``[output]`` and ``[analysis]``; an
+optional top-level ``preset = "quick"`` means "start from this preset and override the keys
+given". Everything is validated when a :class:`Config` is built (DESIGN.md §6): unknown sections
+and keys, every range, and the cross-checks that need no packing generation. Every message names
+the key as written in TOML (``material.nu``), the value and the allowed range.
+
+Reading and writing::
+
+    cfg = Config.preset("quick")
+    cfg = Config.from_toml("run.toml")          # also Config.loads(text), Config.from_dict(d)
+    cfg.to_toml("run.toml")                     # also cfg.dumps(), cfg.to_dict()
+    cfg2 = cfg.with_overrides({"material.nu": 0.05, "contact.friction": 0.8})
+    cfg.get("material.nu"), cfg.hash()
+
+Layering rules (files, :meth:`Config.from_dict` and :meth:`Config.with_overrides`): keys are
+merged one by one over the base (the preset, or the section defaults when no preset is named),
+with one exception for the packing mode: giving ``packing.particles`` drops ``n``, ``phi0``,
+``d_min`` and ``d_max`` of the base, and giving ``packing.n`` or ``packing.phi0`` drops the base's
+``particles``. Optional keys are ``None`` when unset; ``None`` values are omitted on write (TOML
+has no null), and with :meth:`Config.with_overrides` a ``None`` value unsets a key.
+
+Packing modes (``[packing]``):
+
+* ``n`` and ``phi0`` with neither ``d_min`` nor ``d_max``: the box is ``[box]``, diameters are
+  scaled to fill ``phi0`` of it (the paper's setup, DESIGN.md §2 "Geometry");
+* ``n``, ``phi0`` and ``d_min`` and/or ``d_max``: the diameters are fixed and the box is derived
+  (area Σπr²/Φ0) at the aspect ratio ``box.width / box.height``; :meth:`Config.resolved_box`
+  gives it without generating the packing;
+* ``particles = [[x, y, r], ...]``: explicit disks in the ``[box]``, checked for overlaps and for
+  leaving the box.
+
+Whether Φ0 can be reached is only known by running the generator (:meth:`Config.make_packing`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+import json
+import math
+import numbers
+import os
+import re
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from .dynamics import SolverParams, WallSpec, box_walls
+from .errors import ConfigError, check_int, check_range
+from .material import NeoHookean
+from .mesh import _triangle_range, default_triangles
+from .packing import Packing, sample_diameters
+
+try:  # Python >= 3.11
+    import tomllib as _toml
+except ModuleNotFoundError:  # pragma: no cover - Python 3.10
+    import tomli as _toml  # type: ignore[no-redef,import-not-found]
+
+__all__ = [
+    "PRESETS",
+    "SECTIONS",
+    "AnalysisConfig",
+    "BoxConfig",
+    "Config",
+    "ContactConfig",
+    "LoadingConfig",
+    "MaterialConfig",
+    "MeshConfig",
+    "OutputConfig",
+    "PackingConfig",
+]
+
+#: Paper's output cadence: wall travel v·δt between outputs (m), ALGORITHMS.md §7.
+PAPER_OUTPUT_EVERY = 1.14e-4
+
+# ------------------------------------------------------------------------------ value checks
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+def _num(
+    name: str,
+    value: Any,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_inclusive: bool = False,
+    high_inclusive: bool = False,
+) -> float:
+    """A finite real number (int or float, not bool or str) in range, as a float."""
+    if not _is_number(value):
+        parts = []
+        if low is not None:
+            parts.append(f"{low:g} {'<=' if low_inclusive else '<'} {name}")
+        if high is not None:
+            parts.append(f"{name} {'<=' if high_inclusive else '<'} {high:g}")
+        allowed = "a number" + (": " + " and ".join(parts) if parts else "")
+        raise ConfigError(f"invalid value for `{name}`: {value!r} (allowed: {allowed})")
+    return check_range(
+        name,
+        value,
+        low=low,
+        high=high,
+        low_inclusive=low_inclusive,
+        high_inclusive=high_inclusive,
+    )
+
+
+def _opt_num(name: str, value: Any, **kw: Any) -> float | None:
+    return None if value is None else _num(name, value, **kw)
+
+
+def _int(name: str, value: Any, *, low: int, high: int | None = None) -> int:
+    return check_int(name, value, low=low, high=high)
+
+
+def _opt_int(name: str, value: Any, *, low: int, high: int | None = None) -> int | None:
+    return None if value is None else _int(name, value, low=low, high=high)
+
+
+def _bool(name: str, value: Any) -> bool:
+    if not isinstance(value, (bool, np.bool_)):
+        raise ConfigError(f"invalid value for `{name}`: {value!r} (allowed: true or false)")
+    return bool(value)
+
+
+def _choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        allowed = " or ".join(f'"{c}"' for c in choices)
+        raise ConfigError(f"invalid value for `{name}`: {value!r} (allowed: {allowed})")
+    return value
+
+
+def _plain(value: Any) -> Any:
+    """numpy arrays and scalars as plain Python values."""
+    return value.tolist() if hasattr(value, "tolist") else value
+
+
+class _Section:
+    """Mixin of the section dataclasses: validated, coerced fields (``_check``)."""
+
+    _name: ClassVar[str]
+
+    def _set(self, key: str, value: Any) -> None:
+        object.__setattr__(self, key, value)
+
+    def _key(self, key: str) -> str:
+        return f"{self._name}.{key}"
+
+    @classmethod
+    def keys(cls) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(cls))  # type: ignore[arg-type]
+
+    def to_dict(self) -> dict[str, Any]:
+        """``{key: value}`` of every field (``None`` for unset optional keys), plain types."""
+        return {k: _to_plain(getattr(self, k)) for k in self.keys()}
+
+
+def _to_plain(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return [_to_plain(v) for v in value]
+    return value
+
+
+# ------------------------------------------------------------------------------ sections
+
+
+@dataclass(frozen=True)
+class PackingConfig(_Section):
+    """``[packing]``: ``n`` disks at packing fraction ``phi0`` (diameters uniform by area with
+    d_max/d_min = ``size_ratio``, default 1.5), generated with ``seed``; or explicit
+    ``particles`` rows ``[x, y, r]``. See the module docstring for the three modes."""
+
+    _name: ClassVar[str] = "packing"
+
+    n: int | None = None
+    phi0: float | None = None
+    size_ratio: float | None = None
+    seed: int = 1
+    d_min: float | None = None
+    d_max: float | None = None
+    particles: tuple[tuple[float, float, float], ...] | None = None
+
+    def __post_init__(self) -> None:
+        k = self._key
+        self._set("n", _opt_int(k("n"), _plain(self.n), low=1))
+        self._set("phi0", _opt_num(k("phi0"), _plain(self.phi0), low=0.0, high=1.0))
+        self._set(
+            "size_ratio",
+            _opt_num(k("size_ratio"), _plain(self.size_ratio), low=1.0, low_inclusive=True),
+        )
+        self._set("seed", _int(k("seed"), _plain(self.seed), low=0))
+        self._set("d_min", _opt_num(k("d_min"), _plain(self.d_min), low=0.0))
+        self._set("d_max", _opt_num(k("d_max"), _plain(self.d_max), low=0.0))
+        if self.particles is not None:
+            self._set("particles", _check_particles(k("particles"), self.particles))
+            for key in ("n", "phi0", "d_min", "d_max"):
+                if getattr(self, key) is not None:
+                    raise ConfigError(
+                        f"invalid value for `{k(key)}`: {getattr(self, key)!r} (allowed: omitted "
+                        f"when `{k('particles')}` is given: explicit particles fix the count, "
+                        "the sizes and the packing fraction)"
+                    )
+            return
+        for key, allowed in (("n", "integer packing.n >= 1"), ("phi0", "0 < packing.phi0 < 1")):
+            if getattr(self, key) is None:
+                raise ConfigError(
+                    f"missing value for `{k(key)}`: None (allowed: {allowed}; required unless "
+                    f"`{k('particles')}` is given)"
+                )
+        if self.d_min is not None and self.d_max is not None:
+            if self.d_max < self.d_min:
+                raise ConfigError(
+                    f"invalid value for `{k('d_max')}`: {self.d_max!r} (allowed: packing.d_max "
+                    f">= packing.d_min = {self.d_min:g})"
+                )
+            if self.size_ratio is not None and not math.isclose(
+                self.d_max / self.d_min, self.size_ratio, rel_tol=1e-12
+            ):
+                raise ConfigError(
+                    f"invalid value for `{k('size_ratio')}`: {self.size_ratio!r} (allowed: "
+                    f"packing.d_max / packing.d_min = {self.d_max / self.d_min:g} when both are "
+                    "given, or omit it)"
+                )
+
+    @property
+    def mode(self) -> str:
+        """``"particles"`` (explicit disks), ``"derived_box"`` (d_min/d_max given, box derived)
+        or ``"box"`` (diameters scaled to fill Φ0 of the ``[box]``)."""
+        if self.particles is not None:
+            return "particles"
+        if self.d_min is not None or self.d_max is not None:
+            return "derived_box"
+        return "box"
+
+    @property
+    def resolved_size_ratio(self) -> float:
+        """d_max/d_min of the distribution: ``size_ratio``, or d_max/d_min when both diameters
+        are given, else 1.5."""
+        if self.size_ratio is not None:
+            return self.size_ratio
+        if self.d_min is not None and self.d_max is not None:
+            return self.d_max / self.d_min
+        return 1.5
+
+
+def _check_particles(name: str, value: Any) -> tuple[tuple[float, float, float], ...]:
+    value = _plain(value)
+    if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) == 0:
+        raise ConfigError(
+            f"invalid value for `{name}`: {value!r} (allowed: a non-empty list of rows [x, y, r])"
+        )
+    rows = []
+    for i, row in enumerate(value):
+        row = _plain(row)
+        if (
+            isinstance(row, (str, bytes))
+            or not hasattr(row, "__len__")
+            or len(row) != 3
+            or not all(_is_number(v) and math.isfinite(v) for v in row)
+        ):
+            raise ConfigError(
+                f"invalid value for `{name}[{i}]`: {row!r} (allowed: a row [x, y, r] of three "
+                "finite numbers)"
+            )
+        x, y, r = (float(v) for v in row)
+        if not r > 0.0:
+            raise ConfigError(
+                f"invalid value for `{name}[{i}]`: {row!r} (allowed: radius r > 0 in [x, y, r])"
+            )
+        rows.append((x, y, r))
+    return tuple(rows)
+
+
+@dataclass(frozen=True)
+class BoxConfig(_Section):
+    """``[box]``: the box [0, width] × [0, height] (m). When the packing derives its box
+    (``packing.d_min``/``d_max`` given) only the aspect ratio width/height is used."""
+
+    _name: ClassVar[str] = "box"
+
+    width: float = 0.42
+    height: float = 0.51
+
+    def __post_init__(self) -> None:
+        self._set("width", _num(self._key("width"), _plain(self.width), low=0.0))
+        self._set("height", _num(self._key("height"), _plain(self.height), low=0.0))
+
+    @property
+    def aspect(self) -> float:
+        return self.width / self.height
+
+
+@dataclass(frozen=True)
+class MaterialConfig(_Section):
+    """``[material]``: neo-Hookean ``E`` (Pa), ``nu``, density ``rho`` (kg/m³), ``element``
+    (``"t3"`` or ``"averaged_nodal_j"``) and ``mass`` (``"lumped"`` or ``"consistent"``).
+
+    Calling the section returns the material: ``cfg.material()`` → :class:`NeoHookean`."""
+
+    _name: ClassVar[str] = "material"
+    ELEMENTS: ClassVar[tuple[str, ...]] = ("t3", "averaged_nodal_j")
+    MASSES: ClassVar[tuple[str, ...]] = ("lumped", "consistent")
+
+    E: float = 0.45e6
+    nu: float = 0.34
+    rho: float = 1180.0
+    element: str = "t3"
+    mass: str = "lumped"
+
+    def __post_init__(self) -> None:
+        k = self._key
+        self._set("E", _num(k("E"), _plain(self.E), low=0.0))
+        self._set("nu", _num(k("nu"), _plain(self.nu), low=-1.0, high=0.5))
+        self._set("rho", _num(k("rho"), _plain(self.rho), low=0.0))
+        self._set("element", _choice(k("element"), self.element, self.ELEMENTS))
+        self._set("mass", _choice(k("mass"), self.mass, self.MASSES))
+
+    def neo_hookean(self) -> NeoHookean:
+        return NeoHookean(E=self.E, nu=self.nu)
+
+    def __call__(self) -> NeoHookean:
+        return self.neo_hookean()
+
+    @property
+    def E_star(self) -> float:
+        """Plane-strain modulus E/(1 − ν²)."""
+        return self.E / (1.0 - self.nu**2)
+
+
+@dataclass(frozen=True)
+class MeshConfig(_Section):
+    """``[mesh]``: boundary nodes per disk and triangles per disk (default
+    :func:`~grancd.mesh.default_triangles`)."""
+
+    _name: ClassVar[str] = "mesh"
+
+    n_boundary: int = 64
+    n_triangles: int | None = None
+
+    def __post_init__(self) -> None:
+        k = self._key
+        nb = _int(k("n_boundary"), _plain(self.n_boundary), low=8, high=1024)
+        self._set("n_boundary", nb)
+        nt = _opt_int(k("n_triangles"), _plain(self.n_triangles), low=1)
+        if nt is not None:
+            lo, hi = _triangle_range(nb)
+            if not lo <= nt <= hi:
+                raise ConfigError(
+                    f"invalid value for `{k('n_triangles')}`: {nt!r} (allowed: {lo} <= "
+                    f"mesh.n_triangles <= {hi} for mesh.n_boundary = {nb}, the counts reachable "
+                    f"with good quality; default {default_triangles(nb)})"
+                )
+        self._set("n_triangles", nt)
+
+    @property
+    def resolved_n_triangles(self) -> int:
+        return default_triangles(self.n_boundary) if self.n_triangles is None else self.n_triangles
+
+
+@dataclass(frozen=True)
+class ContactConfig(_Section):
+    """``[contact]``: Coulomb coefficients between particles and against the walls (walls are
+    frictionless in the paper)."""
+
+    _name: ClassVar[str] = "contact"
+
+    friction: float = 0.2
+    wall_friction: float = 0.0
+
+    def __post_init__(self) -> None:
+        for key in ("friction", "wall_friction"):
+            value = _plain(getattr(self, key))
+            self._set(key, _num(self._key(key), value, low=0.0, low_inclusive=True))
+
+
+@dataclass(frozen=True)
+class LoadingConfig(_Section):
+    """``[loading]``: the top wall moves down at ``wall_speed`` (m/s) until the first of the
+    given stop criteria is met: ``stop_phi`` (packing fraction from deformed areas),
+    ``stop_strain`` (ε = −ln(1 − ΔL/L)) or ``stop_wall_displacement`` (ΔL, m). At least one is
+    required."""
+
+    _name: ClassVar[str] = "loading"
+    STOPS: ClassVar[tuple[str, ...]] = ("stop_phi", "stop_strain", "stop_wall_displacement")
+
+    wall_speed: float = 0.035
+    stop_phi: float | None = None
+    stop_strain: float | None = None
+    stop_wall_displacement: float | None = None
+
+    def __post_init__(self) -> None:
+        k = self._key
+        self._set("wall_speed", _num(k("wall_speed"), _plain(self.wall_speed), low=0.0))
+        self._set("stop_phi", _opt_num(k("stop_phi"), _plain(self.stop_phi), low=0.0, high=1.0))
+        self._set("stop_strain", _opt_num(k("stop_strain"), _plain(self.stop_strain), low=0.0))
+        self._set(
+            "stop_wall_displacement",
+            _opt_num(k("stop_wall_displacement"), _plain(self.stop_wall_displacement), low=0.0),
+        )
+        if all(getattr(self, s) is None for s in self.STOPS):
+            raise ConfigError(
+                "missing stop criterion in [loading]: `loading.stop_phi`, `loading.stop_strain` "
+                "and `loading.stop_wall_displacement` are all None (allowed: at least one of "
+                "them, e.g. loading.stop_phi = 0.97)"
+            )
+
+
+@dataclass(frozen=True)
+class OutputConfig(_Section):
+    """``[output]``: an output every ``every`` m of wall travel (the paper's 1.14e-4 m), VTU
+    ``frames`` every ``frames_every`` outputs, a checkpoint every ``checkpoint_every`` outputs,
+    ``threads`` worker threads (0 = all cores)."""
+
+    _name: ClassVar[str] = "output"
+
+    every: float = PAPER_OUTPUT_EVERY
+    frames: bool = True
+    frames_every: int = 1
+    checkpoint_every: int = 10
+    threads: int = 0
+
+    def __post_init__(self) -> None:
+        k = self._key
+        self._set("every", _num(k("every"), _plain(self.every), low=0.0))
+        self._set("frames", _bool(k("frames"), self.frames))
+        self._set("frames_every", _int(k("frames_every"), _plain(self.frames_every), low=1))
+        self._set(
+            "checkpoint_every", _int(k("checkpoint_every"), _plain(self.checkpoint_every), low=1)
+        )
+        self._set("threads", _int(k("threads"), _plain(self.threads), low=0))
+
+
+@dataclass(frozen=True)
+class AnalysisConfig(_Section):
+    """``[analysis]``: jamming threshold s_J on ⟨σ_yy⟩/E* (ALGORITHMS.md §7.8) and the rattler
+    rule for Z* (§7.7): particles with fewer than ``rattler_min_contacts`` neighbours are
+    removed iteratively; ``None`` means 3 if ``contact.friction == 0`` else 2."""
+
+    _name: ClassVar[str] = "analysis"
+
+    jamming_threshold: float = 1e-5
+    rattler_min_contacts: int | None = None
+
+    def __post_init__(self) -> None:
+        k = self._key
+        self._set(
+            "jamming_threshold",
+            _num(k("jamming_threshold"), _plain(self.jamming_threshold), low=0.0),
+        )
+        self._set(
+            "rattler_min_contacts",
+            _opt_int(k("rattler_min_contacts"), _plain(self.rattler_min_contacts), low=0),
+        )
+
+
+# ------------------------------------------------------------------------------ solver section
+
+
+def _coerce_solver(params: SolverParams | Mapping[str, Any]) -> SolverParams:
+    """Type-check and coerce the ``[solver]`` values by the type of each field's default (int
+    values of float fields become floats, so TOML ``dt = 1`` equals ``dt = 1.0``); unknown keys
+    are errors. Ranges are checked by the native core (:func:`_native_check`)."""
+    fields = {f.name: f for f in dataclasses.fields(SolverParams)}
+    if isinstance(params, SolverParams):
+        values = {name: getattr(params, name) for name in fields}
+    else:
+        values = dict(params)
+        for key, value in values.items():
+            if key not in fields:
+                raise _unknown_key("solver", key, value, tuple(fields))
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        default: Any = fields[name].default  # every SolverParams field has a plain default
+        key = f"solver.{name}"
+        value = _plain(value)
+        if isinstance(default, bool):
+            out[name] = _bool(key, value)
+        elif isinstance(default, int):
+            out[name] = _int(key, value, low=0)
+        elif isinstance(default, float):
+            out[name] = _num(key, value)
+        elif isinstance(default, str):
+            if not isinstance(value, str):
+                raise ConfigError(f"invalid value for `{key}`: {value!r} (allowed: a string)")
+            out[name] = value
+        elif isinstance(default, tuple):
+            if (
+                isinstance(value, (str, bytes))
+                or not hasattr(value, "__len__")
+                or len(value) != len(default)
+                or not all(_is_number(v) and math.isfinite(v) for v in value)
+            ):
+                raise ConfigError(
+                    f"invalid value for `{key}`: {value!r} (allowed: a list of {len(default)} "
+                    "finite numbers)"
+                )
+            out[name] = tuple(float(v) for v in value)
+        else:  # pragma: no cover - a new field type in SolverParams
+            out[name] = value
+    return SolverParams(**out)
+
+
+@functools.lru_cache(maxsize=256)
+def _native_check(params: SolverParams) -> None:
+    """Validate the solver parameters with the native core (the single source of their ranges)
+    by building a one-disk simulation; raises the core's :class:`ConfigError`, which names the
+    key as ``solver.<name>``."""
+    from . import _core
+
+    tri, bnd, nodes = _probe_mesh()
+    _core.Simulation(
+        [(tri, bnd)], [(0, nodes)], 1.0, 0.3, 1.0, [], 0.0, params.to_dict(), "t3", "lumped"
+    )
+
+
+@functools.lru_cache(maxsize=1)
+def _probe_mesh() -> tuple[Any, Any, Any]:
+    from .mesh import disk_mesh
+
+    m = disk_mesh(0.5, 8).translated((1.0, 1.0))
+    return (
+        np.ascontiguousarray(m.triangles),
+        np.ascontiguousarray(m.boundary),
+        np.ascontiguousarray(m.nodes),
+    )
+
+
+# ------------------------------------------------------------------------------ TOML writing
+
+_BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _toml_key(key: str) -> str:
+    return key if _BARE_KEY.match(key) else json.dumps(key, ensure_ascii=False)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        x = float(value)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return repr(x)  # shortest repr: round-trips exactly, always has "." or "e"
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # JSON escapes are valid TOML escapes
+    if isinstance(value, (list, tuple)):
+        if value and all(isinstance(v, (list, tuple)) for v in value):
+            rows = "".join(f"    {_toml_value(v)},\n" for v in value)
+            return f"[\n{rows}]"
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} ({type(value).__name__}) as TOML")
+
+
+def _dump_tables(data: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
+    out = [header] if header else []
+    for section, table in data.items():
+        out.append(f"[{_toml_key(section)}]")
+        out.extend(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items() if v is not None)
+        out.append("")
+    return "\n".join(out)
+
+
+# ------------------------------------------------------------------------------ Config
+
+_SECTION_TYPES: dict[str, type[_Section]] = {
+    "packing": PackingConfig,
+    "box": BoxConfig,
+    "material": MaterialConfig,
+    "mesh": MeshConfig,
+    "contact": ContactConfig,
+    "loading": LoadingConfig,
+    "output": OutputConfig,
+    "analysis": AnalysisConfig,
+}
+
+#: Section names in file order.
+SECTIONS: tuple[str, ...] = (
+    "packing",
+    "box",
+    "material",
+    "mesh",
+    "contact",
+    "loading",
+    "solver",
+    "output",
+    "analysis",
+)
+
+_PACKING_SIZE_KEYS = ("n", "phi0", "d_min", "d_max")
+
+
+def _section_keys(section: str) -> tuple[str, ...]:
+    if section == "solver":
+        return tuple(f.name for f in dataclasses.fields(SolverParams))
+    return _SECTION_TYPES[section].keys()
+
+
+def _unknown_key(section: str, key: str, value: Any, allowed: tuple[str, ...]) -> ConfigError:
+    return ConfigError(
+        f"unknown key `{section}.{key}` = {value!r} (allowed keys in [{section}]: "
+        f"{', '.join(allowed)})"
+    )
+
+
+def _unknown_section(name: str, value: Any) -> ConfigError:
+    what = "section" if isinstance(value, Mapping) else "key"
+    return ConfigError(
+        f"unknown {what} `{name}` = {value!r} (allowed: the sections {', '.join(SECTIONS)} and "
+        "the top-level key `preset`)"
+    )
+
+
+def _overlay(
+    base: dict[str, dict[str, Any]], overlay: Mapping[str, Any]
+) -> dict[str, dict[str, Any]]:
+    """Merge ``overlay`` ({section: {key: value}}) into a copy of ``base`` key by key, checking
+    section and key names; applies the packing-mode rule of the module docstring."""
+    merged = {s: dict(t) for s, t in base.items()}
+    for section, table in overlay.items():
+        if section not in SECTIONS or not isinstance(table, Mapping):
+            if section in SECTIONS:
+                raise ConfigError(
+                    f"invalid value for `{section}`: {table!r} (allowed: a table [{section}] of "
+                    f"keys {', '.join(_section_keys(section))})"
+                )
+            raise _unknown_section(section, table)
+        allowed = _section_keys(section)
+        for key, value in table.items():
+            if key not in allowed:
+                raise _unknown_key(section, key, value, allowed)
+        target = merged.setdefault(section, {})
+        if section == "packing":
+            if table.get("particles") is not None:
+                for key in _PACKING_SIZE_KEYS:
+                    if key not in table:
+                        target[key] = None
+            elif any(table.get(key) is not None for key in ("n", "phi0")):
+                if "particles" not in table:
+                    target["particles"] = None
+        target.update(table)
+    return merged
+
+
+def _rename_packing_keys(err: ConfigError) -> ConfigError:
+    """Re-key messages of :class:`Packing` (``phi0``, ``particles``…) as TOML keys."""
+    msg = str(err)
+    for key in ("n", "phi0", "size_ratio", "d_min", "d_max", "seed", "particles"):
+        msg = msg.replace(f"`{key}`", f"`packing.{key}`")
+    new = ConfigError(msg)
+    for attr, value in vars(err).items():
+        setattr(new, attr, value)
+    return new
+
+
+@dataclass(frozen=True)
+class Config:
+    """A complete, validated run configuration (DESIGN.md §4).
+
+    Sections: :attr:`packing`, :attr:`box`, :attr:`material` (callable: ``cfg.material()`` is
+    the :class:`NeoHookean`), :attr:`mesh`, :attr:`contact`, :attr:`loading`, :attr:`solver`
+    (a :class:`~grancd.SolverParams`), :attr:`output`, :attr:`analysis`. Sections may be given
+    as dicts. ``Config()`` alone is invalid (``[packing]`` needs ``n`` and ``phi0`` or
+    ``particles``, ``[loading]`` a stop criterion); start from :meth:`preset`.
+    """
+
+    packing: PackingConfig = field(default_factory=PackingConfig)
+    box: BoxConfig = field(default_factory=BoxConfig)
+    material: MaterialConfig = field(default_factory=MaterialConfig)
+    mesh: MeshConfig = field(default_factory=MeshConfig)
+    contact: ContactConfig = field(default_factory=ContactConfig)
+    loading: LoadingConfig = field(default_factory=LoadingConfig)
+    solver: SolverParams = field(default_factory=SolverParams)
+    output: OutputConfig = field(default_factory=OutputConfig)
+    analysis: AnalysisConfig = field(default_factory=AnalysisConfig)
+
+    def __post_init__(self) -> None:
+        for name, cls in _SECTION_TYPES.items():
+            value = getattr(self, name)
+            if isinstance(value, Mapping):
+                object.__setattr__(self, name, _section_from_mapping(name, value))
+            elif not isinstance(value, cls):
+                raise ConfigError(
+                    f"invalid value for `{name}`: {value!r} (allowed: a {cls.__name__} or a "
+                    "mapping of its keys)"
+                )
+        solver = self.solver
+        if not isinstance(solver, (SolverParams, Mapping)):
+            raise ConfigError(
+                f"invalid value for `solver`: {solver!r} (allowed: a SolverParams or a mapping "
+                "of its keys)"
+            )
+        object.__setattr__(self, "solver", _coerce_solver(solver))
+        self.validate()
+
+    # ------------------------------------------------------------------ validation
+
+    def validate(self) -> Config:
+        """Cross-section checks (the sections check themselves when built) and the native check
+        of ``[solver]``; returns ``self``. Run on construction."""
+        _native_check(self.solver)
+        if self.packing.mode == "particles":
+            self._explicit_packing()
+        height = self.resolved_box()[1]
+        swd = self.loading.stop_wall_displacement
+        if swd is not None and not swd < height:
+            where = "derived box height" if self.box_is_derived else "box.height"
+            raise ConfigError(
+                f"invalid value for `loading.stop_wall_displacement`: {swd!r} (allowed: 0 < "
+                f"loading.stop_wall_displacement < {height:g} = {where})"
+            )
+        return self
+
+    def _explicit_packing(self) -> Packing:
+        assert self.packing.particles is not None
+        try:
+            p = Packing.from_particles(self.packing.particles, (self.box.width, self.box.height))
+        except ConfigError as err:
+            raise _rename_packing_keys(err) from None
+        return dataclasses.replace(p, seed=self.packing.seed)
+
+    # ------------------------------------------------------------------ presets
+
+    @classmethod
+    def presets(cls) -> tuple[str, ...]:
+        """Names accepted by :meth:`preset`."""
+        return tuple(PRESETS)
+
+    @classmethod
+    def preset(cls, name: str) -> Config:
+        """A named configuration: ``"paper"`` (the study's setup), ``"quick"`` (≈ 50 disks,
+        minutes on a laptop) or ``"smoke"`` (16 disks, seconds; end-to-end tests)."""
+        try:
+            factory = PRESETS[name]
+        except (KeyError, TypeError):
+            raise ConfigError(
+                f"unknown preset `preset` = {name!r} (allowed: {', '.join(PRESETS)})"
+            ) from None
+        return factory()
+
+    # ------------------------------------------------------------------ reading
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Config:
+        """From ``{section: {key: value}}`` (as read from TOML), optionally with a top-level
+        ``preset`` to start from; otherwise missing keys take the section defaults."""
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"invalid configuration: {data!r} (allowed: a mapping of sections)")
+        data = dict(data)
+        preset = data.pop("preset", None)
+        if preset is not None:
+            if not isinstance(preset, str):
+                raise ConfigError(
+                    f"invalid value for `preset`: {preset!r} (allowed: {', '.join(PRESETS)})"
+                )
+            base = cls.preset(preset)._full_dict()
+        else:
+            base = {s: {} for s in SECTIONS}
+        return cls._from_full_dict(_overlay(base, data))
+
+    @classmethod
+    def loads(cls, text: str) -> Config:
+        """From TOML text."""
+        try:
+            data = _toml.loads(text)
+        except _toml.TOMLDecodeError as err:
+            raise ConfigError(f"invalid TOML: {err}") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def from_toml(cls, path: str | os.PathLike[str]) -> Config:
+        """From a TOML file."""
+        with open(path, "rb") as fh:
+            try:
+                data = _toml.load(fh)
+            except _toml.TOMLDecodeError as err:
+                raise ConfigError(f"invalid TOML in {os.fspath(path)}: {err}") from None
+        return cls.from_dict(data)
+
+    @classmethod
+    def _from_full_dict(cls, d: Mapping[str, Mapping[str, Any]]) -> Config:
+        kwargs: dict[str, Any] = {}
+        for section in SECTIONS:
+            table = dict(d.get(section, {}))
+            if section == "solver":
+                kwargs[section] = _coerce_solver(table)
+            else:
+                kwargs[section] = _SECTION_TYPES[section](**table)
+        return cls(**kwargs)
+
+    # ------------------------------------------------------------------ writing
+
+    def _full_dict(self) -> dict[str, dict[str, Any]]:
+        d: dict[str, dict[str, Any]] = {}
+        for section in SECTIONS:
+            obj = getattr(self, section)
+            if section == "solver":
+                d[section] = {k: _to_plain(v) for k, v in obj.to_dict().items()}
+            else:
+                d[section] = obj.to_dict()
+        return d
+
+    def to_dict(self) -> dict[str, dict[str, Any]]:
+        """``{section: {key: value}}`` with plain Python values, unset (``None``) keys omitted;
+        ``Config.from_dict(cfg.to_dict()) == cfg``."""
+        return {
+            s: {k: v for k, v in t.items() if v is not None} for s, t in self._full_dict().items()
+        }
+
+    def dumps(self) -> str:
+        """Canonical TOML text (fixed section and key order, floats by ``repr`` so they
+        round-trip exactly); ``Config.loads(cfg.dumps()) == cfg``."""
+        return _dump_tables(self._full_dict(), "# grancd configuration\n")
+
+    def to_toml(self, path: str | os.PathLike[str]) -> None:
+        """Write :meth:`dumps` to ``path``."""
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(self.dumps())
+
+    # ------------------------------------------------------------------ access and overrides
+
+    def get(self, key: str) -> Any:
+        """The value of a dotted key, e.g. ``cfg.get("material.nu")``, or a whole section
+        (``cfg.get("solver")``)."""
+        section, _, name = key.partition(".")
+        if section not in SECTIONS:
+            raise _unknown_section(section, None)
+        obj = getattr(self, section)
+        if not name:
+            return obj
+        if name not in _section_keys(section):
+            raise _unknown_key(section, name, None, _section_keys(section))
+        return getattr(obj, name)
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Config:
+        """A new, validated Config with dotted keys replaced, e.g.
+        ``{"material.nu": 0.05, "contact.friction": 0.8}``; a ``None`` value unsets an optional
+        key. Section-level values (``{"solver": {...}}``) are merged key by key."""
+        overlay: dict[str, Any] = {}
+        for key, value in overrides.items():
+            if not isinstance(key, str):
+                raise ConfigError(f"invalid override key {key!r} (allowed: `section.key`)")
+            section, _, name = key.partition(".")
+            if not name:
+                if not isinstance(value, Mapping):
+                    raise ConfigError(
+                        f"invalid override `{key}` = {value!r} (allowed: dotted keys "
+                        "`section.key`, or a section with a mapping of keys)"
+                    )
+                overlay.setdefault(section, {}).update(value)
+                continue
+            if section in SECTIONS and "." in name:
+                raise _unknown_key(section, name, value, _section_keys(section))
+            overlay.setdefault(section, {})[name] = value
+        return self._from_full_dict(_overlay(self._full_dict(), overlay))
+
+    def replace(self, key: str, value: Any) -> Config:
+        """``self.with_overrides({key: value})``."""
+        return self.with_overrides({key: value})
+
+    # ------------------------------------------------------------------ derived values
+
+    def resolved(self) -> Config:
+        """The same run with every default made explicit (``mesh.n_triangles``,
+        ``packing.size_ratio``, ``analysis.rattler_min_contacts``): what a run directory
+        records. Equal configurations resolve to equal configs."""
+        over: dict[str, Any] = {
+            "mesh.n_triangles": self.mesh.resolved_n_triangles,
+            "analysis.rattler_min_contacts": self.rattler_min_contacts,
+        }
+        if self.packing.mode != "particles":
+            both = self.packing.d_min is not None and self.packing.d_max is not None
+            if not both:
+                over["packing.size_ratio"] = self.packing.resolved_size_ratio
+        return self.with_overrides(over)
+
+    def hash(self) -> str:
+        """First 16 hex digits of the sha256 of the canonical TOML of :meth:`resolved`."""
+        return hashlib.sha256(self.resolved().dumps().encode("utf-8")).hexdigest()[:16]
+
+    @property
+    def rattler_min_contacts(self) -> int:
+        """The rattler rule in effect: ``analysis.rattler_min_contacts``, else 3 for
+        frictionless particles and 2 otherwise (ALGORITHMS.md §7.7)."""
+        k = self.analysis.rattler_min_contacts
+        if k is not None:
+            return k
+        return 3 if self.contact.friction == 0.0 else 2
+
+    @property
+    def box_is_derived(self) -> bool:
+        """True if the box is derived from fixed diameters (``packing.d_min``/``d_max``)."""
+        return self.packing.mode == "derived_box"
+
+    def resolved_box(self) -> tuple[float, float]:
+        """(width, height) of the box the packing will have, m. For a derived box it repeats
+        the computation of :meth:`Packing.generate` (same random diameters, area Σπr²/Φ0,
+        aspect ``box.width / box.height``) without placing the disks."""
+        p = self.packing
+        if p.mode != "derived_box":
+            return (self.box.width, self.box.height)
+        assert p.n is not None and p.phi0 is not None
+        d_min, d_max = p.d_min, p.d_max
+        if d_min is None:
+            assert d_max is not None
+            d_min = d_max / p.resolved_size_ratio
+        elif d_max is None:
+            d_max = d_min * p.resolved_size_ratio
+        rng = np.random.default_rng(p.seed)
+        diam = sample_diameters(p.n, d_min, d_max, rng)
+        area = math.pi / 4.0 * float(np.sum(diam**2)) / p.phi0
+        width = math.sqrt(area * self.box.aspect)
+        return (width, area / width)
+
+    def make_packing(self, max_time: float = 300.0) -> Packing:
+        """The initial packing: generated (:meth:`Packing.generate`, which raises
+        :class:`ConfigError` if Φ0 cannot be reached) or the explicit particles (with
+        ``packing.seed`` for the mesh rotations)."""
+        p = self.packing
+        if p.mode == "particles":
+            return self._explicit_packing()
+        assert p.n is not None and p.phi0 is not None
+        both = p.d_min is not None and p.d_max is not None
+        kwargs: dict[str, Any] = {
+            "n": p.n,
+            "phi0": p.phi0,
+            "size_ratio": None if both else p.resolved_size_ratio,
+            "seed": p.seed,
+            "max_time": max_time,
+        }
+        if p.mode == "derived_box":
+            kwargs.update(d_min=p.d_min, d_max=p.d_max, aspect=self.box.aspect)
+        else:
+            kwargs["box"] = (self.box.width, self.box.height)
+        try:
+            return Packing.generate(**kwargs)
+        except ConfigError as err:
+            raise _rename_packing_keys(err) from None
+
+    def walls(self, box: tuple[float, float] | None = None) -> list[WallSpec]:
+        """The four walls (bottom, top moving down at ``loading.wall_speed``, left, right) of
+        ``box`` (default :meth:`resolved_box`) with ``contact.wall_friction``."""
+        w, h = self.resolved_box() if box is None else box
+        return box_walls(w, h, self.loading.wall_speed, self.contact.wall_friction)
+
+
+def _section_from_mapping(name: str, table: Mapping[str, Any]) -> _Section:
+    cls = _SECTION_TYPES[name]
+    for key, value in table.items():
+        if key not in cls.keys():
+            raise _unknown_key(name, key, value, cls.keys())
+    return cls(**table)
+
+
+# ------------------------------------------------------------------------------ presets
+
+
+def _paper() -> Config:
+    """The study's setup (ALGORITHMS.md §0, §5.2, §9; geometry corrected per DESIGN.md §2): 400
+    disks, d_max/d_min = 1.5, Φ0 = 0.81 in the 0.42 × 0.51 m box (d_min derived ≈ 0.0192 m),
+    64 boundary nodes and 400 T3 per disk, h = 1.0179e-4 s (32 steps per output)."""
+    return Config(
+        packing=PackingConfig(n=400, phi0=0.81, size_ratio=1.5, seed=1),
+        box=BoxConfig(width=0.42, height=0.51),
+        material=MaterialConfig(E=0.45e6, nu=0.34, rho=1180.0),
+        mesh=MeshConfig(n_boundary=64, n_triangles=400),
+        contact=ContactConfig(friction=0.2, wall_friction=0.0),
+        loading=LoadingConfig(wall_speed=0.035, stop_phi=0.97),
+        solver=SolverParams(dt=1.0179e-4, theta=0.5),
+        output=OutputConfig(every=PAPER_OUTPUT_EVERY, frames=True, frames_every=10),
+        analysis=AnalysisConfig(jamming_threshold=1e-5),
+    )
+
+
+def _quick() -> Config:
+    """≈ 50 disks (d_min = 0.02 m, box derived at the paper's aspect ratio, ≈ 0.165 × 0.20 m),
+    Φ0 = 0.72 (few disks jam early: 25 disks at Φ ≈ 0.74–0.77, 100 at 0.78–0.80), 20 boundary
+    nodes and the default 62 triangles per disk, to Φ = 0.90."""
+    return Config(
+        packing=PackingConfig(n=50, phi0=0.72, size_ratio=1.5, seed=1, d_min=0.02),
+        box=BoxConfig(width=0.42, height=0.51),  # aspect ratio only: the box is derived
+        material=MaterialConfig(E=0.45e6, nu=0.34, rho=1180.0),
+        mesh=MeshConfig(n_boundary=20),
+        contact=ContactConfig(friction=0.2),
+        loading=LoadingConfig(wall_speed=0.035, stop_phi=0.90),
+        # Coarser than the paper (h = 1.0179e-4 s): twice the step, same θ.
+        solver=SolverParams(dt=2e-4, theta=0.5),
+        # 3 × the paper's 1.14e-4 m: ≈ 40 mm of wall travel gives ≈ 120–150 outputs.
+        output=OutputConfig(every=3.42e-4, frames=True, frames_every=1, checkpoint_every=10),
+    )
+
+
+def _smoke() -> Config:
+    """16 disks with 12-node meshes (26 triangles), Φ0 = 0.70 to 0.80: end-to-end tests that
+    finish in seconds. Not physics."""
+    return Config(
+        packing=PackingConfig(n=16, phi0=0.70, size_ratio=1.5, seed=1, d_min=0.02),
+        box=BoxConfig(width=0.42, height=0.51),  # aspect ratio only: the box is derived
+        material=MaterialConfig(E=0.45e6, nu=0.34, rho=1180.0),
+        mesh=MeshConfig(n_boundary=12),
+        contact=ContactConfig(friction=0.2),
+        loading=LoadingConfig(wall_speed=0.035, stop_phi=0.80),
+        # Coarser than the paper (h = 1.0179e-4 s).
+        solver=SolverParams(dt=2e-4, theta=0.5),
+        output=OutputConfig(every=3.42e-4, frames=True, frames_every=5, checkpoint_every=5),
+    )
+
+
+#: Preset factories by name (see :meth:`Config.preset`).
+PRESETS: dict[str, Callable[[], Config]] = {"quick": _quick, "paper": _paper, "smoke": _smoke}

@@ -1,0 +1,533 @@
+"""The compaction driver: a configuration in, a run directory out (DESIGN.md §5).
+
+``Simulation(cfg, out).run()`` generates and meshes the packing, advances the native system
+from output to output (one output every ``output.every`` metres of wall travel, each landing
+exactly on its time), measures the observables, and writes as it goes: ``series.csv``,
+``results.h5`` (flushed at every output), VTU frames with ``frames.pvd``, ``log.txt`` and an
+atomic checkpoint. ``grancd.resume(dir)`` continues an interrupted run; the series it ends with is
+the one an uninterrupted run writes, number for number.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import pathlib
+import platform
+import signal
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._core import __version__
+from .config import Config
+from .dynamics import ContactSystem
+from .errors import ConfigError, GrancdError, SolverError
+from .io import write_frame, write_pvd
+from .observe import State, measure, non_affine_mean
+from .packing import Packing
+
+#: Columns of series.csv, in order (SI units, stresses positive in compression).
+SERIES_COLUMNS = [
+    "output",
+    "step",
+    "time",
+    "dt",
+    "wall_displacement",
+    "strain",
+    "phi",
+    "sigma_yy_top",
+    "sigma_yy_bottom",
+    "sigma_xx_left",
+    "sigma_xx_right",
+    "z",
+    "z_walls",
+    "z_no_rattlers",
+    "n_rattlers",
+    "n_contacts",
+    "newton_iterations",
+    "nlgs_sweeps",
+    "max_penetration",
+    "kinetic_energy",
+    "elastic_energy",
+    "stress_balance",
+    "love_weber_error",
+    "non_affine",
+]
+
+CHECKPOINT = "checkpoint/state.npz"
+
+
+class Interrupted(GrancdError):
+    """The run was stopped by a signal; its checkpoint is complete and it can be resumed."""
+
+
+@dataclass
+class Run:
+    """A finished (or stopped) run: its directory, configuration and per-output series."""
+
+    path: pathlib.Path
+    config: Config
+    series: dict[str, NDArray[np.float64]]
+    status: str
+
+    def __len__(self) -> int:
+        return len(self.series["time"])
+
+
+def load(path: str | os.PathLike[str]) -> Run:
+    """Read a run directory written by :class:`Simulation`."""
+    path = pathlib.Path(path)
+    cfg = Config.from_toml(path / "config.toml")
+    status = json.loads((path / "status.json").read_text())["status"]
+    return Run(path, cfg, read_series(path / "series.csv"), status)
+
+
+def read_series(path: pathlib.Path) -> dict[str, NDArray[np.float64]]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, body = rows[0], rows[1:]
+    data = np.array(body, dtype=np.float64).reshape(len(body), len(header))
+    return {name: data[:, k] for k, name in enumerate(header)}
+
+
+def _format_row(values: list[float]) -> str:
+    return ",".join(repr(float(v)) for v in values) + "\n"
+
+
+class _SignalGuard:
+    """Turns SIGINT and SIGTERM into a flag checked between outputs (the native step finishes
+    first), so the run can write its checkpoint before stopping."""
+
+    def __init__(self) -> None:
+        self.received: int | None = None
+
+    @contextmanager
+    def installed(self) -> Iterator[_SignalGuard]:
+        previous = {}
+        try:
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                previous[sig] = signal.signal(sig, self._handle)
+        except ValueError:  # not the main thread: signals stay with the caller
+            previous = {}
+        try:
+            yield self
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.received = signum
+
+
+class Simulation:
+    """A compaction run of configuration ``cfg`` writing into directory ``out``."""
+
+    def __init__(self, cfg: Config, out: str | os.PathLike[str]) -> None:
+        self.cfg = cfg
+        self.out = pathlib.Path(out)
+        self._system: ContactSystem | None = None
+        self._packing: Packing | None = None
+
+    # -- setup ----------------------------------------------------------------------------
+    def _build(self, packing: Packing) -> ContactSystem:
+        cfg = self.cfg
+        meshes = packing.meshes(cfg.mesh.n_boundary, cfg.mesh.n_triangles)
+        return ContactSystem(
+            meshes,
+            cfg.material(),
+            cfg.material.rho,
+            cfg.walls(packing.box),
+            cfg.contact.friction,
+            cfg.solver,
+            element=cfg.material.element,
+            mass=cfg.material.mass,
+        )
+
+    def _log(self, message: str) -> None:
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+        with open(self.out / "log.txt", "a") as f:
+            f.write(f"{stamp} {message}\n")
+
+    def _set_status(self, status: str, **extra: Any) -> None:
+        payload = {"status": status, **extra}
+        tmp = self.out / "status.json.tmp"
+        tmp.write_text(json.dumps(payload, indent=2))
+        tmp.replace(self.out / "status.json")
+
+    def _min_contacts(self) -> int:
+        return self.cfg.rattler_min_contacts
+
+    # -- running --------------------------------------------------------------------------
+    def run(self, progress: bool = False) -> Run:
+        """Run from the initial packing. The output directory must not hold a run already
+        (use :func:`resume` to continue one)."""
+        if (self.out / "series.csv").exists():
+            raise ConfigError(
+                f"invalid value for `out`: {str(self.out)!r} already holds a run "
+                "(allowed: a new or empty directory; use `grancd resume` to continue it)"
+            )
+        self.out.mkdir(parents=True, exist_ok=True)
+        (self.out / "frames").mkdir(exist_ok=True)
+        (self.out / "checkpoint").mkdir(exist_ok=True)
+        threads = self.cfg.output.threads
+        self._resolved_config(threads)
+        packing = self.cfg.make_packing()
+        np.savez(self.out / "packing.npz", **_packing_arrays(packing))
+        system = self._build(packing)
+        self._log(
+            f"grancd {__version__}: {packing.n} particles, phi0 = {packing.phi:.6f}, "
+            f"box {packing.box[0]:.6g} x {packing.box[1]:.6g} m, config hash {self.cfg.hash()}"
+        )
+        with open(self.out / "series.csv", "w") as f:
+            f.write(",".join(SERIES_COLUMNS) + "\n")
+        progress_state = {"output": 0, "frames": [], "rows": 0}
+        return self._loop(system, packing, progress_state, None, progress)
+
+    def resume(self, progress: bool = False) -> Run:
+        """Continue the run in ``out`` from its last checkpoint."""
+        ckpt = self.out / CHECKPOINT
+        if not ckpt.exists():
+            raise ConfigError(
+                f"invalid value for `dir`: {str(self.out)!r} has no checkpoint "
+                "(allowed: a run directory written by grancd run)"
+            )
+        with np.load(self.out / "packing.npz") as f:
+            packing = _packing_from_arrays(dict(f))
+        system = self._build(packing)
+        with np.load(ckpt) as f:
+            arrays = dict(f)
+        progress_state = json.loads(bytes(arrays.pop("progress")).decode())
+        previous = arrays.pop("previous_positions")
+        system.set_state_all(arrays)
+        _truncate_csv(self.out / "series.csv", progress_state["rows"])
+        self._truncate_results(progress_state["output"])
+        self._log(f"resumed at output {progress_state['output']} (step {system.step})")
+        return self._loop(system, packing, progress_state, previous, progress)
+
+    def _resolved_config(self, threads: int) -> None:
+        meta = {
+            "grancd_version": __version__,
+            "host": platform.node(),
+            "python": platform.python_version(),
+            "threads": threads if threads > 0 else os.cpu_count(),
+            "config_hash": self.cfg.hash(),
+        }
+        text = "# resolved configuration written by grancd\n"
+        text += "".join(f"# {k} = {v}\n" for k, v in meta.items())
+        text += self.cfg.dumps()
+        (self.out / "config.toml").write_text(text)
+
+    def _stop_reason(self, state: State) -> str | None:
+        loading = self.cfg.loading
+        if loading.stop_phi is not None and state.phi >= loading.stop_phi:
+            return f"phi {state.phi:.6f} >= stop_phi {loading.stop_phi}"
+        if loading.stop_strain is not None and state.strain >= loading.stop_strain:
+            return f"strain {state.strain:.6f} >= stop_strain {loading.stop_strain}"
+        if (
+            loading.stop_wall_displacement is not None
+            and state.wall_displacement >= loading.stop_wall_displacement * (1 - 1e-12)
+        ):
+            return f"wall displacement >= stop_wall_displacement {loading.stop_wall_displacement}"
+        return None
+
+    def _loop(
+        self,
+        system: ContactSystem,
+        packing: Packing,
+        progress_state: dict[str, Any],
+        previous: NDArray[np.float64] | None,
+        progress: bool,
+    ) -> Run:
+        cfg = self.cfg
+        height0 = packing.box[1]
+        e_star = cfg.material().E_star
+        speed = cfg.loading.wall_speed
+        every = cfg.output.every
+        guard = _SignalGuard()
+        bar = _progress_bar(progress, cfg, height0)
+        output = int(progress_state["output"])
+        frames: list[tuple[float, str]] = [tuple(x) for x in progress_state["frames"]]
+        if previous is None or previous.size == 0:
+            previous = _all_positions(system)
+        jammed_warned = kinetic_warned = False
+        with guard.installed():
+            if output == 0:
+                state = measure(system, height0, self._min_contacts())
+                self._write_output(system, state, output, previous, frames, report=None)
+                previous = _all_positions(system)
+                progress_state = self._checkpoint(system, output + 1, frames, previous)
+                output += 1
+            while True:
+                try:
+                    system.advance_to(output * every / speed)
+                except SolverError as err:
+                    self._fail(system, err)
+                    raise
+                state = measure(system, height0, self._min_contacts())
+                report = system.last_report()
+                na = self._write_output(system, state, output, previous, frames, report)
+                previous = _all_positions(system)
+                stop = self._stop_reason(state)
+                if output % cfg.output.checkpoint_every == 0 or stop or guard.received:
+                    progress_state = self._checkpoint(system, output + 1, frames, previous)
+                # jammed: the load crosses the packing (an impact on the top wall alone is not)
+                jammed = (
+                    min(state.sigma_yy_top, state.sigma_yy_bottom) / e_star
+                    > cfg.analysis.jamming_threshold
+                )
+                if jammed and not jammed_warned:
+                    mismatch = abs(state.sigma_yy_top - state.sigma_yy_bottom) / state.sigma_yy_top
+                    if mismatch > 0.05:
+                        self._log(
+                            f"warning: not quasi-static at output {output}: top and bottom wall "
+                            f"stresses differ by {mismatch:.1%}"
+                        )
+                        jammed_warned = True
+                if jammed and not kinetic_warned and state.elastic_energy > 0:
+                    ratio = state.kinetic_energy / state.elastic_energy
+                    if ratio > 1e-3:
+                        self._log(
+                            f"warning: not quasi-static at output {output}: kinetic/elastic "
+                            f"energy {ratio:.2e}"
+                        )
+                        kinetic_warned = True
+                if bar is not None:
+                    bar.update(state, report, na)
+                output += 1
+                if stop:
+                    write_frame(self.out / "final.vtu", system)
+                    self._log(f"finished: {stop} at output {output - 1}, step {system.step}")
+                    self._set_status("finished", reason=stop, outputs=output, steps=system.step)
+                    break
+                if guard.received:
+                    name = signal.Signals(guard.received).name
+                    self._log(
+                        f"stopped by {name} at output {output - 1}; resume with "
+                        f"`grancd resume {self.out}`"
+                    )
+                    self._set_status("interrupted", reason=name, outputs=output)
+                    if bar is not None:
+                        bar.close()
+                    raise Interrupted(f"run stopped by {name}; checkpoint written in {self.out}")
+        if bar is not None:
+            bar.close()
+        return load(self.out)
+
+    def _write_output(
+        self,
+        system: ContactSystem,
+        state: State,
+        output: int,
+        previous: NDArray[np.float64],
+        frames: list[tuple[float, str]],
+        report: dict[str, Any] | None,
+    ) -> float:
+        cfg = self.cfg
+        now = _all_positions(system)
+        increment = cfg.output.every
+        na = (
+            non_affine_mean(previous, now, increment, state.height + increment)[0]
+            if output > 0
+            else 0.0
+        )
+        lw = _love_weber_error(state)
+        c = state.coordination
+        row = [
+            output,
+            system.step,
+            state.time,
+            report["dt"] if report else 0.0,
+            state.wall_displacement,
+            state.strain,
+            state.phi,
+            state.sigma_yy_top,
+            state.sigma_yy_bottom,
+            state.sigma_xx_left,
+            state.sigma_xx_right,
+            c.z,
+            c.z_walls,
+            c.z_no_rattlers,
+            c.n_rattlers,
+            state.n_contacts,
+            report["newton_iterations"] if report else 0,
+            report["nlgs_sweeps"] if report else 0,
+            report["max_penetration"] if report else 0.0,
+            state.kinetic_energy,
+            state.elastic_energy,
+            state.stress_balance,
+            lw,
+            na,
+        ]
+        with open(self.out / "series.csv", "a") as f:
+            f.write(_format_row(row))
+        self._append_results(output, state, na)
+        if cfg.output.frames and output % cfg.output.frames_every == 0:
+            name = f"frames/frame_{output:06d}.vtu"
+            write_frame(self.out / name, system)
+            frames.append((state.time, name))
+            write_pvd(self.out / "frames.pvd", frames)
+        return na
+
+    def _append_results(self, output: int, state: State, non_affine: float) -> None:
+        import h5py
+
+        with h5py.File(self.out / "results.h5", "a") as h5:
+            name = f"output_{output:06d}"
+            if name in h5:
+                del h5[name]
+            g = h5.create_group(name)
+            g.attrs["time"] = state.time
+            g.attrs["strain"] = state.strain
+            g.attrs["phi"] = state.phi
+            g.attrs["non_affine_mean"] = non_affine
+            g["particle_area"] = state.particle_areas
+            g["particle_stress"] = state.particle_stress
+            g["love_weber_stress"] = state.love_weber
+            c = state.contacts
+            cg = g.create_group("contacts")
+            for key in ("candidate", "node", "antagonist", "wall", "force_t", "force_n", "status"):
+                cg[key] = c[key]
+            h5.flush()
+
+    def _truncate_results(self, outputs: int) -> None:
+        import h5py
+
+        path = self.out / "results.h5"
+        if not path.exists():
+            return
+        with h5py.File(path, "a") as h5:
+            for name in list(h5):
+                if int(name.split("_")[1]) >= outputs:
+                    del h5[name]
+
+    def _checkpoint(
+        self,
+        system: ContactSystem,
+        next_output: int,
+        frames: list[tuple[float, str]],
+        previous: NDArray[np.float64],
+    ) -> dict[str, Any]:
+        rows = sum(1 for _ in open(self.out / "series.csv")) - 1
+        progress_state = {"output": next_output, "frames": frames, "rows": rows}
+        arrays = system.get_state()
+        arrays["progress"] = np.frombuffer(json.dumps(progress_state).encode(), dtype=np.uint8)
+        arrays["previous_positions"] = previous
+        target = self.out / CHECKPOINT
+        tmp = target.with_name("state.tmp.npz")
+        with open(tmp, "wb") as f:
+            np.savez(f, **arrays)
+            f.flush()
+            os.fsync(f.fileno())
+        tmp.replace(target)
+        self._set_status("running", outputs=next_output, steps=system.step)
+        return progress_state
+
+    def _fail(self, system: ContactSystem, err: SolverError) -> None:
+        self._log(f"failed at step {system.step + 1}: {err}")
+        arrays = system.get_state()
+        np.savez(self.out / "checkpoint" / "failure_state.npz", **arrays)
+        self._set_status("failed", reason=str(err), steps=system.step)
+
+
+def resume(path: str | os.PathLike[str], progress: bool = False) -> Run:
+    """Continue the run in ``path`` from its last checkpoint."""
+    path = pathlib.Path(path)
+    cfg = Config.from_toml(path / "config.toml")
+    return Simulation(cfg, path).resume(progress)
+
+
+def _all_positions(system: ContactSystem) -> NDArray[np.float64]:
+    return np.concatenate([system.positions(p) for p in range(system.n_particles)])
+
+
+def _love_weber_error(state: State) -> float:
+    """Relative difference between the mean particle stress and its Love–Weber estimate, over
+    the loaded particles (meaningful at quasi-static equilibrium)."""
+    s = state.particle_stress[:, 1, 1]
+    lw = state.love_weber[:, 1, 1]
+    weight = np.abs(s).sum()
+    if weight == 0:
+        return 0.0
+    return float(np.abs(s - lw).sum() / weight)
+
+
+def _truncate_csv(path: pathlib.Path, rows: int) -> None:
+    with open(path) as f:
+        lines = f.readlines()
+    with open(path, "w") as f:
+        f.writelines(lines[: rows + 1])
+
+
+def _packing_arrays(p: Packing) -> dict[str, NDArray[Any]]:
+    return {
+        "centers": p.centers,
+        "radii": p.radii,
+        "box": np.array(p.box),
+        "seed": np.array(p.seed),
+        "d_min": np.array(p.d_min),
+        "d_max": np.array(p.d_max),
+    }
+
+
+def _packing_from_arrays(a: dict[str, NDArray[Any]]) -> Packing:
+    return Packing(
+        centers=a["centers"],
+        radii=a["radii"],
+        box=(float(a["box"][0]), float(a["box"][1])),
+        seed=int(a["seed"]),
+        d_min=float(a["d_min"]),
+        d_max=float(a["d_max"]),
+    )
+
+
+class _Bar:
+    """tqdm progress over wall travel toward the stop criterion."""
+
+    def __init__(self, cfg: Config, height0: float) -> None:
+        from tqdm import tqdm
+
+        self.cfg = cfg
+        self.height0 = height0
+        self.e_star = cfg.material().E_star
+        self.bar = tqdm(
+            mininterval=1.0,
+            total=1.0,
+            unit="",
+            bar_format="{l_bar}{bar}| {elapsed}<{remaining} {postfix}",
+        )
+
+    def update(self, state: State, report: dict[str, Any], non_affine: float) -> None:
+        loading = self.cfg.loading
+        fractions = []
+        if loading.stop_phi is not None:
+            phi0 = self.cfg.packing.phi0 or state.phi
+            fractions.append(np.log(state.phi / phi0) / np.log(loading.stop_phi / phi0))
+        if loading.stop_strain is not None:
+            fractions.append(state.strain / loading.stop_strain)
+        if loading.stop_wall_displacement is not None:
+            fractions.append(state.wall_displacement / loading.stop_wall_displacement)
+        done = float(np.clip(max(fractions) if fractions else 0.0, 0.0, 1.0))
+        self.bar.n = done
+        self.bar.set_postfix_str(
+            f"eps={state.strain:.4f} phi={state.phi:.4f} "
+            f"syy/E*={state.sigma_yy_top / self.e_star:.2e} Z={state.coordination.z:.2f} "
+            f"newton={report['newton_iterations']} sweeps={report['nlgs_sweeps']}"
+        )
+        self.bar.refresh()
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _progress_bar(enabled: bool, cfg: Config, height0: float) -> _Bar | None:
+    return _Bar(cfg, height0) if enabled else None
+
+
+__all__ = ["SERIES_COLUMNS", "Interrupted", "Run", "Simulation", "load", "read_series", "resume"]

@@ -1,0 +1,419 @@
+"""Run configuration (grancd.config): presets, TOML round trips, layering and overrides, the hash,
+derived boxes, and one clear message per invalid value (DESIGN.md §4, §6)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+
+import numpy as np
+import pytest
+
+from grancd import NeoHookean, SolverParams
+from grancd.config import PRESETS, SECTIONS, Config, _dump_tables
+from grancd.config import _toml as tomllib
+from grancd.errors import ConfigError
+from grancd.mesh import default_triangles
+from grancd.packing import PAPER_ASPECT
+
+PARTICLES = [[0.05, 0.05, 0.04], [0.15, 0.05, 0.04], [0.1, 0.1 + 0.2, 0.03]]
+
+
+def explicit_config() -> Config:
+    return Config.preset("smoke").with_overrides(
+        {"packing.particles": PARTICLES, "box.width": 0.2, "box.height": 0.4}
+    )
+
+
+# ------------------------------------------------------------------------------ presets
+
+
+def test_presets_load_and_validate() -> None:
+    assert Config.presets() == ("quick", "paper", "smoke") == tuple(PRESETS)
+    for name in Config.presets():
+        cfg = Config.preset(name)
+        assert cfg.validate() is cfg
+        assert isinstance(cfg.solver, SolverParams)
+        assert cfg == Config.preset(name)
+
+
+def test_unknown_preset_lists_the_presets() -> None:
+    with pytest.raises(ConfigError, match="'large'.*quick, paper, smoke"):
+        Config.preset("large")
+    with pytest.raises(ConfigError, match="quick, paper, smoke"):
+        Config.loads('preset = "large"\n')
+
+
+def test_paper_preset_values_and_packing() -> None:
+    cfg = Config.preset("paper")
+    assert (cfg.packing.n, cfg.packing.phi0, cfg.packing.size_ratio) == (400, 0.81, 1.5)
+    assert (cfg.box.width, cfg.box.height) == (0.42, 0.51)
+    assert not cfg.box_is_derived and cfg.resolved_box() == (0.42, 0.51)
+    m = cfg.material
+    assert (m.E, m.nu, m.rho, m.element, m.mass) == (0.45e6, 0.34, 1180.0, "t3", "lumped")
+    assert (cfg.mesh.n_boundary, cfg.mesh.n_triangles) == (64, 400)
+    assert (cfg.contact.friction, cfg.contact.wall_friction) == (0.2, 0.0)
+    assert (cfg.loading.wall_speed, cfg.loading.stop_phi) == (0.035, 0.97)
+    assert (cfg.solver.dt, cfg.solver.theta) == (1.0179e-4, 0.5)
+    assert cfg.output.every == 1.14e-4
+    # 32 steps per output (ALGORITHMS.md §5.2)
+    assert cfg.output.every / (cfg.loading.wall_speed * cfg.solver.dt) == pytest.approx(32, 1e-4)
+    assert cfg.analysis.jamming_threshold == 1e-5 and cfg.rattler_min_contacts == 2
+    p = cfg.make_packing()  # 400 disks, about 0.5 s
+    assert p.n == 400 and p.box == (0.42, 0.51)
+    assert p.phi == pytest.approx(0.81, rel=1e-12)
+    # DESIGN.md §2: d_min = sqrt(4 Φ0 W L / (1.5 π N)) = 0.0192 m (the sample's minimum bound)
+    assert math.sqrt(4 * 0.81 * 0.42 * 0.51 / (1.5 * math.pi * 400)) == pytest.approx(0.0192, 1e-2)
+    assert p.d_min == pytest.approx(0.0192, rel=0.02)
+    assert p.d_max == pytest.approx(1.5 * p.d_min, rel=1e-12)
+
+
+def test_quick_preset_generates_a_small_packing_in_a_derived_box() -> None:
+    cfg = Config.preset("quick")
+    assert 40 <= cfg.packing.n <= 60 and 16 <= cfg.mesh.n_boundary <= 24
+    assert cfg.mesh.n_triangles is None
+    assert cfg.packing.phi0 == pytest.approx(0.72, abs=0.02)
+    assert cfg.packing.d_min == 0.02 and cfg.box_is_derived
+    assert (cfg.material.nu, cfg.contact.friction, cfg.loading.wall_speed) == (0.34, 0.2, 0.035)
+    assert (cfg.loading.stop_phi, cfg.solver.dt, cfg.solver.theta) == (0.90, 2e-4, 0.5)
+    k = cfg.output.every / 1.14e-4
+    assert k == pytest.approx(round(k), rel=1e-12) and round(k) >= 1
+    p = cfg.make_packing()
+    assert p.n == cfg.packing.n
+    assert p.phi == pytest.approx(cfg.packing.phi0, rel=1e-12)
+    assert p.box == cfg.resolved_box()  # exactly the box the generator derives
+    assert p.box[0] / p.box[1] == pytest.approx(PAPER_ASPECT, rel=1e-12)
+    assert p.d_min == 0.02 and p.d_max == pytest.approx(0.03, rel=1e-12)
+    assert p.min_gap() > 0
+
+
+def test_smoke_preset_is_tiny_and_generates() -> None:
+    cfg = Config.preset("smoke")
+    assert 12 <= cfg.packing.n <= 16 and 12 <= cfg.mesh.n_boundary <= 16
+    assert cfg.packing.phi0 == pytest.approx(0.70, abs=0.02) and cfg.loading.stop_phi == 0.80
+    p = cfg.make_packing()
+    assert p.n == cfg.packing.n and p.box == cfg.resolved_box()
+    assert p.phi == pytest.approx(cfg.packing.phi0, rel=1e-12)
+
+
+def test_material_walls_and_meshes_from_config() -> None:
+    cfg = Config.preset("quick")
+    mat = cfg.material()
+    assert isinstance(mat, NeoHookean) and (mat.E, mat.nu) == (0.45e6, 0.34)
+    assert cfg.material.E_star == pytest.approx(0.45e6 / (1 - 0.34**2))
+    w, h = cfg.resolved_box()
+    walls = cfg.walls()
+    assert walls[1].point == (0.0, h) and walls[1].velocity == (0.0, -0.035)
+    assert walls[3].point == (w, 0.0) and all(wall.friction == 0.0 for wall in walls)
+    assert cfg.mesh.resolved_n_triangles == default_triangles(cfg.mesh.n_boundary)
+
+
+# ------------------------------------------------------------------------------ TOML round trips
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_toml_round_trip_of_every_preset(name: str, tmp_path) -> None:
+    cfg = Config.preset(name)
+    text = cfg.dumps()
+    again = Config.loads(text)
+    assert again == cfg and again.dumps() == text and again.hash() == cfg.hash()
+    path = tmp_path / "run.toml"
+    cfg.to_toml(path)
+    assert Config.from_toml(path) == cfg
+    assert Config.from_dict(cfg.to_dict()) == cfg
+    assert set(tomllib.loads(text)) == set(SECTIONS)
+    resolved = cfg.resolved()
+    assert Config.loads(resolved.dumps()) == resolved
+
+
+def test_toml_round_trip_with_explicit_particles_and_awkward_floats() -> None:
+    cfg = explicit_config().with_overrides(
+        {
+            "solver.dt": 1.0 / 3.0 * 1e-4,
+            "solver.gravity": (1e-300, -9.80665),
+            "solver.nlgs_tol": 2.2250738585072014e-308,
+            "material.E": 1.2345678901234567e16,
+            "loading.stop_strain": 0.1 + 0.2,
+        }
+    )
+    assert cfg.packing.mode == "particles" and cfg.packing.n is None
+    assert cfg.packing.particles[2][1] == 0.1 + 0.2  # 0.30000000000000004
+    text = cfg.dumps()
+    assert not re.search(r"^(n|phi0|d_min) =", text, re.M)  # None keys are omitted
+    again = Config.loads(text)
+    assert again == cfg and again.dumps() == text
+    assert again.solver.gravity == (1e-300, -9.80665)
+    p = again.make_packing()
+    assert np.array_equal(p.to_array(), np.array(PARTICLES)) and p.box == (0.2, 0.4)
+    assert p.seed == cfg.packing.seed  # mesh rotations stay deterministic
+
+
+def test_toml_writer_quotes_and_escapes() -> None:
+    data = {"s": {"plain": 'a "quoted" \\ back\nslash\ttab é', "odd key": 1, "f": -0.0}}
+    back = tomllib.loads(_dump_tables(data))
+    assert back == data and math.copysign(1.0, back["s"]["f"]) == -1.0
+
+
+def test_file_preset_key_starts_from_the_preset() -> None:
+    text = 'preset = "quick"\n[material]\nnu = 0.05\n[contact]\nfriction = 0\n'
+    cfg = Config.loads(text)
+    assert cfg == Config.preset("quick").with_overrides(
+        {"material.nu": 0.05, "contact.friction": 0.0}
+    )
+    assert isinstance(cfg.contact.friction, float) and cfg.rattler_min_contacts == 3
+
+
+def test_integers_for_float_keys_give_equal_configs() -> None:
+    base = Config.preset("paper")
+    cfg = Config.loads('preset = "paper"\n[material]\nE = 450000\nrho = 1180\n')
+    assert cfg == base and cfg.hash() == base.hash()
+
+
+def test_solver_section_is_solver_params_and_every_field_is_settable() -> None:
+    names = [f.name for f in dataclasses.fields(SolverParams)]
+    text = Config.preset("paper").dumps()
+    solver_table = tomllib.loads(text)["solver"]
+    assert list(solver_table) == names
+    # every field can be given in a file (here: all of them, with their written values)
+    cfg = Config.loads('preset = "quick"\n' + _dump_tables({"solver": solver_table}))
+    assert cfg.solver == Config.preset("paper").solver
+    changed = Config.loads(
+        'preset = "quick"\n[solver]\nnlgs_variant = "plain"\nnlgs_norm = "maxm"\n'
+        "newton_max_iter = 30\nfull_newton = true\ngravity = [0, -9.81]\n"
+    )
+    assert changed.solver.nlgs_variant == "plain" and changed.solver.newton_max_iter == 30
+    assert changed.solver.full_newton is True and changed.solver.gravity == (0.0, -9.81)
+
+
+def test_sections_may_be_given_as_mappings() -> None:
+    cfg = Config(
+        packing={"n": 10, "phi0": 0.5, "d_min": 0.01},
+        loading={"stop_strain": 0.2},
+        solver={"dt": 1e-4},
+    )
+    assert cfg.packing.n == 10 and cfg.solver.dt == 1e-4 and cfg.loading.stop_phi is None
+    assert cfg.material == Config.preset("paper").material  # section defaults = paper values
+    assert Config.from_dict(cfg.to_dict()) == cfg
+
+
+# ------------------------------------------------------------------------------ overrides
+
+
+def test_overrides_and_get() -> None:
+    cfg = Config.preset("quick")
+    new = cfg.with_overrides({"material.nu": 0.05, "contact.friction": 0.8})
+    assert (new.get("material.nu"), new.get("contact.friction")) == (0.05, 0.8)
+    assert cfg.get("material.nu") == 0.34  # unchanged
+    assert cfg.replace("material.nu", 0.05) == new.replace("contact.friction", 0.2)
+    assert cfg.get("solver.dt") == 2e-4 and cfg.get("solver") is cfg.solver
+    assert cfg.replace("solver.theta", 1).solver.theta == 1.0
+    assert new.replace("solver", {"dt": 1e-4, "theta": 0.6}).solver.theta == 0.6
+    with pytest.raises(ConfigError, match="`material.poisson`"):
+        cfg.get("material.poisson")
+    with pytest.raises(ConfigError, match=r"`material.nu`: 0\.5"):
+        cfg.replace("material.nu", 0.5)
+    with pytest.raises(ConfigError, match="`contact.mu`"):
+        cfg.with_overrides({"contact.mu": 0.5})
+
+
+def test_none_unsets_and_packing_mode_switches() -> None:
+    cfg = Config.preset("smoke")
+    both = cfg.replace("loading.stop_strain", 0.1)
+    assert (both.loading.stop_phi, both.loading.stop_strain) == (0.80, 0.1)
+    only_strain = both.replace("loading.stop_phi", None)
+    assert only_strain.loading.stop_phi is None
+    assert Config.loads(only_strain.dumps()) == only_strain
+    with pytest.raises(ConfigError, match="stop criterion"):
+        only_strain.replace("loading.stop_strain", None)
+    # explicit particles drop n/phi0/d_min of the base; n + phi0 drop the particles again
+    exp = explicit_config()
+    assert (exp.packing.n, exp.packing.phi0, exp.packing.d_min) == (None, None, None)
+    back = exp.with_overrides({"packing.n": 16, "packing.phi0": 0.7, "packing.d_min": 0.02})
+    assert back.packing.particles is None
+    assert back.replace("box.width", 0.42).replace("box.height", 0.51) == cfg
+    text = 'preset = "quick"\n[packing]\nparticles = [[0.1, 0.1, 0.05]]\n'
+    assert Config.loads(text).packing.mode == "particles"
+
+
+def test_derived_box_follows_seed_and_size() -> None:
+    cfg = Config.preset("quick")
+    a, b = cfg.resolved_box(), cfg.replace("packing.seed", 7).resolved_box()
+    assert a != b and a[0] / a[1] == pytest.approx(b[0] / b[1], rel=1e-12)
+    bigger = cfg.replace("packing.d_min", 0.04).resolved_box()
+    assert bigger[0] == pytest.approx(2 * a[0], rel=1e-12)
+    both = cfg.with_overrides({"packing.d_max": 0.03, "packing.size_ratio": None})
+    assert both.resolved_box() == a and both.packing.resolved_size_ratio == pytest.approx(1.5)
+
+
+def test_resolved_fills_defaults() -> None:
+    cfg = Config.preset("quick")
+    r = cfg.resolved()
+    assert r.mesh.n_triangles == default_triangles(20) == 62
+    assert r.analysis.rattler_min_contacts == 2 and r.packing.size_ratio == 1.5
+    assert cfg.replace("contact.friction", 0.0).resolved().analysis.rattler_min_contacts == 3
+    assert cfg.replace("analysis.rattler_min_contacts", 1).rattler_min_contacts == 1
+    assert r.resolved() == r
+
+
+def test_hash_is_stable_and_sensitive() -> None:
+    cfg = Config.preset("paper")
+    h = cfg.hash()
+    assert len(h) == 16 and int(h, 16) >= 0
+    assert h == Config.preset("paper").hash() == Config.loads(cfg.dumps()).hash()
+    quick = Config.preset("quick")
+    # the same run written with or without its defaults hashes the same
+    assert quick.hash() == quick.resolved().hash()
+    assert quick.replace("mesh.n_triangles", 62).hash() == quick.hash()
+    changed = [
+        cfg.replace("material.nu", 0.05),
+        cfg.replace("contact.friction", 0.4),
+        cfg.replace("packing.seed", 2),
+        cfg.replace("solver.dt", 1e-4),
+        cfg.replace("solver.nlgs_shuffle", False),
+        cfg.replace("output.every", 2.28e-4),
+    ]
+    hashes = {c.hash() for c in changed}
+    assert h not in hashes and len(hashes) == len(changed)
+
+
+def test_unreachable_phi0_is_reported_by_make_packing() -> None:
+    cfg = Config.preset("smoke").with_overrides({"packing.n": 6, "packing.phi0": 0.88})
+    with pytest.raises(ConfigError, match=r"`packing.phi0`: 0.88 cannot be reached") as err:
+        cfg.make_packing(max_time=20.0)
+    assert err.value.best_phi < 0.88
+
+
+# ------------------------------------------------------------------------------ invalid input
+
+BAD = [
+    # (overrides on the smoke preset, dotted key, value as printed)
+    ({"material.E": 0.0}, "material.E", "0.0"),
+    ({"material.E": -1e6}, "material.E", "-1000000.0"),
+    ({"material.nu": 0.5}, "material.nu", "0.5"),
+    ({"material.nu": -1.0}, "material.nu", "-1.0"),
+    ({"material.nu": 0.7}, "material.nu", "0.7"),
+    ({"material.nu": "0.3"}, "material.nu", "'0.3'"),
+    ({"material.nu": float("nan")}, "material.nu", "nan"),
+    ({"material.rho": 0}, "material.rho", "0"),
+    ({"material.element": "q4"}, "material.element", "'q4'"),
+    ({"material.mass": "heavy"}, "material.mass", "'heavy'"),
+    ({"contact.friction": -0.1}, "contact.friction", "-0.1"),
+    ({"contact.wall_friction": -1}, "contact.wall_friction", "-1"),
+    ({"solver.dt": 0.0}, "solver.dt", "0"),
+    ({"solver.dt": -1e-4}, "solver.dt", "-0.0001"),
+    ({"solver.theta": 0.4}, "solver.theta", "0.4"),
+    ({"solver.theta": 1.1}, "solver.theta", "1.1"),
+    ({"solver.nlgs_relaxation": 2.5}, "solver.nlgs_relaxation", "2.5"),
+    ({"solver.contact_law": "soft"}, "solver.contact_law", "soft"),
+    ({"solver.newton_max_iter": 0}, "solver.newton_max_iter", "0"),
+    ({"solver.newton_max_iter": 2.5}, "solver.newton_max_iter", "2.5"),
+    ({"solver.full_newton": "yes"}, "solver.full_newton", "'yes'"),
+    ({"solver.gravity": [0.0]}, "solver.gravity", "[0.0]"),
+    ({"solver.warp_speed": 9}, "solver.warp_speed", "9"),
+    ({"packing.phi0": 0.0}, "packing.phi0", "0.0"),
+    ({"packing.phi0": 1.0}, "packing.phi0", "1.0"),
+    ({"packing.phi0": 1.2}, "packing.phi0", "1.2"),
+    ({"packing.phi0": None}, "packing.phi0", "None"),
+    ({"packing.n": 0}, "packing.n", "0"),
+    ({"packing.n": 2.5}, "packing.n", "2.5"),
+    ({"packing.n": True}, "packing.n", "True"),
+    ({"packing.size_ratio": 0.9}, "packing.size_ratio", "0.9"),
+    ({"packing.size_ratio": 2.0, "packing.d_max": 0.03}, "packing.size_ratio", "2.0"),
+    ({"packing.d_max": 0.01}, "packing.d_max", "0.01"),
+    ({"packing.seed": -1}, "packing.seed", "-1"),
+    ({"packing.d_min": -0.01}, "packing.d_min", "-0.01"),
+    ({"box.width": 0.0}, "box.width", "0.0"),
+    ({"box.height": -1}, "box.height", "-1"),
+    ({"mesh.n_boundary": 4}, "mesh.n_boundary", "4"),
+    ({"mesh.n_boundary": 2000}, "mesh.n_boundary", "2000"),
+    ({"mesh.n_triangles": 5}, "mesh.n_triangles", "5"),
+    ({"loading.wall_speed": 0.0}, "loading.wall_speed", "0.0"),
+    ({"loading.stop_phi": 1.0}, "loading.stop_phi", "1.0"),
+    ({"loading.stop_strain": 0}, "loading.stop_strain", "0"),
+    ({"loading.stop_wall_displacement": 0.2}, "loading.stop_wall_displacement", "0.2"),
+    ({"loading.stop_wall_displacement": -0.01}, "loading.stop_wall_displacement", "-0.01"),
+    ({"loading.stop_phi": None}, "loading.stop_phi", "None"),
+    ({"output.every": 0.0}, "output.every", "0.0"),
+    ({"output.frames": "yes"}, "output.frames", "'yes'"),
+    ({"output.frames_every": 0}, "output.frames_every", "0"),
+    ({"output.checkpoint_every": 0}, "output.checkpoint_every", "0"),
+    ({"output.threads": -1}, "output.threads", "-1"),
+    ({"analysis.jamming_threshold": 0.0}, "analysis.jamming_threshold", "0.0"),
+    ({"analysis.rattler_min_contacts": -1}, "analysis.rattler_min_contacts", "-1"),
+    ({"material.poisson": 0.3}, "material.poisson", "0.3"),
+    ({"frobnicate.x": 1}, "frobnicate", "{'x': 1}"),
+]
+
+
+@pytest.mark.parametrize(("overrides", "key", "value"), BAD, ids=[f"{b[1]}={b[2]}" for b in BAD])
+def test_invalid_values_name_key_and_value(overrides: dict, key: str, value: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        Config.preset("smoke").with_overrides(overrides)
+    msg = str(err.value)
+    assert f"`{key}`" in msg and value in msg, msg
+    assert "allowed" in msg or "missing" in msg, msg
+
+
+BAD_TOML = [
+    ('preset = "smoke"\n[material]\nfoo = 1\n', "material.foo", "E, nu, rho, element, mass"),
+    ('preset = "smoke"\n[frobnicate]\nx = 1\n', "frobnicate", "packing, box, material"),
+    ('preset = "smoke"\nfrobnicate = 1\n', "frobnicate", "preset"),
+    ('preset = "smoke"\nmaterial = 1\n', "material", "E, nu, rho"),
+    ('preset = "smoke"\n[solver]\nwarp = 1\n', "solver.warp", "dt, theta"),
+    ("preset = 3\n", "preset", "quick, paper, smoke"),
+    # no preset: the section defaults need a packing and a stop criterion
+    ("[packing]\nn = 10\nphi0 = 0.5\n", "loading", "loading.stop_phi"),
+    ("[loading]\nstop_phi = 0.9\n", "packing.n", "required unless"),
+    ("[packing]\nn = 10\n[loading]\nstop_phi = 0.9\n", "packing.phi0", "required unless"),
+    # explicit particles and a count in the same layer
+    (
+        "[packing]\nn = 2\nparticles = [[0.1, 0.1, 0.05]]\n[loading]\nstop_phi = 0.9\n",
+        "packing.n",
+        "omitted when `packing.particles` is given",
+    ),
+    ("[packing\n", "invalid TOML", "line 1"),
+]
+
+
+@pytest.mark.parametrize(("text", "key", "fragment"), BAD_TOML)
+def test_invalid_files_name_the_key(text: str, key: str, fragment: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        Config.loads(text)
+    msg = str(err.value)
+    assert key in msg and fragment in msg, msg
+
+
+BAD_PARTICLES = [
+    # overlapping pair (0, 1)
+    ([[0.05, 0.05, 0.04], [0.1, 0.05, 0.04], [0.1, 0.3, 0.03]], "overlapping", "(0, 1)"),
+    # particle 2 crosses the right wall of the 0.2 x 0.4 box
+    ([[0.05, 0.05, 0.04], [0.15, 0.05, 0.04], [0.19, 0.3, 0.03]], "not inside", "particle(s) 2"),
+    ([[0.05, 0.05, 0.04], [0.15, 0.05]], "packing.particles[1]", "[0.15, 0.05]"),
+    ([[0.05, 0.05, 0.04], [0.15, 0.05, -0.01]], "packing.particles[1]", "-0.01"),
+    ([[0.05, 0.05, 0.04], [0.15, 0.05, "r"]], "packing.particles[1]", "'r'"),
+    ([], "packing.particles", "[]"),
+]
+
+
+@pytest.mark.parametrize(("rows", "what", "where"), BAD_PARTICLES)
+def test_invalid_particles_name_the_indices(rows: list, what: str, where: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        explicit_config().replace("packing.particles", rows)
+    msg = str(err.value)
+    assert "`packing.particles" in msg and what in msg and where in msg, msg
+
+
+def test_particles_checked_against_the_box_in_files() -> None:
+    text = explicit_config().dumps()
+    assert "width = 0.2\n" in text and Config.loads(text) == explicit_config()
+    with pytest.raises(ConfigError, match=r"`packing.particles`.*particle\(s\) 1"):
+        Config.loads(text.replace("width = 0.2\n", "width = 0.18\n"))
+
+
+def test_stop_wall_displacement_below_the_derived_height() -> None:
+    cfg = Config.preset("quick")
+    h = cfg.resolved_box()[1]
+    assert cfg.replace("loading.stop_wall_displacement", 0.99 * h).loading.stop_phi == 0.9
+    with pytest.raises(ConfigError, match=r"stop_wall_displacement`: .* < 0\.2006.*derived box"):
+        cfg.replace("loading.stop_wall_displacement", 1.01 * h)

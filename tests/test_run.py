@@ -1,0 +1,130 @@
+"""The compaction driver end to end on the smoke preset: run directory contents, frames, figures,
+and resumption after SIGKILL and SIGTERM giving the series of an uninterrupted run, byte for
+byte."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import xml.etree.ElementTree as ET
+
+import h5py
+import meshio
+import numpy as np
+import pytest
+
+import grancd
+from grancd.simulation import SERIES_COLUMNS
+
+CLI = [sys.executable, "-m", "grancd.cli"]
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "smoke"
+    done = subprocess.run(
+        [*CLI, "run", "--preset", "smoke", "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    return out
+
+
+def test_run_directory_contract(smoke_run) -> None:
+    run = grancd.load(smoke_run)
+    assert run.status == "finished"
+    assert list(run.series) == SERIES_COLUMNS
+    s = run.series
+    cfg = run.config
+    assert s["phi"][-1] >= cfg.loading.stop_phi
+    assert s["phi"][-2] < cfg.loading.stop_phi
+    # outputs land exactly every `output.every` of wall travel
+    np.testing.assert_allclose(
+        s["wall_displacement"], cfg.output.every * s["output"], rtol=1e-9, atol=1e-12
+    )
+    np.testing.assert_allclose(
+        s["strain"], -np.log(1 - s["wall_displacement"] / cfg.resolved_box()[1]), rtol=1e-12
+    )
+    assert np.all(np.diff(s["phi"]) > -1e-3)
+    assert s["max_penetration"].max() < 0.01 * 2 * np.pi * 0.01 / cfg.mesh.n_boundary
+    text = (smoke_run / "config.toml").read_text()
+    assert "grancd_version" in text and "config_hash" in text and "threads" in text
+    assert grancd.Config.from_toml(smoke_run / "config.toml") == cfg
+    log = (smoke_run / "log.txt").read_text()
+    assert "finished: phi" in log
+
+
+def test_results_frames_and_figures(smoke_run) -> None:
+    run = grancd.load(smoke_run)
+    n = run.config.packing.n
+    with h5py.File(smoke_run / "results.h5") as h5:
+        assert len(h5) == len(run)
+        last = h5[f"output_{len(run) - 1:06d}"]
+        assert last["particle_stress"].shape == (n, 2, 2)
+        assert last["particle_area"].shape == (n,)
+        assert last.attrs["phi"] == pytest.approx(run.series["phi"][-1], rel=1e-15)
+        assert "force_n" in last["contacts"]
+    pvd = ET.parse(smoke_run / "frames.pvd").getroot()
+    files = [d.attrib["file"] for d in pvd.iter("DataSet")]
+    assert len(files) >= 2
+    frame = meshio.read(smoke_run / files[-1])
+    assert {"displacement", "particle"} <= set(frame.point_data)
+    assert {"cauchy", "J", "particle"} <= set(frame.cell_data)
+    assert frame.cell_data["particle"][0].max() == n - 1
+    done = subprocess.run([*CLI, "plot", str(smoke_run)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    for name in ("phi_strain", "stress_phi", "stress_strain", "z_phi", "packing"):
+        assert (smoke_run / "figures" / f"{name}.png").stat().st_size > 5_000
+
+
+def _wait_for_outputs(out, outputs: int, proc, timeout: float = 300) -> None:
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        status = out / "status.json"
+        if status.exists():
+            try:
+                if json.loads(status.read_text()).get("outputs", 0) >= outputs:
+                    return
+            except json.JSONDecodeError:
+                pass
+        assert proc.poll() is None, "run ended before it could be interrupted"
+        time.sleep(0.05)
+    raise AssertionError("timed out waiting for outputs")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
+def test_resume_after_signal_gives_identical_series(smoke_run, tmp_path, sig) -> None:
+    out = tmp_path / "interrupted"
+    proc = subprocess.Popen(
+        [*CLI, "run", "--preset", "smoke", "--out", str(out), "--quiet", "--no-plot"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    _wait_for_outputs(out, 21, proc)
+    os.kill(proc.pid, sig)
+    proc.wait(timeout=60)
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 130
+        assert json.loads((out / "status.json").read_text())["status"] == "interrupted"
+        assert "stopped by SIGTERM" in (out / "log.txt").read_text()
+    else:
+        assert proc.returncode == -signal.SIGKILL
+    rows_before = len((out / "series.csv").read_text().splitlines())
+    assert 1 < rows_before < len((smoke_run / "series.csv").read_text().splitlines())
+    done = subprocess.run(
+        [*CLI, "resume", str(out), "--quiet"], capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    assert (out / "series.csv").read_bytes() == (smoke_run / "series.csv").read_bytes()
+    assert "resumed at output" in (out / "log.txt").read_text()
+
+
+def test_existing_run_directory_is_refused(smoke_run) -> None:
+    with pytest.raises(grancd.ConfigError, match="already holds a run"):
+        grancd.Simulation(grancd.Config.preset("smoke"), smoke_run).run()
