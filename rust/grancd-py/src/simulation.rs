@@ -291,7 +291,13 @@ impl Simulation {
         let mass = match mass {
             "lumped" => MassKind::Lumped,
             "consistent" => MassKind::Consistent,
-            other => return Err(err(bad("material.mass", other, "\"lumped\" or \"consistent\""))),
+            other => {
+                return Err(err(bad(
+                    "material.mass",
+                    other,
+                    "\"lumped\" or \"consistent\"",
+                )))
+            }
         };
         let mut connectivity = Vec::with_capacity(templates.len());
         for (i, (tri, bnd)) in templates.iter().enumerate() {

@@ -657,7 +657,11 @@ impl Simulation {
             report.newton_velocity_change = scaled_change;
             report.newton_residual = scaled_residual;
             last_scaled_residual = scaled_residual;
-            let converged = scaled_change <= tp.tol_v && scaled_residual <= tp.tol_r;
+            // The velocity change between iterations carries the contact solver's own error
+            // (relative size ~ its tolerance): demanding more than that rejects steps whose
+            // residual has long converged.
+            let velocity_tol = tp.tol_v.max(tol);
+            let converged = scaled_change <= velocity_tol && scaled_residual <= tp.tol_r;
             if converged && tol_k <= tol {
                 self.accept(
                     h,
