@@ -449,6 +449,9 @@ class AnalysisConfig(_Section):
 
     jamming_threshold: float = 1e-5
     rattler_min_contacts: int | None = None
+    #: Packing fractions at which the nodal map of the non-affine displacement is stored
+    #: (results.h5, the first output at or beyond each).
+    nonaffine_map_phi: tuple[float, ...] = (0.91,)
 
     def __post_init__(self) -> None:
         k = self._key
@@ -459,6 +462,16 @@ class AnalysisConfig(_Section):
         self._set(
             "rattler_min_contacts",
             _opt_int(k("rattler_min_contacts"), _plain(self.rattler_min_contacts), low=0),
+        )
+        raw = self.nonaffine_map_phi
+        if isinstance(raw, (int, float)) or not isinstance(raw, (list, tuple)):
+            raise ConfigError(
+                f"invalid value for `{k('nonaffine_map_phi')}`: {raw!r} "
+                "(allowed: a list of packing fractions in (0, 1))"
+            )
+        self._set(
+            "nonaffine_map_phi",
+            tuple(_num(k("nonaffine_map_phi"), _plain(x), low=0.0, high=1.0) for x in raw),
         )
 
 

@@ -132,8 +132,7 @@ class Simulation:
     def __init__(self, cfg: Config, out: str | os.PathLike[str]) -> None:
         self.cfg = cfg
         self.out = pathlib.Path(out)
-        self._system: ContactSystem | None = None
-        self._packing: Packing | None = None
+        self._maps_done: set[float] = set()
 
     # -- setup ----------------------------------------------------------------------------
     def _build(self, packing: Packing) -> ContactSystem:
@@ -176,7 +175,7 @@ class Simulation:
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "frames").mkdir(exist_ok=True)
         (self.out / "checkpoint").mkdir(exist_ok=True)
-        threads = self.cfg.output.threads
+        threads = self._init_threads()
         self._resolved_config(threads)
         packing = self.cfg.make_packing()
         np.savez(self.out / "packing.npz", **_packing_arrays(packing))
@@ -205,18 +204,34 @@ class Simulation:
             arrays = dict(f)
         progress_state = json.loads(bytes(arrays.pop("progress")).decode())
         previous = arrays.pop("previous_positions")
+        self._maps_done = set(progress_state.get("maps_done", []))
         system.set_state_all(arrays)
         _truncate_csv(self.out / "series.csv", progress_state["rows"])
         self._truncate_results(progress_state["output"])
+        self._init_threads()
         self._log(f"resumed at output {progress_state['output']} (step {system.step})")
         return self._loop(system, packing, progress_state, previous, progress)
+
+    def _init_threads(self) -> int:
+        """Size the native thread pool from ``output.threads``; say so if it already ran with
+        another size (it can be sized once per process)."""
+        from . import _core
+
+        requested = self.cfg.output.threads
+        actual = _core.init_threads(requested)
+        if requested > 0 and actual != requested:
+            self._log(
+                f"warning: output.threads = {requested} requested, but this process already "
+                f"runs {actual} native threads (set RAYON_NUM_THREADS before the first run)"
+            )
+        return actual
 
     def _resolved_config(self, threads: int) -> None:
         meta = {
             "grancd_version": __version__,
             "host": platform.node(),
             "python": platform.python_version(),
-            "threads": threads if threads > 0 else os.cpu_count(),
+            "threads": threads,
             "config_hash": self.cfg.hash(),
         }
         text = "# resolved configuration written by grancd\n"
@@ -332,11 +347,16 @@ class Simulation:
         cfg = self.cfg
         now = _all_positions(system)
         increment = cfg.output.every
-        na = (
-            non_affine_mean(previous, now, increment, state.height + increment)[0]
-            if output > 0
-            else 0.0
-        )
+        if output > 0:
+            na, na_nodes = non_affine_mean(previous, now, increment, state.height + increment)
+        else:
+            na, na_nodes = 0.0, np.zeros(len(now))
+        maps = [
+            phi
+            for phi in cfg.analysis.nonaffine_map_phi
+            if state.phi >= phi and phi not in self._maps_done and output > 0
+        ]
+        self._maps_done.update(maps)
         lw = _love_weber_error(state)
         c = state.coordination
         row = [
@@ -367,7 +387,7 @@ class Simulation:
         ]
         with open(self.out / "series.csv", "a") as f:
             f.write(_format_row(row))
-        self._append_results(output, state, na)
+        self._append_results(output, state, na, na_nodes if maps else None, now, maps)
         if cfg.output.frames and output % cfg.output.frames_every == 0:
             name = f"frames/frame_{output:06d}.vtu"
             write_frame(self.out / name, system)
@@ -375,7 +395,15 @@ class Simulation:
             write_pvd(self.out / "frames.pvd", frames)
         return na
 
-    def _append_results(self, output: int, state: State, non_affine: float) -> None:
+    def _append_results(
+        self,
+        output: int,
+        state: State,
+        non_affine: float,
+        non_affine_nodes: NDArray[np.float64] | None,
+        positions: NDArray[np.float64],
+        map_targets: list[float],
+    ) -> None:
         import h5py
 
         with h5py.File(self.out / "results.h5", "a") as h5:
@@ -390,6 +418,11 @@ class Simulation:
             g["particle_area"] = state.particle_areas
             g["particle_stress"] = state.particle_stress
             g["love_weber_stress"] = state.love_weber
+            if non_affine_nodes is not None:
+                # nodal map |u_na| / (v δt) of the increment ending here (ALGORITHMS.md §7.9)
+                g["non_affine_nodes"] = non_affine_nodes
+                g["positions"] = positions
+                g.attrs["non_affine_map_phi"] = np.array(map_targets)
             c = state.contacts
             cg = g.create_group("contacts")
             for key in ("candidate", "node", "antagonist", "wall", "force_t", "force_n", "status"):
@@ -415,7 +448,12 @@ class Simulation:
         previous: NDArray[np.float64],
     ) -> dict[str, Any]:
         rows = sum(1 for _ in open(self.out / "series.csv")) - 1
-        progress_state = {"output": next_output, "frames": frames, "rows": rows}
+        progress_state = {
+            "output": next_output,
+            "frames": frames,
+            "rows": rows,
+            "maps_done": sorted(self._maps_done),
+        }
         arrays = system.get_state()
         arrays["progress"] = np.frombuffer(json.dumps(progress_state).encode(), dtype=np.uint8)
         arrays["previous_positions"] = previous

@@ -7,11 +7,24 @@ mod simulation;
 
 use pyo3::prelude::*;
 
+/// Size the native thread pool (0 = one thread per core). The pool can be sized once per process,
+/// before the first parallel computation; returns the number of threads actually in use, which
+/// differs from the request if the pool already existed.
+#[pyfunction]
+fn init_threads(n: usize) -> usize {
+    // An error only means the global pool already exists; its size is what is reported.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global();
+    rayon::current_num_threads()
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<material::NeoHookean>()?;
     m.add_class::<simulation::Simulation>()?;
+    m.add_function(wrap_pyfunction!(init_threads, m)?)?;
     m.add_function(wrap_pyfunction!(simulation::solver_param_names, m)?)?;
     m.add_function(wrap_pyfunction!(simulation::solver_param_defaults, m)?)?;
     Ok(())
