@@ -206,6 +206,7 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     d.set_item("halvings", r.halvings)?;
     d.set_item("refactorisations", r.refactorisations)?;
     d.set_item("compliance_updates", r.compliance_updates)?;
+    d.set_item("shifted_factorisations", r.shifted_factorisations)?;
     d.set_item("nlgs_sweeps", r.nlgs_sweeps)?;
     d.set_item("nlgs_solves", r.nlgs_solves)?;
     d.set_item("law_residual", r.law_residual)?;
@@ -793,6 +794,7 @@ impl Simulation {
             ("newton_iterations", t.newton_iterations as f64),
             ("refactorisations", t.refactorisations as f64),
             ("compliance_updates", t.compliance_updates as f64),
+            ("shifted_factorisations", t.shifted_factorisations as f64),
             ("nlgs_sweeps", t.nlgs_sweeps as f64),
             ("nlgs_solves", t.nlgs_solves as f64),
             ("max_penetration", t.max_penetration),

@@ -22,6 +22,10 @@ use super::cholesky::CholeskyFactor;
 use crate::error::{GrancdError, Result};
 use nalgebra::DMatrix;
 
+/// How many growing mass shifts (0.25 M, M, 4 M, … 4¹⁸ M) are tried before a failed
+/// factorisation is reported.
+const MAX_MASS_SHIFTS: usize = 20;
+
 /// Parameters of the θ-step and its Newton iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThetaParams {
@@ -159,6 +163,9 @@ pub struct BodyStepper {
     force_n: Vec<f64>,
     factor: CholeskyFactor,
     matrix_values: Vec<f64>,
+    /// Scratch: K_T in the pattern's slots (kept apart to rebuild A with a mass shift).
+    tangent_values: Vec<f64>,
+    softened_factorisations: u64,
     /// (h, θ) of the current factor; `None` when there is none.
     factor_params: Option<(f64, f64)>,
     /// Last residual evaluation: v, (h, θ), q(v), f_int(q(v)).
@@ -188,6 +195,8 @@ impl BodyStepper {
             force_n: vec![0.0; n],
             factor,
             matrix_values: vec![0.0; nnz],
+            tangent_values: vec![0.0; nnz],
+            softened_factorisations: 0,
             factor_params: None,
             cache_v: vec![0.0; n],
             cache_params: None,
@@ -354,14 +363,49 @@ impl BodyStepper {
     ) -> Result<()> {
         let mut f = vec![0.0; self.body.n_dofs()];
         self.factor_params = None;
-        self.body
-            .internal_force_and_tangent(q, j_min, &mut f, &mut self.matrix_values)?;
-        let s = theta * theta * h * h;
-        self.matrix_values.iter_mut().for_each(|k| *k *= s);
-        self.body.add_mass_to(&mut self.matrix_values, 1.0);
-        self.factor.refactor(&self.matrix_values)?;
+        let mut tangent = std::mem::take(&mut self.tangent_values);
+        tangent.resize(self.matrix_values.len(), 0.0);
+        let assembled = self
+            .body
+            .internal_force_and_tangent(q, j_min, &mut f, &mut tangent);
+        let result = assembled.and_then(|_| {
+            // K_T of a strongly compressed body can be indefinite (initial-stress terms); then
+            // M + θ²h²K_T is not SPD for large h. Any SPD iteration matrix gives the same
+            // converged step (R(v) = HᵀP), only the Newton rate changes, so a growing multiple
+            // of M is added until the factorisation succeeds (a Levenberg–Marquardt-like shift,
+            // ALGORITHMS.md §3.5).
+            let s = theta * theta * h * h;
+            let mut shift = 0.0;
+            let mut attempt = 0;
+            loop {
+                for (a, k) in self.matrix_values.iter_mut().zip(&tangent) {
+                    *a = s * k;
+                }
+                self.body.add_mass_to(&mut self.matrix_values, 1.0 + shift);
+                match self.factor.refactor(&self.matrix_values) {
+                    Ok(()) => {
+                        if attempt > 0 {
+                            self.softened_factorisations += 1;
+                        }
+                        return Ok(());
+                    }
+                    Err(GrancdError::FactorisationFailed { .. }) if attempt < MAX_MASS_SHIFTS => {
+                        shift = if shift == 0.0 { 0.25 } else { 4.0 * shift };
+                        attempt += 1;
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+        });
+        self.tangent_values = tangent;
+        result?;
         self.factor_params = Some((h, theta));
         Ok(())
+    }
+
+    /// Iteration matrices that needed a mass shift to be SPD.
+    pub fn softened_factorisations(&self) -> u64 {
+        self.softened_factorisations
     }
 
     /// Whether a factor of A exists for this (h, θ).

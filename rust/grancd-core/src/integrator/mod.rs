@@ -371,11 +371,12 @@ impl Simulation {
                     self.last_report = report;
                     return Ok(&self.last_report);
                 }
-                Err(e) if is_recoverable(&e) && self.h * 0.5 >= h_min => {
+                // Halve, and try the smallest step itself before giving up.
+                Err(e) if is_recoverable(&e) && self.h > h_min => {
                     rejections += 1;
                     self.totals.rejections += 1;
                     last_reason = Some(e.to_string());
-                    self.h *= 0.5;
+                    self.h = (self.h * 0.5).max(self.params.dt * self.params.dt_min_factor);
                     self.good_steps_since_cut = 0;
                 }
                 Err(e) => return Err(e.at_step(self.step)),
@@ -498,31 +499,35 @@ impl Simulation {
                 every: self.params.refresh_every,
                 delta_f: self.params.refresh_delta_f,
             };
-            let outcomes: Vec<Result<(bool, bool)>> = self
+            let outcomes: Vec<Result<(bool, bool, bool)>> = self
                 .particles
                 .par_iter_mut()
                 .zip(self.compliances.par_iter_mut())
                 .zip(in_contact.par_iter())
                 .map(|((part, g), &touching)| {
+                    let shifted_before = part.stepper.softened_factorisations();
                     let refreshed = if policy.needs_refresh(part, touching, &tp)? {
                         part.refresh(&tp, step)?;
                         true
                     } else {
                         false
                     };
+                    let shifted = part.stepper.softened_factorisations() > shifted_before;
                     let mut compliance = false;
                     if touching && !part.compliance_valid {
                         *g = part.stepper.boundary_compliance()?;
                         part.compliance_valid = true;
                         compliance = true;
                     }
-                    Ok((refreshed, compliance))
+                    Ok((refreshed, compliance, shifted))
                 })
                 .collect();
             for (p, o) in outcomes.into_iter().enumerate() {
-                let (refreshed, compliance) = o.map_err(|e| e.in_particle(p).at_step(step + 1))?;
+                let (refreshed, compliance, shifted) =
+                    o.map_err(|e| e.in_particle(p).at_step(step + 1))?;
                 report.refactorisations += refreshed as u32;
                 report.compliance_updates += compliance as u32;
+                report.shifted_factorisations += shifted as u32;
             }
             report.time_factorisation += t0.elapsed().as_secs_f64();
 

@@ -30,6 +30,8 @@ pub struct StepReport {
     /// Numeric factorisations of iteration matrices and boundary-compliance computations.
     pub refactorisations: u32,
     pub compliance_updates: u32,
+    /// Iteration matrices that were not SPD and needed a mass shift (flagged, ALGORITHMS.md §3.5).
+    pub shifted_factorisations: u32,
     /// NLGS sweeps summed over the Newton iterations, and number of NLGS solves.
     pub nlgs_sweeps: u64,
     pub nlgs_solves: u32,
@@ -59,6 +61,7 @@ pub struct RunCounters {
     pub newton_iterations: u64,
     pub refactorisations: u64,
     pub compliance_updates: u64,
+    pub shifted_factorisations: u64,
     pub nlgs_sweeps: u64,
     pub nlgs_solves: u64,
     pub max_penetration: f64,
@@ -77,6 +80,7 @@ impl RunCounters {
         self.newton_iterations += r.newton_iterations as u64;
         self.refactorisations += r.refactorisations as u64;
         self.compliance_updates += r.compliance_updates as u64;
+        self.shifted_factorisations += r.shifted_factorisations as u64;
         self.nlgs_sweeps += r.nlgs_sweeps;
         self.nlgs_solves += r.nlgs_solves as u64;
         self.max_penetration = self.max_penetration.max(r.max_penetration);
