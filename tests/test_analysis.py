@@ -1,11 +1,32 @@
-"""Analyses on synthetic series with known answers."""
+"""Analyses on synthetic data with known answers, and the run-directory readers on a smoke run."""
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
 import pytest
 
-from grancd.analysis import jamming_point, jamming_sensitivity
+import grancd
+from grancd.analysis import (
+    ClaimVerdict,
+    claim_collapse,
+    claim_decreasing,
+    claim_independent,
+    collapse,
+    collapse_bootstrap,
+    count_events,
+    cv,
+    cv_series,
+    find_events,
+    jamming_point,
+    jamming_sensitivity,
+    non_affine_map,
+    non_affine_series,
+    particle_stress_samples,
+    stress_pdf,
+    z_excess,
+    z_excess_from_series,
+)
 from grancd.errors import ConfigError
 
 
@@ -49,3 +70,406 @@ def test_never_jammed_and_bad_input() -> None:
         jamming_point(eps, phi, eps, threshold=-1.0)
     with pytest.raises(ConfigError, match="same length"):
         jamming_point(eps, phi[:-1], eps)
+
+
+# ------------------------------------------------------------------------------ stress pdf
+
+
+def exp_bin_density(edges: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Bin averages of e^{-x} truncated to [low, high] and renormalised."""
+    mass = np.exp(-edges[:-1]) - np.exp(-edges[1:])
+    return mass / np.diff(edges) / (np.exp(-low) - np.exp(-high))
+
+
+def test_pdf_of_exponential_samples_pooled_over_seeds() -> None:
+    rng = np.random.default_rng(1)
+    # three "seeds" with different stress scales: each is normalised by its own mean
+    seeds = [rng.exponential(scale, 100_000) for scale in (1.0, 2.0, 5e3)]
+    centres, density = stress_pdf(seeds, bins=40, range=(0.0, 6.0))
+    width = 6.0 / 40
+    assert centres.shape == density.shape == (40,)
+    np.testing.assert_allclose(centres, np.arange(40) * width + width / 2, rtol=1e-12)
+    assert (density * width).sum() == pytest.approx(1.0, rel=1e-12)
+    expected = exp_bin_density(np.linspace(0, 6, 41), 0.0, 6.0)
+    # 3e5 samples: the bins up to x = 3 hold > 3000 each (relative noise < 2 %)
+    np.testing.assert_allclose(density[:20], expected[:20], rtol=0.06)
+    assert np.max(np.abs(density - expected)) < 0.02
+
+
+def test_pdf_wall_normaliser() -> None:
+    rng = np.random.default_rng(2)
+    seeds = [rng.exponential(3.0, 50_000), rng.exponential(7.0, 50_000)]
+    means = [float(s.mean()) for s in seeds]
+    by_mean = stress_pdf(seeds, bins=30, range=(0.0, 5.0))
+    # the wall normaliser with the particle means is the same thing
+    same = stress_pdf(seeds, "wall", wall_stresses=means, bins=30, range=(0.0, 5.0))
+    np.testing.assert_allclose(same[1], by_mean[1], rtol=1e-12)
+    # a wall stress twice the particle mean halves every normalised sample
+    c, d = stress_pdf(seeds, "wall", wall_stresses=[2 * m for m in means], bins=50)
+    w = c[1] - c[0]
+    assert (d * w).sum() == pytest.approx(1.0, rel=1e-12)
+    assert (c * d * w).sum() == pytest.approx(0.5, abs=0.01)  # pdf mean (binning error < w/2)
+
+
+def test_pdf_bad_input() -> None:
+    s = [np.array([1.0, 2.0, 3.0])]
+    with pytest.raises(ConfigError, match="normaliser"):
+        stress_pdf(s, "median")
+    with pytest.raises(ConfigError, match="wall_stresses"):
+        stress_pdf(s, "wall")
+    with pytest.raises(ConfigError, match="wall_stresses"):
+        stress_pdf(s, "wall", wall_stresses=[1.0, 2.0])
+    with pytest.raises(ConfigError, match="wall_stresses"):
+        stress_pdf(s, "wall", wall_stresses=[-1.0])
+    with pytest.raises(ConfigError, match=r"samples_list\[0\].*positive mean"):
+        stress_pdf([np.array([-1.0, -2.0])])
+    with pytest.raises(ConfigError, match="bins"):
+        stress_pdf(s, bins=0)
+    with pytest.raises(ConfigError, match="range"):
+        stress_pdf(s, range=(2.0, 1.0))
+    with pytest.raises(ConfigError, match="range"):
+        stress_pdf(s, range=(10.0, 11.0))
+    with pytest.raises(ConfigError, match="samples_list"):
+        stress_pdf([])
+    with pytest.raises(ConfigError, match=r"samples_list\[1\]"):
+        stress_pdf([np.ones(3), np.array([1.0, np.nan])])
+
+
+# ------------------------------------------------------------------------------ cv
+
+
+def test_cv_exact_and_of_exponential() -> None:
+    # mean 2.5, population variance 1.25
+    cp, cs = cv([1.0, 2.0, 3.0, 4.0])
+    assert cp == pytest.approx(0.2, rel=1e-14)
+    assert cs == pytest.approx(np.sqrt(0.2), rel=1e-14)
+    assert cv([5.0, 5.0, 5.0]) == (0.0, 0.0)
+    # exponential: variance = mean^2, so both are 1 (sd of the estimate ~ 2/sqrt(n))
+    cp, cs = cv(np.random.default_rng(3).exponential(4.0, 200_000))
+    assert cp == pytest.approx(1.0, abs=0.02) and cs == pytest.approx(1.0, abs=0.01)
+    assert cp == pytest.approx(cs**2, rel=1e-12)
+    with pytest.raises(ConfigError, match="samples.*positive mean"):
+        cv([-1.0, 1.0])
+    with pytest.raises(ConfigError, match="samples"):
+        cv([])
+
+
+# ------------------------------------------------------------------------------ coordination
+
+
+def synthetic_series(eps_j: float = 0.05) -> dict[str, np.ndarray]:
+    eps, phi, stress = synthetic(eps_j)
+    e_star = 2e5
+    z = 1.0 + 3.0 * np.sqrt(np.clip(eps - eps_j, 0.0, None))
+    return {
+        "strain": eps,
+        "phi": phi,
+        "sigma_yy_top": stress * e_star,
+        "z": z,
+        "z_no_rattlers": z + 0.5,
+        "z_walls": z + 0.25,
+    }
+
+
+def test_z_excess_on_a_synthetic_series() -> None:
+    series = synthetic_series(0.05)
+    out = z_excess_from_series(series, 2e5, 1e-5)
+    jp = jamming_point(series["strain"], series["phi"], series["sigma_yy_top"] / 2e5, 1e-5)
+    assert jp is not None
+    i = out["jamming_index"]
+    assert i == jp.index and out["phi_j"] == jp.phi and out["strain_j"] == jp.strain
+    np.testing.assert_allclose(out["phi_minus_phi_j"], series["phi"] - jp.phi, rtol=0, atol=0)
+    assert out["phi_minus_phi_j"][i] == 0.0
+    assert np.all(out["phi_minus_phi_j"][:i] < 0) and np.all(out["phi_minus_phi_j"][i + 1 :] > 0)
+    # onset x_J = 0.15 (1e-2)^(2/3) past eps_j, so Z(eps_J) = 1 + 3 sqrt(x_J) within the grid
+    x_j = 0.15 * (1e-2) ** (2 / 3)
+    assert out["z_at_jamming"] == pytest.approx(1.0 + 3.0 * np.sqrt(x_j), abs=0.03)
+    assert out["z_no_rattlers_at_jamming"] == out["z_at_jamming"] + 0.5
+    assert out["z_walls_at_jamming"] == out["z_at_jamming"] + 0.25
+    np.testing.assert_array_equal(out["z"], series["z"])
+
+
+def test_z_excess_bad_input() -> None:
+    series = synthetic_series()
+    series["sigma_yy_top"] = np.zeros_like(series["phi"])
+    with pytest.raises(ConfigError, match="never jams"):
+        z_excess_from_series(series, 2e5)
+    with pytest.raises(ConfigError, match="z_walls"):
+        z_excess_from_series({k: v for k, v in synthetic_series().items() if k != "z_walls"}, 1.0)
+    with pytest.raises(ConfigError, match="e_star"):
+        z_excess_from_series(synthetic_series(), 0.0)
+
+
+# ------------------------------------------------------------------------------ events
+
+
+def spiky(trend: float = 0.0) -> tuple[np.ndarray, list[int]]:
+    rng = np.random.default_rng(4)
+    u = 1.0 + 0.05 * rng.standard_normal(600) + trend * np.linspace(0, 1, 600)
+    spikes = [40, 151, 300, 420, 555]
+    for k in spikes:
+        u[k] += 1.0
+    u[301] += 0.6  # a two-output event: still one peak, at its maximum
+    return u, spikes
+
+
+def test_count_events_on_baseline_plus_spikes() -> None:
+    u, spikes = spiky()
+    assert count_events(u) == 5
+    np.testing.assert_array_equal(find_events(u), spikes)
+    assert count_events(u[:30]) == 0  # noise alone: no 5-sigma excursion
+    assert count_events(np.ones(50)) == 0
+    flat = np.ones(50)
+    flat[[10, 30]] = 3.0
+    assert count_events(flat) == 2  # zero MAD: anything above the baseline
+    # a higher threshold than the spikes (1.0 = 20 sigma) finds none
+    assert count_events(u, factor=30.0) == 0
+
+
+def test_count_events_with_a_drifting_baseline() -> None:
+    u, spikes = spiky(trend=3.0)
+    # the global median baseline mistakes the upper end of the drift for events
+    assert count_events(u) != 5
+    np.testing.assert_array_equal(find_events(u, window=21), spikes)
+    with pytest.raises(ConfigError, match="window"):
+        count_events(u, window=20)
+    with pytest.raises(ConfigError, match="window"):
+        count_events(u, window=1)
+    with pytest.raises(ConfigError, match="factor"):
+        count_events(u, factor=0.0)
+    with pytest.raises(ConfigError, match="u_na"):
+        count_events([1.0, np.inf])
+
+
+# ------------------------------------------------------------------------------ collapse
+
+
+def line(c: float, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return x, c * (1.0 + x)
+
+
+def test_collapse_known_spreads() -> None:
+    xa, xb, xc = np.linspace(0, 1, 11), np.linspace(0.2, 1.5, 7), np.linspace(-1, 0.9, 50)
+    same = collapse([line(1.0, xa), line(1.0, xb), line(1.0, xc)])
+    assert same.spread == pytest.approx(0.0, abs=1e-14)
+    assert same.x_range == pytest.approx((0.2, 0.9), rel=1e-14)
+    assert same.grid.shape == same.pointwise.shape == (100,)
+    # y and 2y: (2 - 1)/1.5 at every x (linear interpolation of lines is exact)
+    two = collapse([line(1.0, xa), line(2.0, xb)], n_grid=17)
+    assert two.spread == pytest.approx(2 / 3, rel=1e-12)
+    assert collapse([line(1.0, xa), line(2.0, xb)], log=True).spread == pytest.approx(
+        np.log10(2.0), rel=1e-12
+    )
+    three = collapse([line(1.0, xa), line(1.1, xb), line(1.2, xc)])
+    assert three.spread == pytest.approx(0.2 / 1.1, rel=1e-12)
+    # unsorted input is sorted; x_range clips the common range
+    shuffled = (xa[::-1], line(2.0, xa)[1][::-1])
+    clipped = collapse([line(1.0, xa), shuffled], x_range=(0.5, 2.0))
+    assert clipped.x_range == (0.5, 1.0) and clipped.spread == pytest.approx(2 / 3, rel=1e-12)
+
+
+def test_collapse_of_curves_differing_only_somewhere() -> None:
+    x = np.linspace(0, 1, 101)
+    y1 = np.ones_like(x)
+    y2 = np.where(x > 0.5, 3.0, 1.0)  # ratio 3 on the upper half: pointwise spread 1
+    res = collapse([(x, y1), (x, y2)], n_grid=1001)
+    # the interpolated step ramps over one sample spacing (0.01), which bounds the error
+    assert res.spread == pytest.approx(0.5, abs=0.01)
+    assert res.pointwise[res.grid > 0.51] == pytest.approx(1.0, rel=1e-12)
+    assert np.all(res.pointwise[res.grid <= 0.5] == 0.0)
+
+
+def test_collapse_bad_input() -> None:
+    x = np.linspace(0, 1, 5)
+    with pytest.raises(ConfigError, match="at least 2 curves"):
+        collapse([line(1.0, x)])
+    with pytest.raises(ConfigError, match="overlap"):
+        collapse([line(1.0, x), line(1.0, x + 2)])
+    with pytest.raises(ConfigError, match="x_range"):
+        collapse([line(1.0, x), line(1.0, x)], x_range=(1.0, 0.0))
+    with pytest.raises(ConfigError, match="positive y"):
+        collapse([(x, x - 0.5), line(1.0, x)], log=True)
+    with pytest.raises(ConfigError, match="mean y"):
+        collapse([(x, -1 - x), line(1.0, x)])
+    with pytest.raises(ConfigError, match="same length"):
+        collapse([(x, x[:-1]), line(1.0, x)])
+    with pytest.raises(ConfigError, match="n_grid"):
+        collapse([line(1.0, x), line(1.0, x)], n_grid=1)
+
+
+def noisy_groups(sd: float = 0.01, n_seeds: int = 4) -> dict[float, list]:
+    rng = np.random.default_rng(5)
+    groups = {}
+    for c in (1.0, 1.1, 1.2):
+        curves = []
+        for _ in range(n_seeds):
+            x = np.sort(rng.uniform(0, 1, 40))
+            x[0], x[-1] = 0.0, 1.0
+            curves.append((x, c * (1.0 + x) * (1.0 + sd * rng.standard_normal())))
+        groups[c] = curves
+    return groups
+
+
+def test_collapse_bootstrap() -> None:
+    true = 0.2 / 1.1
+    spread, lo, hi = collapse_bootstrap(noisy_groups(), n_boot=300, seed=7)
+    assert lo <= true <= hi
+    assert lo <= spread <= hi and hi - lo < 0.05
+    # deterministic with its seed, different with another
+    assert collapse_bootstrap(noisy_groups(), n_boot=300, seed=7) == (spread, lo, hi)
+    assert collapse_bootstrap(noisy_groups(), n_boot=300, seed=8) != (spread, lo, hi)
+    # without seed scatter every replicate is the point estimate, which is exact
+    s0, l0, h0 = collapse_bootstrap(noisy_groups(sd=0.0), n_boot=20)
+    assert s0 == pytest.approx(true, rel=1e-12)
+    assert l0 == pytest.approx(true, rel=1e-12) and h0 == pytest.approx(true, rel=1e-12)
+    # more seed scatter, wider interval
+    _, l2, h2 = collapse_bootstrap(noisy_groups(sd=0.05), n_boot=300, seed=7)
+    assert h2 - l2 > hi - lo
+    with pytest.raises(ConfigError, match="curves_by_group"):
+        collapse_bootstrap({1.0: noisy_groups()[1.0]})
+    with pytest.raises(ConfigError, match="n_boot"):
+        collapse_bootstrap(noisy_groups(), n_boot=0)
+    with pytest.raises(ConfigError, match="ci"):
+        collapse_bootstrap(noisy_groups(), ci=1.0)
+
+
+# ------------------------------------------------------------------------------ claims
+
+
+def test_claim_collapse() -> None:
+    ok = claim_collapse(noisy_groups(sd=0.0), tolerance=0.2, what="σ_yy/E* vs Φ")
+    assert isinstance(ok, ClaimVerdict) and ok.holds
+    assert ok.value == pytest.approx(0.2 / 1.1, rel=1e-12) and ok.threshold == 0.2
+    assert "σ_yy/E* vs Φ collapse" in ok.text and "\n" not in ok.text
+    assert ok.details["x_low"] == 0.0 and ok.details["x_high"] == 1.0
+    bad = claim_collapse(noisy_groups(sd=0.0), tolerance=0.1)
+    assert not bad.holds and "do not collapse" in bad.text
+    with pytest.raises(ConfigError, match="tolerance"):
+        claim_collapse(noisy_groups(), tolerance=-0.1)
+
+
+def test_claim_independent() -> None:
+    # means 2 and 3, standard errors 1/sqrt(3) each: z = 1 / sqrt(2/3)
+    v = claim_independent({0.05: [1.0, 2.0, 3.0], 0.495: [2.0, 3.0, 4.0]}, what="ε_J")
+    assert v.value == pytest.approx(1 / np.sqrt(2 / 3), rel=1e-12)
+    assert v.holds and v.threshold == 2.0 and v.details["max_difference"] == pytest.approx(1.0)
+    assert not claim_independent({0.05: [1.0, 2.0, 3.0], 0.495: [2.0, 3.0, 4.0]}, k=1.0).holds
+    # group means with explicit standard errors: the worst pair decides
+    means = {0.05: 0.10, 0.34: 0.11, 0.495: 0.14}
+    se = {0.05: 0.01, 0.34: 0.01, 0.495: 0.01}
+    w = claim_independent(means, se)
+    assert w.value == pytest.approx(0.04 / np.hypot(0.01, 0.01), rel=1e-12)
+    assert not w.holds and "depends on" in w.text
+    assert claim_independent({1: 0.5, 2: 0.5}, {1: 0.0, 2: 0.0}).value == 0.0
+    assert claim_independent({1: 0.5, 2: 0.6}, {1: 0.0, 2: 0.0}).value == np.inf
+    with pytest.raises(ConfigError, match="scatter_by_group"):
+        claim_independent({1: 0.5, 2: 0.6})
+    with pytest.raises(ConfigError, match="scatter_by_group"):
+        claim_independent({1: 0.5, 2: 0.6}, {1: 0.1})
+    with pytest.raises(ConfigError, match="values_by_group"):
+        claim_independent({1: [1.0, 2.0]})
+
+
+def test_claim_decreasing() -> None:
+    x = np.linspace(0.7, 0.95, 60)
+    y = np.where(x < 0.8, 10 * (x - 0.7), 1.0 / x)  # rises up to Φ_J = 0.8, then falls
+    v = claim_decreasing(x, y, beyond=0.8, what="C_v")
+    assert v.holds and v.value == pytest.approx(-1.0) and v.details["negative_slope_fraction"] == 1
+    assert v.details["n_points"] == np.count_nonzero(x > 0.8) and "C_v decreases" in v.text
+    assert not claim_decreasing(x, y, beyond=0.6).holds  # the rise dominates the ranks
+    noisy = 1.0 / x + 0.02 * np.random.default_rng(6).standard_normal(x.size)
+    assert claim_decreasing(x, noisy, beyond=0.8, max_rho=-0.5).holds
+    assert not claim_decreasing(x, -noisy, beyond=0.8).holds
+    assert claim_decreasing(x, np.ones_like(x), beyond=0.8).value == 0.0
+    with pytest.raises(ConfigError, match="beyond"):
+        claim_decreasing(x, y, beyond=0.949)
+    with pytest.raises(ConfigError, match="max_rho"):
+        claim_decreasing(x, y, beyond=0.8, max_rho=-1.5)
+    with pytest.raises(ConfigError, match="length"):
+        claim_decreasing(x, y[:-1], beyond=0.8)
+
+
+# ------------------------------------------------------------------------------ readers
+
+
+MAP_PHI = 0.75
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory) -> grancd.Run:
+    out = tmp_path_factory.mktemp("analysis") / "smoke"
+    cfg = grancd.Config.preset("smoke").replace("analysis.nonaffine_map_phi", [MAP_PHI])
+    return grancd.Simulation(cfg, out).run()
+
+
+def test_particle_stress_samples(smoke: grancd.Run) -> None:
+    s = smoke.series
+    target = 0.7612
+    samples, info = particle_stress_samples(smoke.path, target)  # from a directory
+    k = int(np.argmin(np.abs(s["phi"] - target)))
+    assert info.output == int(s["output"][k]) and info.phi == s["phi"][k]
+    assert abs(info.phi - target) <= np.max(np.diff(s["phi"]))
+    assert info.phi_target == target and info.strain == s["strain"][k]
+    assert info.wall_stress == s["sigma_yy_top"][k] > 0
+    n = smoke.config.packing.n
+    assert samples.shape == (n,)
+    with h5py.File(smoke.path / "results.h5") as h5:
+        stress = h5[f"output_{info.output:06d}/particle_stress"][()]
+    np.testing.assert_array_equal(samples, -stress[:, 1, 1])
+    assert info.particle_mean == pytest.approx(samples.mean(), rel=1e-14)
+    # the same from the Run object
+    again, info2 = particle_stress_samples(smoke, target)
+    np.testing.assert_array_equal(again, samples)
+    assert info2 == info
+    # both normalisations of the pdf integrate to one
+    for norm in ("particle_mean", "wall"):
+        c, d = stress_pdf([samples], norm, wall_stresses=[info.wall_stress], bins=8)
+        assert (d * (c[1] - c[0])).sum() == pytest.approx(1.0, rel=1e-12)
+    top = float(s["phi"].max())
+    with pytest.raises(ConfigError, match="phi_target.*covers"):
+        particle_stress_samples(smoke, top + 0.02)
+    assert particle_stress_samples(smoke, top + 0.02, tolerance=0.03)[1].phi == top
+    with pytest.raises(ConfigError, match="run_or_dir"):
+        particle_stress_samples(smoke.path / "nowhere", target)
+
+
+def test_cv_series_matches_samples(smoke: grancd.Run) -> None:
+    c = cv_series(smoke)
+    s = smoke.series
+    assert set(c) >= {"phi", "cv_paper", "cv_std"}
+    assert np.all(c["mean"] > 0) and 0 < c["phi"].size <= len(smoke)
+    rows = np.searchsorted(s["output"], c["output"])
+    np.testing.assert_array_equal(c["phi"], s["phi"][rows])
+    np.testing.assert_allclose(c["cv_paper"], c["cv_std"] ** 2, rtol=1e-12)
+    samples, info = particle_stress_samples(smoke, 0.78)
+    j = int(np.flatnonzero(c["output"] == info.output)[0])
+    assert (c["cv_paper"][j], c["cv_std"][j]) == pytest.approx(cv(samples), rel=1e-12)
+
+
+def test_z_excess_of_a_run(smoke: grancd.Run) -> None:
+    s = smoke.series
+    out = z_excess(smoke)
+    e_star = smoke.config.material().E_star
+    jp = jamming_point(s["strain"], s["phi"], s["sigma_yy_top"] / e_star, 1e-5)
+    assert jp is not None and out["phi_j"] == jp.phi
+    assert out["phi_minus_phi_j"].shape == (len(smoke),)
+    assert out["z_at_jamming"] == s["z"][jp.index]
+    np.testing.assert_array_equal(out["z_no_rattlers"], s["z_no_rattlers"])
+    assert z_excess(smoke, threshold=3e-5)["phi_j"] >= out["phi_j"]
+
+
+def test_non_affine_readers(smoke: grancd.Run) -> None:
+    s = smoke.series
+    na = non_affine_series(smoke)
+    np.testing.assert_array_equal(na["output"], s["output"][1:])
+    np.testing.assert_array_equal(na["phi"], s["phi"][1:])
+    np.testing.assert_allclose(na["u_na"], s["non_affine"][1:], rtol=1e-15)
+    assert np.all(na["u_na"] > 0)
+    positions, values, phi = non_affine_map(smoke, MAP_PHI)
+    first = int(np.flatnonzero(s["phi"] >= MAP_PHI)[0])  # the first output at or beyond
+    assert phi == s["phi"][first] and s["phi"][first - 1] < MAP_PHI
+    assert positions.shape == (values.size, 2) and values.size > smoke.config.packing.n
+    assert values.mean() == pytest.approx(s["non_affine"][first], rel=1e-12)
+    assert non_affine_map(smoke, phi + 0.004)[2] == phi  # nearest stored map within tolerance
+    with pytest.raises(ConfigError, match="phi.*no non-affine map"):
+        non_affine_map(smoke, 0.95)

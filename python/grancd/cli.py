@@ -126,6 +126,19 @@ def main(argv: list[str] | None = None) -> int:
     p_demo.add_argument("--out", type=pathlib.Path, required=True, help="output directory")
     p_demo.add_argument("--n-boundary", type=int, default=64)
     p_demo.add_argument("--nu", type=float, default=0.34)
+    p_sweep = sub.add_parser(
+        "sweep", help="run a grid of configurations on a local process pool or a Dask cluster"
+    )
+    p_sweep.add_argument("sweep", type=pathlib.Path, help="sweep file (TOML)")
+    p_sweep.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:PORT",
+        help="address of a Dask scheduler (default: a local process pool)",
+    )
+    p_sweep.add_argument(
+        "--workers", type=int, help="processes of the local pool (default: one per core)"
+    )
+    p_sweep.add_argument("--quiet", action="store_true", help="no line per point")
     args = parser.parse_args(argv)
     from .config import Config
     from .plot import plot_run
@@ -156,6 +169,18 @@ def main(argv: list[str] | None = None) -> int:
                 f"Δ/D={k}: {v:+.2%}" for k, v in summary["relative_error_vs_hertz"].items()
             )
             print(f"wrote {args.out} ({summary['steps']} steps); force vs Hertz: {errs}")
+        elif args.command == "sweep":
+            from .sweep import SweepSpec, describe, run_sweep
+
+            if args.workers is not None and args.scheduler is not None:
+                parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
+            spec = SweepSpec.from_toml(args.sweep)
+            results = run_sweep(
+                spec, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet
+            )
+            print(describe(results, spec.out))
+            if any(r.status == "failed" for r in results):
+                return 1
     except Interrupted as err:
         print(f"grancd: {err}", file=sys.stderr)
         return 130

@@ -175,7 +175,8 @@ class State:
     particle_stress: FloatArray
     #: Love–Weber stress per particle, (N, 2, 2).
     love_weber: FloatArray
-    #: Relative difference Σ A_p σ^p_yy / (W H) vs the top wall stress.
+    #: Relative difference of Σ A_p σ^p_yy / (W H) and the mean of the top and bottom wall
+    #: stresses.
     stress_balance: float
     contacts: dict[str, NDArray[Any]]
 
@@ -201,8 +202,12 @@ def measure(system: ContactSystem, initial_height: float, min_contacts: int) -> 
     )
     kinetic, elastic = system.energies()
     top = float(normal[TOP] / width)
+    bottom = float(normal[BOTTOM] / width)
+    # Σ A_p σ^p_yy / (W H) against the mean of the two plate stresses: equal at equilibrium, and
+    # the mean cancels the first-order inertial term of a packing that is still moving.
     mean_yy = float(-(areas * stress[:, 1, 1]).sum() / (width * height))
-    balance = abs(mean_yy / top - 1.0) if top > 0 else float("nan")
+    plates = 0.5 * (top + bottom)
+    balance = abs(mean_yy / plates - 1.0) if plates > 0 else float("nan")
     return State(
         time=system.time,
         wall_displacement=float(initial_height - height),
@@ -211,7 +216,7 @@ def measure(system: ContactSystem, initial_height: float, min_contacts: int) -> 
         width=width,
         height=height,
         sigma_yy_top=top,
-        sigma_yy_bottom=float(normal[BOTTOM] / width),
+        sigma_yy_bottom=bottom,
         sigma_xx_left=float(normal[LEFT] / height),
         sigma_xx_right=float(normal[RIGHT] / height),
         coordination=coordination(
