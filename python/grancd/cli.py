@@ -1,4 +1,4 @@
-"""Command line: ``grancd run``, ``grancd resume``, ``grancd plot``, ``grancd demo``."""
+"""Command line: ``grancd run``, ``resume``, ``plot``, ``sweep``, ``reproduce``, ``demo``."""
 
 from __future__ import annotations
 
@@ -139,6 +139,16 @@ def main(argv: list[str] | None = None) -> int:
         "--workers", type=int, help="processes of the local pool (default: one per core)"
     )
     p_sweep.add_argument("--quiet", action="store_true", help="no line per point")
+    p_rep = sub.add_parser(
+        "reproduce", help="the reference study: its grid, figures (Figs. 2-7) and report.md"
+    )
+    p_rep.add_argument("--scale", default="smoke", help="smoke, quick, medium or paper")
+    p_rep.add_argument(
+        "--out", type=pathlib.Path, default=None, help="default runs/reproduce-SCALE"
+    )
+    p_rep.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler")
+    p_rep.add_argument("--workers", type=int, help="processes of the local pool")
+    p_rep.add_argument("--quiet", action="store_true")
     args = parser.parse_args(argv)
     from .config import Config
     from .plot import plot_run
@@ -179,8 +189,22 @@ def main(argv: list[str] | None = None) -> int:
                 spec, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet
             )
             print(describe(results, spec.out))
-            if any(r.status == "failed" for r in results):
+            if any(r.status in ("failed", "interrupted") for r in results):
                 return 1
+        elif args.command == "reproduce":
+            from .reproduce import reproduce
+
+            if args.workers is not None and args.scheduler is not None:
+                parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
+            out = args.out or pathlib.Path(f"runs/reproduce-{args.scale}")
+            report = reproduce(
+                args.scale,
+                out,
+                scheduler=args.scheduler,
+                workers=args.workers,
+                progress=not args.quiet,
+            )
+            print(f"wrote {report} and the figures in {report.parent / 'figures'}")
     except Interrupted as err:
         print(f"grancd: {err}", file=sys.stderr)
         return 130

@@ -63,7 +63,7 @@ login node, or in a small job of its own)::
     )
     cluster.scale(jobs=4)    # 4 jobs = 128 points at a time
     print(cluster.scheduler_address, flush=True)   # e.g. tcp://10.1.2.3:41234
-    input("press Enter to stop the cluster\\n")
+    input("Enter stops the cluster. ")
 
 then, from the same machine::
 
@@ -74,8 +74,11 @@ On a PBS machine use ``PBSCluster`` likewise (``from dask_jobqueue import PBSClu
 ``cluster.scale(jobs=4)``; ``resource_spec="select=1:ncpus=24:mem=100GB"`` if the site needs
 it). ``processes`` equal to ``cores`` gives each point one core; with fewer processes each
 worker runs ``cores // processes`` points at a time and every point still gets one core's worth
-of native threads. A sweep stopped halfway (walltime, Ctrl-C) is continued by running the same
-command again: finished points are skipped and interrupted ones resume from their checkpoints.
+of native threads. A sweep stopped halfway is continued by running the same command again:
+finished points are skipped and interrupted ones resume from their checkpoints. (Ctrl-C on
+``grancd sweep`` cancels the points not started yet; points already running on the cluster run
+to their end. A worker lost to its job's walltime has its point rescheduled by Dask on another
+worker, which resumes it from its last checkpoint.)
 """
 
 from __future__ import annotations
@@ -89,13 +92,15 @@ import math
 import os
 import pathlib
 import shutil
+import signal
 import sys
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import CancelledError
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 from .config import Config
 from .errors import ConfigError, GrancdError
@@ -161,7 +166,7 @@ def _flatten(table: Mapping[str, Any], where: str) -> dict[str, Any]:
 def _check_key(base: Config, key: Any, where: str) -> str:
     if not isinstance(key, str) or key.count(".") != 1:
         raise ConfigError(
-            f"invalid key `{where}.{key!r}` (allowed: a configuration key `section.key`, "
+            f'invalid key `{where}."{key}"` (allowed: a configuration key `section.key`, '
             'e.g. "material.nu")'
         )
     try:
@@ -303,6 +308,11 @@ class SweepSpec:
                 )
             base = Config.from_toml(base_path)
         else:
+            if not isinstance(preset, str):
+                raise ConfigError(
+                    f"invalid value for `preset`: {preset!r} (allowed: "
+                    f"{', '.join(Config.presets())})"
+                )
             base = Config.preset(preset)
         out = data.get("out")
         if not isinstance(out, str) or not out:
@@ -347,13 +357,18 @@ class SweepSpec:
         return points(self)
 
 
-class Point(NamedTuple):
-    """One grid point: its index in grid order, grid values, configuration and its hash."""
+@dataclass(frozen=True)
+class Point:
+    """One grid point: its index in grid order, grid values, configuration and its hash;
+    unpacks as ``index, values, config, hash = point``."""
 
     index: int
     values: dict[str, Any]
     config: Config
     hash: str
+
+    def __iter__(self) -> Iterator[Any]:
+        return iter((self.index, self.values, self.config, self.hash))
 
 
 def points(spec: SweepSpec) -> list[Point]:
@@ -471,7 +486,7 @@ def comparable(
     depends on the executor and the history: ``wall_time`` is dropped and ``skipped`` reads
     ``finished``. Two sweeps of the same grid give equal ``comparable`` summaries."""
     if isinstance(summary, (str, os.PathLike)):
-        rows: list[Mapping[str, Any]] = read_summary(summary)
+        rows: Sequence[Mapping[str, Any]] = read_summary(summary)
     else:
         rows = [r.row() if isinstance(r, PointResult) else r for r in summary]
     out = []
@@ -525,8 +540,23 @@ def _set_threads(n: int | None) -> int | None:
     return _THREADS
 
 
+#: In a process of the local pool: set by SIGINT (Ctrl-C reaches the whole process group) or
+#: by a run it interrupted; the points not started yet then return at once.
+_STOP = False
+_IN_POOL = False
+
+
+def _on_sigint(signum: int, frame: Any) -> None:
+    global _STOP
+    _STOP = True
+
+
 def _init_pool_worker(threads: int) -> None:
-    """Initializer of the local pool's processes."""
+    """Initializer of the local pool's processes: native threads, and SIGINT as a flag (a run
+    in progress installs its own handler, which checkpoints and stops it)."""
+    global _IN_POOL
+    _IN_POOL = True
+    signal.signal(signal.SIGINT, _on_sigint)
     _set_threads(threads)
 
 
@@ -554,12 +584,17 @@ def _read_status(path: pathlib.Path) -> str | None:
 
 
 def _metrics(run: Any) -> dict[str, float | None]:
-    from .analysis import jamming_point
+    """Φ_J and ε_J (:func:`~grancd.analysis.jamming_point` on the load that crosses the packing,
+    :func:`~grancd.analysis.jamming_load` / E*, at ``analysis.jamming_threshold``), and the
+    final Φ and top-plate σ_yy/E*."""
+    from .analysis import jamming_load, jamming_point
 
     cfg = run.config
     s = run.series
-    stress = s["sigma_yy_top"] / cfg.material.E_star
-    jp = jamming_point(s["strain"], s["phi"], stress, cfg.analysis.jamming_threshold)
+    e_star = cfg.material.E_star
+    stress = s["sigma_yy_top"] / e_star
+    load = jamming_load(s) / e_star
+    jp = jamming_point(s["strain"], s["phi"], load, cfg.analysis.jamming_threshold)
     return {
         "phi_J": None if jp is None else jp.phi,
         "eps_J": None if jp is None else jp.strain,
@@ -592,7 +627,17 @@ def run_point(
     directory), ``threads`` the native thread count (an int, or on Dask ``{host: Dask threads
     on it}``). Returns a dict with ``status`` (``skipped``, ``finished``, ``failed`` or
     ``interrupted``), ``attempts``, the metrics, ``wall_time``, ``error`` and ``note``."""
+    global _STOP
     t0 = time.perf_counter()
+    if _STOP:
+        return {
+            **_empty_metrics(),
+            "status": "interrupted",
+            "attempts": attempt,
+            "error": "not started: the sweep was interrupted",
+            "note": "",
+            "wall_time": 0.0,
+        }
     _set_threads(_dask_threads(threads) if isinstance(threads, Mapping) else threads)
     from . import simulation
 
@@ -608,7 +653,8 @@ def run_point(
             run = simulation.load(path)
             if run.config.hash() != expected:
                 raise ConfigError(f"{path} holds another configuration")
-            stored = json.loads((path / "metrics.json").read_text())
+            metrics_file = path / "metrics.json"  # absent if run by `grancd run`
+            stored = json.loads(metrics_file.read_text()) if metrics_file.exists() else {}
         except (OSError, ValueError, GrancdError):
             stored = None  # not a usable finished run: run it again below
         if stored is not None:
@@ -640,12 +686,13 @@ def run_point(
         cfg = Config.loads(cfg_text)
         if resumable:
             progress = json.loads((path / "status.json").read_text()).get("outputs", "?")
-            result["note"] = f"resumed from its checkpoint (output {progress})"
+            result["note"] = f"resumed from its checkpoint at output {progress}"
             run = simulation.resume(path)
         else:
             run = simulation.Simulation(cfg, path).run()
         metrics = _metrics(run)
     except simulation.Interrupted as err:
+        _STOP = _STOP or _IN_POOL
         wall = time.perf_counter() - t0
         return {
             **result,
@@ -722,7 +769,19 @@ class _Pool:
 
         return set(wait(futures, return_when=FIRST_COMPLETED).done)
 
-    def close(self, cancel: bool = False) -> None:
+    def interrupt(self, pending: Iterable[Any]) -> bool:
+        """Ctrl-C: cancel what has not started and pass SIGINT on to the workers (their runs
+        checkpoint and return within an output); True: the pending futures will complete."""
+        for fut in pending:
+            fut.cancel()
+        for proc in list(getattr(self.executor, "_processes", {}).values()):
+            try:
+                os.kill(proc.pid, signal.SIGINT)
+            except (OSError, AttributeError, TypeError):
+                pass
+        return True
+
+    def close(self, cancel: bool = False, pending: Iterable[Any] = ()) -> None:
         self.executor.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
@@ -772,9 +831,15 @@ class _Dask:
     def wait(self, futures: Iterable[Any]) -> set[Any]:
         return set(self.distributed.wait(list(futures), return_when="FIRST_COMPLETED").done)
 
-    def close(self, cancel: bool = False) -> None:
-        if cancel:
-            self.client.cancel(list(self.client.futures.values()) if self.client.futures else [])
+    def interrupt(self, pending: Iterable[Any]) -> bool:
+        """Ctrl-C: cancel the points not finished (a point already running on a worker runs
+        to its end there; a later sweep skips it)."""
+        self.client.cancel(list(pending))
+        return False
+
+    def close(self, cancel: bool = False, pending: Iterable[Any] = ()) -> None:
+        if cancel and pending:
+            self.client.cancel(list(pending))
         if self.owned:
             self.client.close()
 
@@ -806,9 +871,10 @@ def run_sweep(
         )
     pts = points(spec)
     keys = spec.keys
-    root = spec.out / "points"
+    out_dir = spec.out.resolve()  # workers elsewhere need absolute paths
+    root = out_dir / "points"
     root.mkdir(parents=True, exist_ok=True)
-    summary = spec.out / "summary.csv"
+    summary = out_dir / "summary.csv"
     slots: list[PointResult | Point] = list(pts)
     wall: dict[int, float] = {}
     done = 0
@@ -869,21 +935,24 @@ def run_sweep(
             key = f"grancd-point-{p.index}-{p.hash}-a{attempt}-{uuid.uuid4().hex[:8]}"
             pending[executor.submit(run_point, *job(p), attempt, key=key)] = (p, attempt)
 
+        def collect(fut: Any, attempt: int) -> dict[str, Any]:
+            try:
+                return dict(fut.result())
+            except CancelledError:
+                error = "not started: the sweep was interrupted"
+                status = "interrupted"
+            except Exception as err:  # the worker died or the task was lost
+                error = _one_line(f"{type(err).__name__}: {err}")
+                status = "failed"
+            return {**_empty_metrics(), "status": status, "attempts": attempt, "error": error}
+
         try:
             for p in todo:
                 submit(p, 1)
             while pending:
                 for fut in executor.wait(pending):
                     p, attempt = pending.pop(fut)
-                    try:
-                        out = fut.result()
-                    except Exception as err:  # the worker died or the task was lost
-                        out = {
-                            **_empty_metrics(),
-                            "status": "failed",
-                            "attempts": attempt,
-                            "error": _one_line(f"{type(err).__name__}: {err}"),
-                        }
+                    out = collect(fut, attempt)
                     if out["status"] == "failed" and attempt == 1:
                         wall[p.index] = wall.get(p.index, 0.0) + float(out.get("wall_time", 0))
                         notes[p.index] = f"attempt 1 failed: {out['error']}"
@@ -901,13 +970,28 @@ def run_sweep(
                     record(p, out)
                     write_summary(slots, summary, keys)
         except KeyboardInterrupt:
-            executor.close(cancel=True)
+            interrupted = True
+            if executor.interrupt(pending):
+                try:  # the runs in progress checkpoint and stop within an output
+                    for fut, (p, attempt) in list(pending.items()):
+                        out = collect(fut, attempt)
+                        del pending[fut]
+                        record(p, out)
+                except KeyboardInterrupt:
+                    pass
+        else:
+            interrupted = False
+        finally:  # also on an error of the executor itself: stop what is still queued
+            executor.close(cancel=bool(pending), pending=list(pending))
+        if interrupted:
             write_summary(slots, summary, keys)
+            complete = sum(
+                isinstance(r, PointResult) and r.status in (_FINISHED, "skipped") for r in slots
+            )
             raise Interrupted(
-                f"sweep stopped; {done} of {len(pts)} points done. Run it again to continue "
-                "(finished points are skipped, interrupted ones resume)"
-            ) from None
-        executor.close()
+                f"sweep stopped; {complete} of {len(pts)} points complete. Run it again to "
+                "continue (finished points are skipped, interrupted ones resume)"
+            )
     results = [r for r in slots if isinstance(r, PointResult)]
     assert len(results) == len(pts)
     write_summary(results, summary, keys)

@@ -140,3 +140,36 @@ fn restored_state_continues_identically() {
     assert_eq!(resumed.time(), reference.time());
     assert_eq!(resumed.state(), reference.state());
 }
+
+/// An impact the step cannot resolve is rejected and the step halved; after `dt_regrow_after`
+/// good steps it grows back by `dt_regrow_factor`, up to `dt`.
+#[test]
+fn step_is_cut_at_an_impact_and_grows_back() {
+    let r = 0.005;
+    let mut body = disk_body(r, 24, [0.02, 0.02], 0.34);
+    let v: Vec<f64> = (0..body.n_dofs())
+        .map(|i| if i % 2 == 0 { 30.0 } else { 0.0 })
+        .collect();
+    body.set_velocities(&v).unwrap();
+    let walls = box_walls(0.0251 + r, 0.04, [0.0, 0.0]).unwrap();
+    let params = SimulationParams {
+        dt: 5e-4,
+        theta: 1.0,
+        dt_regrow_after: 5,
+        dt_regrow_factor: 2.0,
+        ..Default::default()
+    };
+    let dt = params.dt;
+    let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
+    let mut min_dt = dt;
+    let mut rejections = 0;
+    for _ in 0..200 {
+        sim.step_once(None).unwrap();
+        rejections += sim.last_report().rejections;
+        min_dt = min_dt.min(sim.last_report().dt);
+    }
+    assert!(rejections >= 1, "the impact must be cut");
+    assert!(min_dt < dt);
+    assert_eq!(sim.current_dt(), dt, "the step grows back to dt");
+    assert!(sim.totals().max_penetration < 0.01 * 2.0 * std::f64::consts::PI * r / 24.0);
+}

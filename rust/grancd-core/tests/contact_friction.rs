@@ -399,7 +399,7 @@ fn block_slides_on_meshed_slab_block_candidate() {
 /// forward-tipping friction moment; the next slab node ahead projects onto the block's vertical
 /// front face with n_c · n = −0.0012. The original rule-1 threshold (−1e-3) accepted it, and that
 /// horizontal contact stopped the block after 1.25 mm (x(0.1 s) = 1.58 mm instead of 7.55 mm).
-/// The threshold is now −0.5 (`contact::narrow::ORIENTATION_TOL`).
+/// The threshold is now −0.1 (`contact::narrow::ORIENTATION_TOL`).
 #[test]
 fn block_slides_on_meshed_slab_block_antagonist() {
     check_slide(Support::Slab { block_first: true }, 2e-2);

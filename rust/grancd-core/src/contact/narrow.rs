@@ -23,10 +23,10 @@ use super::record::{Antagonist, Contact, ContactKind};
 use crate::error::{GrancdError, Result};
 
 /// Orientation threshold of rule 1: `n_c . n < -ORIENTATION_TOL`, i.e. the candidate's outward
-/// normal within 60° of the reversed contact normal. The 1e-3 of ALGORITHMS.md §4.3 accepted a node
+/// normal within 84° of the reversed contact normal. The 1e-3 of ALGORITHMS.md §4.3 accepted a node
 /// on a flat face against a perpendicular face of a corner that had sunk into that face, which
 /// then acted as a wall in front of a sliding block (test `block_slides_on_meshed_slab_*`).
-pub const ORIENTATION_TOL: f64 = 0.5;
+pub const ORIENTATION_TOL: f64 = 0.1;
 
 /// Relative threshold (times the alert distance) below which a node is taken to sit on a vertex.
 pub const VERTEX_TOL: f64 = 1e-3;

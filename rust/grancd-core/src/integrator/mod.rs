@@ -347,7 +347,7 @@ impl Simulation {
     pub fn step_once(&mut self, land_on: Option<f64>) -> Result<&StepReport> {
         let mut rejections = 0u32;
         let mut last_reason = None;
-        let h_min = self.params.dt * self.params.dt_min_factor * (1.0 - 1e-12);
+        let h_min = self.params.dt * self.params.dt_min_factor;
         loop {
             let mut h = self.h;
             if let Some(t_end) = land_on {
@@ -372,11 +372,11 @@ impl Simulation {
                     return Ok(&self.last_report);
                 }
                 // Halve, and try the smallest step itself before giving up.
-                Err(e) if is_recoverable(&e) && self.h > h_min => {
+                Err(e) if is_recoverable(&e) && self.h > h_min * (1.0 + 1e-12) => {
                     rejections += 1;
                     self.totals.rejections += 1;
                     last_reason = Some(e.to_string());
-                    self.h = (self.h * 0.5).max(self.params.dt * self.params.dt_min_factor);
+                    self.h = (self.h * 0.5).max(h_min);
                     self.good_steps_since_cut = 0;
                 }
                 Err(e) => return Err(e.at_step(self.step)),
@@ -444,8 +444,17 @@ impl Simulation {
         for w in &mut walls_tt {
             w.advance((1.0 - theta) * h);
         }
+        // A node must not cross the alert band in one step unseen (ALGORITHMS.md §4.2): the
+        // band is at least 5 times the largest nodal travel of a step at the current speeds.
+        let fastest = self
+            .particles
+            .iter()
+            .map(|p| max_abs(p.stepper.body().v()))
+            .fold(0.0, f64::max);
         let detection = DetectionParams {
-            alert_distance: self.alert_distance,
+            alert_distance: self
+                .alert_distance
+                .max(5.0 * h * fastest * std::f64::consts::SQRT_2),
             friction: self.friction,
             symmetric: self.params.symmetric_detection,
         };
@@ -544,7 +553,8 @@ impl Simulation {
                 })
                 .collect();
             first_error(results)?;
-            let speed_limit = self.params.max_velocity_ratio * tp.v_ref.max(1e-3);
+            // far above both the driving speed and the speeds the particles already have
+            let speed_limit = self.params.max_velocity_ratio * tp.v_ref.max(fastest).max(1e-3);
             for (p, part) in self.particles.iter().enumerate() {
                 let speed = max_abs(&part.v_free);
                 if speed.is_nan() || speed > speed_limit {
@@ -663,9 +673,10 @@ impl Simulation {
             report.newton_residual = scaled_residual;
             last_scaled_residual = scaled_residual;
             // The velocity change between iterations carries the contact solver's own error
-            // (relative size ~ its tolerance): demanding more than that rejects steps whose
-            // residual has long converged.
-            let velocity_tol = tp.tol_v.max(tol);
+            // (relative size ~ its tolerance): demanding much more than that rejects steps whose
+            // residual has long converged. At the full NLGS tolerance, penetrations of coarse
+            // packings grew past 1 % of a segment; a tenth of it keeps them below.
+            let velocity_tol = tp.tol_v.max(0.1 * tol);
             let converged = scaled_change <= velocity_tol && scaled_residual <= tp.tol_r;
             if converged && tol_k <= tol {
                 self.accept(

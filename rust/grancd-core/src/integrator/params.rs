@@ -43,8 +43,9 @@ pub struct SimulationParams {
     pub dt_min_factor: f64,
     pub dt_regrow_after: u64,
     pub dt_regrow_factor: f64,
-    /// A step whose free velocity exceeds this many times the reference velocity is rejected
-    /// and cut (ALGORITHMS.md §3.5, impacts).
+    /// A step whose free velocity exceeds this many times the larger of the reference velocity
+    /// and the fastest nodal speed at the start of the step is rejected and cut
+    /// (ALGORITHMS.md §3.5, impacts).
     pub max_velocity_ratio: f64,
     /// Body force per unit mass (m/s²).
     pub gravity: [f64; 2],

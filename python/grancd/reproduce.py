@@ -1,0 +1,440 @@
+"""``grancd reproduce``: the reference study with one command (Vu, Nezamabadi & Mora).
+
+Runs the paper's grid (ν ∈ {0.05, 0.34, 0.495} × μ_f ∈ {0, 0.2, 0.4, 0.8} × seeds) at a chosen
+scale as a sweep, then draws the figures that mirror the paper's Figs. 2–7 with a tidy CSV behind
+every curve, and writes ``report.md`` with Φ_J per (ν, μ_f), the collapse measures and a verdict
+on each of the paper's claims with the number behind it.
+
+Scales (``--scale``):
+
+- ``smoke``: the ``smoke`` preset, ν ∈ {0.05, 0.495} × μ_f ∈ {0, 0.8}, one seed, to Φ = 0.80 —
+  a minute; a test of the pipeline, not physics (16 disks).
+- ``quick``: the ``quick`` preset (50 disks), the full ν × μ_f grid, one seed, to Φ = 0.90.
+- ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.93.
+- ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
+  Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
+
+The smaller scales cannot reach the paper's Φ targets (pdf at Φ = 0.86, map at Φ = 0.91), so each
+scale has its own targets; the report states the ones used.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import pathlib
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import analysis
+from .config import Config
+from .errors import ConfigError
+from .simulation import Run, load
+
+
+@dataclass(frozen=True)
+class Scale:
+    preset: str
+    overrides: dict[str, Any]
+    nu: tuple[float, ...]
+    friction: tuple[float, ...]
+    seeds: tuple[int, ...]
+    #: Φ of the stress pdf (paper: 0.86) and of the non-affine map (paper: 0.91).
+    phi_pdf: float
+    phi_map: float
+
+
+NU = (0.05, 0.34, 0.495)
+MU = (0.0, 0.2, 0.4, 0.8)
+
+SCALES: dict[str, Scale] = {
+    "smoke": Scale("smoke", {"output.frames": False}, (0.05, 0.495), (0.0, 0.8), (1,), 0.78, 0.78),
+    "quick": Scale("quick", {"output.frames": False}, NU, MU, (1,), 0.86, 0.88),
+    "medium": Scale(
+        "quick",
+        {
+            "packing.n": 150,
+            "packing.phi0": 0.76,
+            "mesh.n_boundary": 32,
+            "loading.stop_phi": 0.93,
+            "output.frames": False,
+        },
+        NU,
+        MU,
+        (1, 2, 3),
+        0.86,
+        0.91,
+    ),
+    "paper": Scale("paper", {}, NU, MU, (1, 2, 3), 0.86, 0.91),
+}
+
+
+def sweep_spec(scale: str, out: pathlib.Path):
+    """The sweep of one scale (a :class:`grancd.sweep.SweepSpec`)."""
+    from .sweep import SweepSpec
+
+    if scale not in SCALES:
+        raise ConfigError(f"invalid value for `--scale`: {scale!r} (allowed: {', '.join(SCALES)})")
+    sc = SCALES[scale]
+    overrides = dict(sc.overrides)
+    overrides["analysis.nonaffine_map_phi"] = [sc.phi_map]
+    return SweepSpec(
+        base=Config.preset(sc.preset),
+        out=out,
+        grid=(
+            ("material.nu", sc.nu),
+            ("contact.friction", sc.friction),
+            ("packing.seed", sc.seeds),
+        ),
+        overrides=tuple(overrides.items()),
+    )
+
+
+def _write_csv(path: pathlib.Path, header: list[str], rows: list[list[Any]]) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def _closest(values: tuple[float, ...], target: float) -> float:
+    return min(values, key=lambda v: abs(v - target))
+
+
+def reproduce(
+    scale: str = "smoke",
+    out: str | os.PathLike[str] = "runs/reproduce",
+    scheduler: Any = None,
+    workers: int | None = None,
+    progress: bool = False,
+) -> pathlib.Path:
+    """Run the grid of ``scale`` into ``out/`` (skipping finished points), then write
+    ``out/figures/*.png``, ``out/data/*.csv`` and ``out/report.md``; returns the report path."""
+    from .sweep import run_sweep
+
+    out = pathlib.Path(out)
+    spec = sweep_spec(scale, out)
+    results = run_sweep(spec, scheduler=scheduler, workers=workers, progress=progress)
+    sc = SCALES[scale]
+    runs: dict[tuple[float, float], list[Run]] = {}
+    failed = []
+    for r in results:
+        if r.status in ("finished", "skipped"):
+            key = (float(r.values["material.nu"]), float(r.values["contact.friction"]))
+            runs.setdefault(key, []).append(load(r.path))
+        else:
+            failed.append(r)
+    return _figures_and_report(sc, scale, out, runs, failed)
+
+
+def _figures_and_report(
+    sc: Scale,
+    scale: str,
+    out: pathlib.Path,
+    runs: dict[tuple[float, float], list[Run]],
+    failed: list[Any],
+) -> pathlib.Path:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figs = out / "figures"
+    data = out / "data"
+    figs.mkdir(parents=True, exist_ok=True)
+    data.mkdir(parents=True, exist_ok=True)
+    colours = {0.05: "tab:red", 0.34: "tab:brown", 0.495: "tab:blue"}
+    mu_mid = _closest(sc.friction, 0.2)
+    mu_hi = max(sc.friction)
+    mu_lo = min(sc.friction)
+
+    def save(fig, name: str) -> None:
+        fig.tight_layout()
+        fig.savefig(figs / name, dpi=120)
+        plt.close(fig)
+
+    # Fig. 2: Φ(ε) at μ_f ≈ 0.2 with Φ0·exp(ε)
+    fig, ax = plt.subplots(figsize=(5, 4))
+    rows = []
+    for nu in sc.nu:
+        for k, run in enumerate(runs.get((nu, mu_mid), [])):
+            s = run.series
+            ax.plot(
+                s["strain"],
+                s["phi"],
+                ".",
+                ms=2,
+                color=colours.get(nu),
+                label=None if k else f"ν={nu}",
+            )
+            rows += [
+                [nu, mu_mid, run.config.packing.seed, e, p]
+                for e, p in zip(s["strain"], s["phi"], strict=True)
+            ]
+            if nu == sc.nu[-1] and k == 0:
+                ax.plot(s["strain"], s["phi"][0] * np.exp(s["strain"]), "k-", label="Φ0 exp(ε)")
+    ax.set_xlabel("ε")
+    ax.set_ylabel("Φ")
+    ax.set_title(f"μ_f = {mu_mid}")
+    ax.legend()
+    save(fig, "fig2_phi_strain.png")
+    _write_csv(data / "fig2_phi_strain.csv", ["nu", "friction", "seed", "strain", "phi"], rows)
+
+    # Fig. 3: σ_yy/E* vs Φ at μ_f ≈ 0.2 and max, with ε insets
+    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
+    rows = []
+    for ax, mu in zip(axes, (mu_mid, mu_hi), strict=True):
+        inset = ax.inset_axes([0.1, 0.6, 0.3, 0.3])
+        for nu in sc.nu:
+            for k, run in enumerate(runs.get((nu, mu), [])):
+                s = run.series
+                y = s["sigma_yy_top"] / run.config.material().E_star
+                loaded = y > 0  # log axes: outputs without wall contact are left out
+                ax.semilogy(
+                    s["phi"][loaded],
+                    y[loaded],
+                    ".",
+                    ms=2,
+                    color=colours.get(nu),
+                    label=None if k else f"ν={nu}",
+                )
+                inset.semilogy(s["strain"][loaded], y[loaded], "-", lw=0.8, color=colours.get(nu))
+                rows += [
+                    [nu, mu, run.config.packing.seed, p, e, v]
+                    for p, e, v in zip(s["phi"], s["strain"], y, strict=True)
+                ]
+        ax.set_xlabel("Φ")
+        ax.set_ylabel("⟨σ_yy⟩/E*")
+        ax.set_title(f"μ_f = {mu}")
+        ax.legend(loc="lower right")
+    save(fig, "fig3_stress_phi.png")
+    _write_csv(
+        data / "fig3_stress_phi.csv",
+        ["nu", "friction", "seed", "phi", "strain", "sigma_yy_over_E_star"],
+        rows,
+    )
+
+    # Fig. 4: pdf of σ^p_yy at Φ = phi_pdf, μ_f = min and max, pooled over seeds
+    fig, ax = plt.subplots(figsize=(5, 4))
+    rows = []
+    for mu, marker in ((mu_lo, "^"), (mu_hi, "o")):
+        for nu in sc.nu:
+            samples, walls = [], []
+            for run in runs.get((nu, mu), []):
+                try:
+                    s, info = analysis.particle_stress_samples(run, sc.phi_pdf, tolerance=0.02)
+                except ConfigError:
+                    continue
+                samples.append(s)
+                walls.append(info.wall_stress)
+            if not samples:
+                continue
+            for norm in ("particle_mean", "wall"):
+                c, d = analysis.stress_pdf(
+                    samples, normaliser=norm, wall_stresses=walls, bins=25, range=(0.0, 4.0)
+                )
+                rows += [[nu, mu, norm, x, y] for x, y in zip(c, d, strict=True)]
+                if norm == "particle_mean":
+                    ax.plot(c, d, marker, ms=3, color=colours.get(nu), label=f"ν={nu}, μ_f={mu}")
+    ax.set_xlabel("σ^p_yy / ⟨σ^p_yy⟩")
+    ax.set_ylabel("pdf")
+    ax.set_title(f"Φ = {sc.phi_pdf}")
+    ax.legend(fontsize=7)
+    save(fig, "fig4_stress_pdf.png")
+    _write_csv(data / "fig4_stress_pdf.csv", ["nu", "friction", "normaliser", "x", "density"], rows)
+
+    # Fig. 5: C_v vs Φ, Fig. 6: Z vs Φ − Φ_J, Fig. 7: ⟨u_na⟩/vδt vs Φ
+    fig5, ax5 = plt.subplots(figsize=(5, 4))
+    fig6, ax6 = plt.subplots(figsize=(5, 4))
+    fig7, axes7 = plt.subplots(1, 2, figsize=(9, 4))
+    rows5, rows6, rows7 = [], [], []
+    phi_j: dict[tuple[float, float], list[float]] = {}
+    eps_j: dict[tuple[float, float], list[float]] = {}
+    z_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}
+    stress_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}
+    cv_decreasing = []
+    events: dict[tuple[float, float], list[int]] = {}
+    for (nu, mu), group in sorted(runs.items()):
+        for run in group:
+            s = run.series
+            e_star = run.config.material().E_star
+            try:
+                z = analysis.z_excess(run)
+            except ConfigError:
+                z = None
+            if z is not None:
+                phi_j.setdefault((nu, mu), []).append(z["phi_j"])
+                eps_j.setdefault((nu, mu), []).append(z["strain_j"])
+            cvs = analysis.cv_series(run)
+            na = analysis.non_affine_series(run)
+            events.setdefault((nu, mu), []).append(analysis.count_events(na["u_na"]))
+            seed = run.config.packing.seed
+            rows5 += [
+                [nu, mu, seed, p, a, b]
+                for p, a, b in zip(cvs["phi"], cvs["cv_paper"], cvs["cv_std"], strict=True)
+            ]
+            rows7 += [[nu, mu, seed, p, u] for p, u in zip(na["phi"], na["u_na"], strict=True)]
+            if mu in (mu_lo, mu_hi):
+                marker = "o" if mu == mu_lo else "^"
+                ax5.plot(cvs["phi"], cvs["cv_paper"], marker, ms=2, color=colours.get(nu))
+                axes7[0 if mu == mu_lo else 1].plot(
+                    na["phi"], na["u_na"], "-", lw=0.7, color=colours.get(nu), label=f"ν={nu}"
+                )
+                if z is not None:
+                    ax6.plot(z["phi_minus_phi_j"], z["z"], marker, ms=2, color=colours.get(nu))
+                    rows6 += [
+                        [nu, mu, seed, x, y]
+                        for x, y in zip(z["phi_minus_phi_j"], z["z"], strict=True)
+                    ]
+            if mu == mu_lo:
+                y = s["sigma_yy_top"] / e_star
+                # the jammed branch only: before Φ_J the plate stress is impact noise
+                keep = (np.arange(len(y)) >= z["jamming_index"]) & (y > 0) if z else y > 0
+                stress_curves.setdefault(nu, []).append((s["phi"][keep], y[keep]))
+                if z is not None:
+                    after = z["phi_minus_phi_j"] >= 0
+                    z_curves.setdefault(nu, []).append((z["phi_minus_phi_j"][after], z["z"][after]))
+            if z is not None and cvs["phi"].size:
+                cv_decreasing.append(
+                    (
+                        (nu, mu),
+                        analysis.claim_decreasing(
+                            cvs["phi"], cvs["cv_paper"], beyond=z["phi_j"] + 0.01
+                        ),
+                    )
+                )
+    ax5.set_xlabel("Φ")
+    ax5.set_ylabel("C_v (variance/mean², paper's Eq. 4)")
+    save(fig5, "fig5_cv.png")
+    ax6.set_xlabel("Φ − Φ_J")
+    ax6.set_ylabel("Z")
+    save(fig6, "fig6_z.png")
+    for ax, mu in zip(axes7, (mu_lo, mu_hi), strict=True):
+        ax.set_xlabel("Φ")
+        ax.set_ylabel("⟨u_na⟩ / vδt")
+        ax.set_title(f"μ_f = {mu}")
+    _map_inset(axes7[0], runs, sc, mu_mid)
+    save(fig7, "fig7_nonaffine.png")
+    _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
+    _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
+    _write_csv(data / "fig7_nonaffine.csv", ["nu", "friction", "seed", "phi", "u_na"], rows7)
+
+    report = _report(
+        sc,
+        scale,
+        runs,
+        failed,
+        phi_j,
+        eps_j,
+        z_curves,
+        stress_curves,
+        cv_decreasing,
+        events,
+        mu_lo,
+        mu_hi,
+    )
+    path = out / "report.md"
+    path.write_text(report)
+    return path
+
+
+def _map_inset(ax, runs, sc: Scale, mu: float) -> None:
+    """The nodal map |u_na|/vδt at Φ ≈ phi_map for ν = 0.34 (or the middle ν), μ_f ≈ 0.2."""
+    nu = _closest(sc.nu, 0.34)
+    for run in runs.get((nu, mu), [])[:1]:
+        try:
+            pos, val, phi = analysis.non_affine_map(run, sc.phi_map, tolerance=0.02)
+        except ConfigError:
+            return
+        inset = ax.inset_axes([0.55, 0.5, 0.4, 0.45])
+        inset.scatter(pos[:, 0], pos[:, 1], c=val, s=0.5, cmap="Greys")
+        inset.set_aspect("equal")
+        inset.set_xticks([])
+        inset.set_yticks([])
+        inset.set_title(f"Φ={phi:.2f}, ν={nu}, μ_f={mu}", fontsize=6)
+
+
+def _report(
+    sc,
+    scale,
+    runs,
+    failed,
+    phi_j,
+    eps_j,
+    z_curves,
+    stress_curves,
+    cv_decreasing,
+    events,
+    mu_lo,
+    mu_hi,
+) -> str:
+    lines = [f"# grancd reproduce --scale {scale}", ""]
+    n_runs = sum(len(v) for v in runs.values())
+    lines += [
+        f"{n_runs} runs analysed, {len(failed)} failed. Targets: stress pdf at Φ = {sc.phi_pdf}, "
+        f"non-affine map at Φ = {sc.phi_map}. Jamming: ⟨σ_yy⟩/E* above s_J = 1e-5 for good, read "
+        "on the smaller plate stress (the load crosses the packing).",
+        "",
+    ]
+    if scale == "smoke":
+        lines += ["**Smoke scale: a test of the pipeline on 16 disks, not a physics result.**", ""]
+    for r in failed:
+        lines.append(f"- failed point {r.values}: {r.error}")
+    lines += [
+        "## Jamming point Φ_J (mean ± std over seeds)",
+        "",
+        "| ν \\ μ_f | " + " | ".join(str(m) for m in sc.friction) + " |",
+        "|---|" + "---|" * len(sc.friction),
+    ]
+    for nu in sc.nu:
+        cells = []
+        for mu in sc.friction:
+            v = phi_j.get((nu, mu), [])
+            cells.append(f"{np.mean(v):.4f} ± {np.std(v):.4f}" if v else "—")
+        lines.append(f"| {nu} | " + " | ".join(cells) + " |")
+    lines += ["", "## The paper's claims", ""]
+    verdicts = []
+    if len(stress_curves) > 1:
+        v = analysis.claim_collapse(
+            stress_curves, tolerance=0.15, log=True, what="log10 σ_yy/E* vs Φ (μ_f = 0)"
+        )
+        verdicts.append(("σ_yy/E* against Φ collapses for μ_f = 0 (spread ≤ 0.15 decade)", v))
+    if len(z_curves) > 1:
+        v = analysis.claim_collapse(z_curves, tolerance=0.15, what="Z vs Φ − Φ_J (μ_f = 0)")
+        verdicts.append(
+            ("Z is a function of Φ − Φ_J alone for μ_f = 0 (relative spread ≤ 0.15)", v)
+        )
+    for mu in sc.friction:
+        groups = {nu: eps_j[(nu, mu)] for nu in sc.nu if (nu, mu) in eps_j}
+        if len(groups) > 1 and all(len(g) > 1 for g in groups.values()):
+            v = analysis.claim_independent(groups)
+            verdicts.append((f"ε_J independent of ν at μ_f = {mu}", v))
+        elif len(groups) > 1:
+            spread = max(np.mean(g) for g in groups.values()) - min(
+                np.mean(g) for g in groups.values()
+            )
+            lines.append(
+                f"- ε_J independent of ν at μ_f = {mu}: not testable with one seed "
+                f"(spread of ε_J over ν: {spread:.4f})"
+            )
+    if cv_decreasing:
+        holds = sum(v.holds for _, v in cv_decreasing)
+        lines.append(
+            f"- C_v decreasing beyond Φ_J: holds for {holds} of {len(cv_decreasing)} runs "
+            "(Spearman ρ < 0 over Φ > Φ_J + 0.01; curves in data/fig5_cv.csv)"
+        )
+    ev = {k: float(np.mean(v)) for k, v in events.items()}
+    comp = ev.get((min(sc.nu), mu_hi))
+    incomp = ev.get((max(sc.nu), mu_hi))
+    if comp is not None and incomp is not None:
+        lines.append(
+            f"- More non-affine events for compressible particles at μ_f = {mu_hi}: "
+            f"{'holds' if comp > incomp else 'does not hold'} (events per run: "
+            f"ν={min(sc.nu)}: {comp:.1f}, ν={max(sc.nu)}: {incomp:.1f})"
+        )
+    for claim, v in verdicts:
+        lines.append(f"- {claim}: **{'holds' if v.holds else 'does not hold'}** — {v.text}")
+    lines += ["", "Figures: `figures/`; the data behind every curve: `data/`.", ""]
+    return "\n".join(lines)
