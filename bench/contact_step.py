@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import resource
 import statistics
 import time
 
@@ -115,6 +116,8 @@ def main() -> None:
         "newton_iterations_per_step": med(newton),
         "nlgs_sweeps_per_step": med(sweeps),
         "refactorisation_fraction": med(refact),
+        # peak resident memory of the whole process (Linux reports KiB)
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
     # Paper compaction (ALGORITHMS.md §5.2): ν = 0.495 needs 23 600 steps at the default h,
     # about 20 % of them before jamming; compressible particles up to 2× more.
