@@ -35,6 +35,19 @@ from .simulation import Run, load
 
 
 @dataclass(frozen=True)
+class _Measures:
+    """What the report is written from, gathered while drawing the figures."""
+
+    phi_j: dict[tuple[float, float], list[float]]
+    eps_j: dict[tuple[float, float], list[float]]
+    z_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]]
+    stress_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]]
+    cv_decreasing: list[tuple[tuple[float, float], Any]]
+    events: dict[tuple[float, float], list[int]]
+    map_note: str
+
+
+@dataclass(frozen=True)
 class Scale:
     preset: str
     overrides: dict[str, Any]
@@ -315,61 +328,41 @@ def _figures_and_report(
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨u_na⟩ / vδt")
         ax.set_title(f"μ_f = {mu}")
-    _map_inset(axes7[0], runs, sc, mu_mid)
+    map_note = _map_inset(axes7[0], runs, sc, mu_mid)
     save(fig7, "fig7_nonaffine.png")
     _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
     _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
     _write_csv(data / "fig7_nonaffine.csv", ["nu", "friction", "seed", "phi", "u_na"], rows7)
 
-    report = _report(
-        sc,
-        scale,
-        runs,
-        failed,
-        phi_j,
-        eps_j,
-        z_curves,
-        stress_curves,
-        cv_decreasing,
-        events,
-        mu_lo,
-        mu_hi,
-    )
+    measures = _Measures(phi_j, eps_j, z_curves, stress_curves, cv_decreasing, events, map_note)
+    report = _report(sc, scale, runs, failed, measures, mu_lo, mu_hi)
     path = out / "report.md"
     path.write_text(report)
     return path
 
 
-def _map_inset(ax, runs, sc: Scale, mu: float) -> None:
-    """The nodal map |u_na|/vδt at Φ ≈ phi_map for ν = 0.34 (or the middle ν), μ_f ≈ 0.2."""
+def _map_inset(ax, runs, sc: Scale, mu: float) -> str:
+    """Draw the nodal map |u_na|/vδt at Φ ≈ phi_map for ν ≈ 0.34, μ_f ≈ 0.2; returns the
+    report's line about it."""
     nu = _closest(sc.nu, 0.34)
-    for run in runs.get((nu, mu), [])[:1]:
+    group = runs.get((nu, mu), [])
+    if not group:
+        return f"- Non-affine map: no finished run at ν = {nu}, μ_f = {mu}."
+    for run in group[:1]:
         try:
             pos, val, phi = analysis.non_affine_map(run, sc.phi_map, tolerance=0.02)
-        except ConfigError:
-            return
+        except ConfigError as err:
+            return f"- Non-affine map: not drawn ({err})."
         inset = ax.inset_axes([0.55, 0.5, 0.4, 0.45])
         inset.scatter(pos[:, 0], pos[:, 1], c=val, s=0.5, cmap="Greys")
         inset.set_aspect("equal")
         inset.set_xticks([])
         inset.set_yticks([])
         inset.set_title(f"Φ={phi:.2f}, ν={nu}, μ_f={mu}", fontsize=6)
+    return f"- Non-affine map (inset of fig7): Φ = {phi:.3f}, ν = {nu}, μ_f = {mu}."
 
 
-def _report(
-    sc,
-    scale,
-    runs,
-    failed,
-    phi_j,
-    eps_j,
-    z_curves,
-    stress_curves,
-    cv_decreasing,
-    events,
-    mu_lo,
-    mu_hi,
-) -> str:
+def _report(sc, scale, runs, failed, m: _Measures, mu_lo, mu_hi) -> str:
     lines = [f"# grancd reproduce --scale {scale}", ""]
     n_runs = sum(len(v) for v in runs.values())
     lines += [
@@ -391,23 +384,23 @@ def _report(
     for nu in sc.nu:
         cells = []
         for mu in sc.friction:
-            v = phi_j.get((nu, mu), [])
+            v = m.phi_j.get((nu, mu), [])
             cells.append(f"{np.mean(v):.4f} ± {np.std(v):.4f}" if v else "—")
         lines.append(f"| {nu} | " + " | ".join(cells) + " |")
     lines += ["", "## The paper's claims", ""]
     verdicts = []
-    if len(stress_curves) > 1:
+    if len(m.stress_curves) > 1:
         v = analysis.claim_collapse(
-            stress_curves, tolerance=0.15, log=True, what="log10 σ_yy/E* vs Φ (μ_f = 0)"
+            m.stress_curves, tolerance=0.15, log=True, what="log10 σ_yy/E* vs Φ (μ_f = 0)"
         )
         verdicts.append(("σ_yy/E* against Φ collapses for μ_f = 0 (spread ≤ 0.15 decade)", v))
-    if len(z_curves) > 1:
-        v = analysis.claim_collapse(z_curves, tolerance=0.15, what="Z vs Φ − Φ_J (μ_f = 0)")
+    if len(m.z_curves) > 1:
+        v = analysis.claim_collapse(m.z_curves, tolerance=0.15, what="Z vs Φ − Φ_J (μ_f = 0)")
         verdicts.append(
             ("Z is a function of Φ − Φ_J alone for μ_f = 0 (relative spread ≤ 0.15)", v)
         )
     for mu in sc.friction:
-        groups = {nu: eps_j[(nu, mu)] for nu in sc.nu if (nu, mu) in eps_j}
+        groups = {nu: m.eps_j[(nu, mu)] for nu in sc.nu if (nu, mu) in m.eps_j}
         if len(groups) > 1 and all(len(g) > 1 for g in groups.values()):
             v = analysis.claim_independent(groups)
             verdicts.append((f"ε_J independent of ν at μ_f = {mu}", v))
@@ -419,13 +412,13 @@ def _report(
                 f"- ε_J independent of ν at μ_f = {mu}: not testable with one seed "
                 f"(spread of ε_J over ν: {spread:.4f})"
             )
-    if cv_decreasing:
-        holds = sum(v.holds for _, v in cv_decreasing)
+    if m.cv_decreasing:
+        holds = sum(v.holds for _, v in m.cv_decreasing)
         lines.append(
-            f"- C_v decreasing beyond Φ_J: holds for {holds} of {len(cv_decreasing)} runs "
+            f"- C_v decreasing beyond Φ_J: holds for {holds} of {len(m.cv_decreasing)} runs "
             "(Spearman ρ < 0 over Φ > Φ_J + 0.01; curves in data/fig5_cv.csv)"
         )
-    ev = {k: float(np.mean(v)) for k, v in events.items()}
+    ev = {k: float(np.mean(v)) for k, v in m.events.items()}
     comp = ev.get((min(sc.nu), mu_hi))
     incomp = ev.get((max(sc.nu), mu_hi))
     if comp is not None and incomp is not None:
@@ -436,5 +429,6 @@ def _report(
         )
     for claim, v in verdicts:
         lines.append(f"- {claim}: **{'holds' if v.holds else 'does not hold'}** — {v.text}")
+    lines.append(m.map_note)
     lines += ["", "Figures: `figures/`; the data behind every curve: `data/`.", ""]
     return "\n".join(lines)
