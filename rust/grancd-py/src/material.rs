@@ -57,12 +57,32 @@ fn with_index(e: grancd_core::GrancdError, n: usize) -> grancd_core::GrancdError
     }
 }
 
-fn matrices_to_array<'py>(
-    py: Python<'py>,
-    flat: Vec<f64>,
-    n: usize,
-) -> PyResult<Bound<'py, PyArray3<f64>>> {
-    PyArray1::from_vec(py, flat).reshape([n, 2, 2])
+impl NeoHookean {
+    /// Evaluate `per` on every gradient of `f` (n, 2, 2) with the interpreter released; `per`
+    /// appends `width` values. An inverted gradient is reported with its index.
+    fn evaluate<F>(
+        &self,
+        py: Python<'_>,
+        f: &PyReadonlyArray3<'_, f64>,
+        width: usize,
+        per: F,
+    ) -> PyResult<(Vec<f64>, usize)>
+    where
+        F: Fn(&material::NeoHookean, &Matrix2<f64>, &mut Vec<f64>) -> grancd_core::Result<()>
+            + Send,
+    {
+        let fs = gradients(py, f)?;
+        let n = fs.len();
+        let m = self.inner;
+        let flat = run_detached(py, move || {
+            let mut out = Vec::with_capacity(width * fs.len());
+            for (i, g) in fs.iter().enumerate() {
+                per(&m, g, &mut out).map_err(|e| with_index(e, i))?;
+            }
+            Ok(out)
+        })?;
+        Ok((flat, n))
+    }
 }
 
 #[pymethods]
@@ -102,15 +122,11 @@ impl NeoHookean {
         py: Python<'py>,
         f: PyReadonlyArray3<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let fs = gradients(py, &f)?;
-        let m = self.inner;
-        let out = run_detached(py, move || {
-            fs.iter()
-                .enumerate()
-                .map(|(n, g)| m.energy(g).map_err(|e| with_index(e, n)))
-                .collect::<grancd_core::Result<Vec<f64>>>()
+        let (flat, _) = self.evaluate(py, &f, 1, |m, g, out| {
+            out.push(m.energy(g)?);
+            Ok(())
         })?;
-        Ok(PyArray1::from_vec(py, out))
+        Ok(PyArray1::from_vec(py, flat))
     }
 
     /// First Piola–Kirchhoff stress (n, 2, 2).
@@ -119,17 +135,11 @@ impl NeoHookean {
         py: Python<'py>,
         f: PyReadonlyArray3<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let fs = gradients(py, &f)?;
-        let n = fs.len();
-        let m = self.inner;
-        let flat = run_detached(py, move || {
-            let mut out = Vec::with_capacity(4 * fs.len());
-            for (i, g) in fs.iter().enumerate() {
-                push_matrix(&mut out, &m.piola(g).map_err(|e| with_index(e, i))?);
-            }
-            Ok(out)
+        let (flat, n) = self.evaluate(py, &f, 4, |m, g, out| {
+            push_matrix(out, &m.piola(g)?);
+            Ok(())
         })?;
-        matrices_to_array(py, flat, n)
+        PyArray1::from_vec(py, flat).reshape([n, 2, 2])
     }
 
     /// Consistent tangent dP/dF as (n, 4, 4) over the ordering (11, 12, 21, 22).
@@ -138,20 +148,11 @@ impl NeoHookean {
         py: Python<'py>,
         f: PyReadonlyArray3<'py, f64>,
     ) -> PyResult<Bound<'py, PyArray3<f64>>> {
-        let fs = gradients(py, &f)?;
-        let n = fs.len();
-        let m = self.inner;
-        let flat = run_detached(py, move || {
-            let mut out = Vec::with_capacity(16 * fs.len());
-            for (i, g) in fs.iter().enumerate() {
-                let a = m.tangent(g).map_err(|e| with_index(e, i))?;
-                for r in 0..4 {
-                    for c in 0..4 {
-                        out.push(a[(r, c)]);
-                    }
-                }
-            }
-            Ok(out)
+        let (flat, n) = self.evaluate(py, &f, 16, |m, g, out| {
+            let a = m.tangent(g)?;
+            // row-major: entry (voigt(i,J), voigt(k,L))
+            out.extend((0..16).map(|k| a[(k / 4, k % 4)]));
+            Ok(())
         })?;
         PyArray1::from_vec(py, flat).reshape([n, 4, 4])
     }
@@ -162,20 +163,22 @@ impl NeoHookean {
         py: Python<'py>,
         f: PyReadonlyArray3<'py, f64>,
     ) -> PyResult<(Arr3<'py>, Arr1<'py>)> {
-        let fs = gradients(py, &f)?;
-        let n = fs.len();
-        let m = self.inner;
-        let (flat, zz) = run_detached(py, move || {
-            let mut out = Vec::with_capacity(4 * fs.len());
-            let mut zz = Vec::with_capacity(fs.len());
-            for (i, g) in fs.iter().enumerate() {
-                let s = m.cauchy(g).map_err(|e| with_index(e, i))?;
-                push_matrix(&mut out, &s.in_plane);
-                zz.push(s.zz);
-            }
-            Ok((out, zz))
+        // five values per gradient: the in-plane block (row-major) then σ33
+        let (flat, n) = self.evaluate(py, &f, 5, |m, g, out| {
+            let s = m.cauchy(g)?;
+            push_matrix(out, &s.in_plane);
+            out.push(s.zz);
+            Ok(())
         })?;
-        Ok((matrices_to_array(py, flat, n)?, PyArray1::from_vec(py, zz)))
+        let in_plane: Vec<f64> = flat
+            .chunks(5)
+            .flat_map(|c| c[..4].iter().copied())
+            .collect();
+        let zz: Vec<f64> = flat.chunks(5).map(|c| c[4]).collect();
+        Ok((
+            PyArray1::from_vec(py, in_plane).reshape([n, 2, 2])?,
+            PyArray1::from_vec(py, zz),
+        ))
     }
 
     fn __repr__(&self) -> String {
