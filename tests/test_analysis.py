@@ -18,6 +18,7 @@ from grancd.analysis import (
     cv,
     cv_series,
     find_events,
+    jamming_load,
     jamming_point,
     jamming_sensitivity,
     non_affine_map,
@@ -450,7 +451,7 @@ def test_z_excess_of_a_run(smoke: grancd.Run) -> None:
     s = smoke.series
     out = z_excess(smoke)
     e_star = smoke.config.material().E_star
-    jp = jamming_point(s["strain"], s["phi"], s["sigma_yy_top"] / e_star, 1e-5)
+    jp = jamming_point(s["strain"], s["phi"], jamming_load(s) / e_star, 1e-5)
     assert jp is not None and out["phi_j"] == jp.phi
     assert out["phi_minus_phi_j"].shape == (len(smoke),)
     assert out["z_at_jamming"] == s["z"][jp.index]
