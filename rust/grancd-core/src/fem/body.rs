@@ -810,35 +810,23 @@ impl Body {
     /// J⁻¹ (P̃ + p̄ C) Fᵀ (the stress that does work in the discrete virtual work) and
     /// σ33 = λ ln J̄ / J̄ (from F̄); both equal the plain values in homogeneous states.
     pub fn element_cauchy(&self, q: &[f64]) -> Result<Vec<CauchyStress>> {
-        match self.topology.kind {
-            ElementKind::T3 => {
-                let fs = self.checked_gradients(q, 0.0)?;
-                fs.iter()
-                    .enumerate()
-                    .map(|(e, fe)| {
-                        self.material
-                            .cauchy(fe)
-                            .map_err(|_| inverted(e, fe.determinant()))
-                    })
-                    .collect()
-            }
-            ElementKind::AveragedNodalJ => {
-                let st = self.averaged_state(q, 0.0, false)?;
-                let lambda = self.material.lame_lambda();
-                Ok((0..self.elements.len())
-                    .map(|e| {
-                        let fe = &st.f[e];
-                        let p_eff = st.points[e].piola_at_fixed_jbar
-                            + element::cofactor(fe) * st.pressure_bar[e];
-                        let jb = st.jbar[e];
-                        CauchyStress {
-                            in_plane: p_eff * fe.transpose() / fe.determinant(),
-                            zz: lambda * jb.ln() / jb,
-                        }
-                    })
-                    .collect())
-            }
-        }
+        let piola = self.element_first_piola(q)?;
+        let fs = self.deformation_gradients(q)?;
+        // σ33 from the J that drives the volumetric response: J_e for T3, J̄_e when averaged
+        let j_volumetric = match self.topology.kind {
+            ElementKind::T3 => fs.iter().map(|f| f.determinant()).collect(),
+            ElementKind::AveragedNodalJ => self.averaged_state(q, 0.0, false)?.jbar,
+        };
+        let lambda = self.material.lame_lambda();
+        Ok(piola
+            .iter()
+            .zip(&fs)
+            .zip(j_volumetric)
+            .map(|((p, f), jv)| CauchyStress {
+                in_plane: p * f.transpose() / f.determinant(),
+                zz: lambda * jv.ln() / jv,
+            })
+            .collect())
     }
 
     /// First Piola–Kirchhoff stress of every element at `q`: P(F_e) for T3, the work-conjugate
