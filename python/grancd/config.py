@@ -416,7 +416,8 @@ class LoadingConfig(_Section):
 
 @dataclass(frozen=True)
 class OutputConfig(_Section):
-    """``[output]``: an output every ``every`` m of wall travel (the paper's 1.14e-4 m), VTU
+    """``[output]``: an output every ``every`` m of wall travel (the paper's 1.14e-4 m; taken as
+    the nearest whole number of time steps, see :meth:`Config.steps_per_output`), VTU
     ``frames`` every ``frames_every`` outputs, a checkpoint every ``checkpoint_every`` outputs,
     ``threads`` worker threads (0 = all cores)."""
 
@@ -885,6 +886,14 @@ class Config:
         return self.with_overrides({key: value})
 
     # ------------------------------------------------------------------ derived values
+
+    def steps_per_output(self) -> int:
+        """Whole time steps between outputs: ``round(output.every / (wall_speed · dt))``, at
+        least 1. Outputs never shorten a step (a shortened step would need its own iteration
+        matrices and would be an atypical sample); the wall travel actually reached is what the
+        series records."""
+        steps = self.output.every / (self.loading.wall_speed * self.solver.dt)
+        return max(1, round(steps))
 
     def resolved(self) -> Config:
         """The same run with every default made explicit (``mesh.n_triangles``,

@@ -1,8 +1,9 @@
 """The compaction driver: a configuration in, a run directory out (DESIGN.md §5).
 
 ``Simulation(cfg, out).run()`` generates and meshes the packing, advances the native system
-from output to output (one output every ``output.every`` metres of wall travel, each landing
-exactly on its time), measures the observables, and writes as it goes: ``series.csv``,
+from output to output (one output every ``Config.steps_per_output()`` whole time steps, the
+nearest to ``output.every`` metres of wall travel), measures the observables, and writes as it
+goes: ``series.csv``,
 ``results.h5`` (flushed at every output), VTU frames with ``frames.pvd``, ``log.txt`` and an
 atomic checkpoint. ``grancd.resume(dir)`` continues an interrupted run; the series it ends with is
 the one an uninterrupted run writes, number for number.
@@ -186,7 +187,7 @@ class Simulation:
         )
         with open(self.out / "series.csv", "w") as f:
             f.write(",".join(SERIES_COLUMNS) + "\n")
-        progress_state = {"output": 0, "frames": [], "rows": 0}
+        progress_state = {"output": 0, "frames": [], "rows": 0, "previous_displacement": 0.0}
         return self._loop(system, packing, progress_state, None, progress)
 
     def resume(self, progress: bool = False) -> Run:
@@ -263,35 +264,44 @@ class Simulation:
         cfg = self.cfg
         height0 = packing.box[1]
         e_star = cfg.material().E_star
-        speed = cfg.loading.wall_speed
-        every = cfg.output.every
+        steps_per_output = cfg.steps_per_output()
         guard = _SignalGuard()
         bar = _progress_bar(progress, cfg, height0)
         output = int(progress_state["output"])
         frames: list[tuple[float, str]] = [tuple(x) for x in progress_state["frames"]]
         if previous is None or previous.size == 0:
             previous = _all_positions(system)
+        previous_displacement = float(progress_state.get("previous_displacement", 0.0))
         jammed_warned = kinetic_warned = False
         with guard.installed():
             if output == 0:
                 state = measure(system, height0, self._min_contacts())
-                self._write_output(system, state, output, previous, frames, report=None)
+                self._write_output(system, state, output, previous, 0.0, frames, report=None)
                 previous = _all_positions(system)
-                progress_state = self._checkpoint(system, output + 1, frames, previous)
+                previous_displacement = state.wall_displacement
+                progress_state = self._checkpoint(
+                    system, output + 1, frames, previous, previous_displacement
+                )
                 output += 1
             while True:
                 try:
-                    system.advance_to(output * every / speed)
+                    system.advance(steps_per_output)
                 except SolverError as err:
                     self._fail(system, err)
                     raise
                 state = measure(system, height0, self._min_contacts())
                 report = system.last_report()
-                na = self._write_output(system, state, output, previous, frames, report)
+                increment = state.wall_displacement - previous_displacement
+                na = self._write_output(
+                    system, state, output, previous, increment, frames, report
+                )
                 previous = _all_positions(system)
+                previous_displacement = state.wall_displacement
                 stop = self._stop_reason(state)
                 if output % cfg.output.checkpoint_every == 0 or stop or guard.received:
-                    progress_state = self._checkpoint(system, output + 1, frames, previous)
+                    progress_state = self._checkpoint(
+                        system, output + 1, frames, previous, previous_displacement
+                    )
                 # jammed: the load crosses the packing (an impact on the top wall alone is not)
                 jammed = (
                     min(state.sigma_yy_top, state.sigma_yy_bottom) / e_star
@@ -341,13 +351,14 @@ class Simulation:
         state: State,
         output: int,
         previous: NDArray[np.float64],
+        increment: float,
         frames: list[tuple[float, str]],
         report: dict[str, Any] | None,
     ) -> float:
+        """Append output ``output``; ``increment`` is the wall travel since the previous one."""
         cfg = self.cfg
         now = _all_positions(system)
-        increment = cfg.output.every
-        if output > 0:
+        if output > 0 and increment > 0:
             na, na_nodes = non_affine_mean(previous, now, increment, state.height + increment)
         else:
             na, na_nodes = 0.0, np.zeros(len(now))
@@ -446,6 +457,7 @@ class Simulation:
         next_output: int,
         frames: list[tuple[float, str]],
         previous: NDArray[np.float64],
+        previous_displacement: float,
     ) -> dict[str, Any]:
         rows = sum(1 for _ in open(self.out / "series.csv")) - 1
         progress_state = {
@@ -453,6 +465,7 @@ class Simulation:
             "frames": frames,
             "rows": rows,
             "maps_done": sorted(self._maps_done),
+            "previous_displacement": previous_displacement,
         }
         arrays = system.get_state()
         arrays["progress"] = np.frombuffer(json.dumps(progress_state).encode(), dtype=np.uint8)

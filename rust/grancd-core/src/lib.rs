@@ -9,6 +9,7 @@ pub mod error;
 pub mod fem;
 pub mod integrator;
 pub mod material;
+pub mod numeric;
 pub mod solver;
 
 pub use error::{GrancdError, Result};

@@ -517,6 +517,30 @@ impl Body {
             .collect())
     }
 
+    /// [`Body::deformation_gradients`] into `out` (resized to the element count), reusing its
+    /// allocation.
+    pub fn deformation_gradients_into(&self, q: &[f64], out: &mut Vec<Matrix2<f64>>) -> Result<()> {
+        self.check_len("positions", q)?;
+        out.clear();
+        out.extend((0..self.elements.len()).map(|e| {
+            element::deformation_gradient(&self.elements[e], &self.element_positions(q, e))
+        }));
+        Ok(())
+    }
+
+    /// Largest entry of F(q) − F_ref over all elements, for the reference gradients `reference`
+    /// (one per element); infinite when `reference` is empty (no reference yet).
+    pub fn max_deformation_change(&self, q: &[f64], reference: &[Matrix2<f64>]) -> Result<f64> {
+        self.check_len("positions", q)?;
+        if reference.len() != self.elements.len() {
+            return Ok(f64::INFINITY);
+        }
+        Ok(reference.iter().enumerate().fold(0.0, |m, (e, f_ref)| {
+            let f = element::deformation_gradient(&self.elements[e], &self.element_positions(q, e));
+            crate::numeric::nan_max(m, (f - f_ref).amax())
+        }))
+    }
+
     /// J = det F of every element at `q` (raw values, possibly ≤ 0; no error).
     pub fn element_jacobians(&self, q: &[f64]) -> Result<Vec<f64>> {
         Ok(self

@@ -342,6 +342,32 @@ impl CholeskyFactor {
         }
     }
 
+    /// Workspace that [`CholeskyFactor::solve_in_place_with`] needs for one right-hand side.
+    pub fn single_solve_scratch(&self) -> StackReq {
+        self.solve_scratch_req(1)
+    }
+
+    /// Overwrite `rhs` (length n) with A⁻¹ rhs using the caller's workspace (at least
+    /// [`CholeskyFactor::single_solve_scratch`]), so that repeated solves do not allocate.
+    pub fn solve_in_place_with(&self, rhs: &mut [f64], stack: &mut MemStack) -> Result<()> {
+        self.require_factored()?;
+        let n = self.symbolic.n();
+        if rhs.len() != n {
+            return Err(GrancdError::InvalidInput(format!(
+                "right-hand side of length {}, expected {n}",
+                rhs.len()
+            )));
+        }
+        let llt = LltRef::new(&self.symbolic.symbolic, &self.l_values);
+        llt.solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(rhs, n, 1),
+            Par::Seq,
+            stack,
+        );
+        Ok(())
+    }
+
     /// Overwrite `rhs` (length n) with A⁻¹ rhs.
     pub fn solve_in_place(&self, rhs: &mut [f64]) -> Result<()> {
         self.solve_many_in_place(rhs, 1)
@@ -368,6 +394,12 @@ impl CholeskyFactor {
             Par::Seq,
             MemStack::new(&mut scratch),
         );
+        Ok(())
+    }
+
+    /// [`CholeskyFactor::boundary_compliance`] into `g`.
+    pub fn boundary_compliance_into(&self, boundary: &[usize], g: &mut DMatrix<f64>) -> Result<()> {
+        *g = self.boundary_compliance(boundary)?;
         Ok(())
     }
 

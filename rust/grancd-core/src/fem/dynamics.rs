@@ -20,11 +20,16 @@
 use super::body::Body;
 use super::cholesky::CholeskyFactor;
 use crate::error::{GrancdError, Result};
+use crate::numeric::{max_abs, max_abs_difference};
+use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use nalgebra::DMatrix;
 
 /// How many growing mass shifts (0.25 M, M, 4 M, … 4¹⁸ M) are tried before a failed
 /// factorisation is reported.
 const MAX_MASS_SHIFTS: usize = 20;
+
+/// Relative difference of step sizes below which an iteration matrix is reused.
+const FACTOR_STEP_TOLERANCE: f64 = 1e-9;
 
 /// Parameters of the θ-step and its Newton iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -151,6 +156,36 @@ pub struct ThetaReport {
     pub residuals: Vec<f64>,
 }
 
+/// Workspace of a sparse solve, kept so that repeated solves do not allocate (a clone gets a
+/// fresh workspace of the same size).
+struct SolveWorkspace {
+    req: StackReq,
+    buffer: MemBuffer,
+}
+
+impl SolveWorkspace {
+    fn new(req: StackReq) -> Self {
+        SolveWorkspace {
+            req,
+            buffer: MemBuffer::new(req),
+        }
+    }
+}
+
+impl Clone for SolveWorkspace {
+    fn clone(&self) -> Self {
+        SolveWorkspace::new(self.req)
+    }
+}
+
+impl std::fmt::Debug for SolveWorkspace {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("SolveWorkspace")
+            .field("bytes", &self.req.size_bytes())
+            .finish()
+    }
+}
+
 /// A body plus everything its θ-steps need: external force, f(q_n), the factorised iteration
 /// matrix, and a cache of the last residual evaluation.
 #[derive(Debug, Clone)]
@@ -173,12 +208,13 @@ pub struct BodyStepper {
     cache_params: Option<(f64, f64)>,
     cache_q: Vec<f64>,
     cache_f_int: Vec<f64>,
+    /// Scratch of length 2n: velocity increments, impulse right-hand sides, assembled forces.
+    scratch: Vec<f64>,
+    /// Workspace of single right-hand-side solves, sized once for this factor.
+    solve_stack: SolveWorkspace,
     steps: u64,
 }
 
-fn max_abs(x: &[f64]) -> f64 {
-    x.iter().fold(0.0, |m, v| m.max(v.abs()))
-}
 
 impl BodyStepper {
     /// Wrap a body (its current q, v are the state at t_0). Errors if an element of the current
@@ -186,6 +222,7 @@ impl BodyStepper {
     pub fn new(body: Body) -> Result<Self> {
         let n = body.n_dofs();
         let factor = CholeskyFactor::new(body.symbolic().clone());
+        let solve_stack = SolveWorkspace::new(factor.single_solve_scratch());
         let nnz = body.symbolic().nnz();
         let mut s = BodyStepper {
             body,
@@ -202,6 +239,8 @@ impl BodyStepper {
             cache_params: None,
             cache_q: vec![0.0; n],
             cache_f_int: vec![0.0; n],
+            scratch: vec![0.0; n],
+            solve_stack,
             steps: 0,
         };
         s.update_force_n()?;
@@ -295,9 +334,17 @@ impl BodyStepper {
     /// Configuration on which contacts are detected, q_n + (1−θ) h v_n (independent of v).
     pub fn detection_configuration(&self, p: &ThetaParams) -> Vec<f64> {
         let mut q = vec![0.0; self.body.n_dofs()];
-        let zero = vec![0.0; q.len()];
-        self.positions_for(&zero, p, &mut q);
+        self.detection_configuration_into(p, &mut q);
         q
+    }
+
+    /// [`BodyStepper::detection_configuration`] into `out` (length 2n).
+    pub fn detection_configuration_into(&self, p: &ThetaParams, out: &mut [f64]) {
+        let (qn, vn) = (self.body.q(), self.body.v());
+        let a = p.h * (1.0 - p.theta);
+        for ((o, q), v) in out.iter_mut().zip(qn).zip(vn) {
+            *o = q + a * v;
+        }
     }
 
     /// R(v) into `r` (length 2n). Errors with `ElementInverted` (naming the element) if q(v)
@@ -324,8 +371,12 @@ impl BodyStepper {
         self.cache_v.copy_from_slice(v);
         self.cache_params = Some((p.h, p.theta));
         // r = M(v − v_n) − h(1−θ) f_n − hθ (f_ext − f_int)
-        let dv: Vec<f64> = v.iter().zip(self.body.v()).map(|(a, b)| a - b).collect();
+        let mut dv = std::mem::take(&mut self.scratch);
+        for ((d, a), b) in dv.iter_mut().zip(v).zip(self.body.v()) {
+            *d = a - b;
+        }
         self.body.mass_times(&dv, r);
+        self.scratch = dv;
         let inertia = max_abs(r);
         let (a, b) = (p.h * (1.0 - p.theta), p.h * p.theta);
         for (((ri, fn_i), fe), fi) in r
@@ -361,7 +412,7 @@ impl BodyStepper {
         theta: f64,
         j_min: f64,
     ) -> Result<()> {
-        let mut f = vec![0.0; self.body.n_dofs()];
+        let mut f = std::mem::take(&mut self.scratch);
         self.factor_params = None;
         let mut tangent = std::mem::take(&mut self.tangent_values);
         tangent.resize(self.matrix_values.len(), 0.0);
@@ -398,6 +449,7 @@ impl BodyStepper {
             }
         });
         self.tangent_values = tangent;
+        self.scratch = f;
         result?;
         self.factor_params = Some((h, theta));
         Ok(())
@@ -408,14 +460,20 @@ impl BodyStepper {
         self.softened_factorisations
     }
 
-    /// Whether a factor of A exists for this (h, θ).
+    /// Whether a factor of A exists for this (h, θ). Step sizes that differ by round-off (a
+    /// step regrown to the nominal one) share the factor: any SPD matrix close to ∂R/∂v gives the
+    /// same converged step, and refactorising for a 1e-9 change would double the cost.
     pub fn has_iteration_matrix(&self, p: &ThetaParams) -> bool {
-        self.factor.is_factored() && self.factor_params == Some((p.h, p.theta))
+        self.factor.is_factored()
+            && self.factor_params.is_some_and(|(h, theta)| {
+                theta == p.theta && (h - p.h).abs() <= FACTOR_STEP_TOLERANCE * p.h
+            })
     }
 
-    /// Overwrite `rhs` with A⁻¹ rhs.
-    pub fn solve(&self, rhs: &mut [f64]) -> Result<()> {
-        self.factor.solve_in_place(rhs)
+    /// Overwrite `rhs` with A⁻¹ rhs (no allocation: the solve workspace is the stepper's).
+    pub fn solve(&mut self, rhs: &mut [f64]) -> Result<()> {
+        self.factor
+            .solve_in_place_with(rhs, MemStack::new(&mut self.solve_stack.buffer))
     }
 
     /// Boundary compliance G = B A⁻¹ Bᵀ of the current factor (boundary node k ↔ rows 2k, 2k+1).
@@ -423,8 +481,13 @@ impl BodyStepper {
         self.factor.boundary_compliance(self.body.boundary())
     }
 
+    /// [`BodyStepper::boundary_compliance`] into `g` (resized when its shape differs).
+    pub fn boundary_compliance_into(&self, g: &mut DMatrix<f64>) -> Result<()> {
+        self.factor.boundary_compliance_into(self.body.boundary(), g)
+    }
+
     /// v_free = v − A⁻¹ R.
-    pub fn free_velocity(&self, v: &[f64], r: &[f64], out: &mut [f64]) -> Result<()> {
+    pub fn free_velocity(&mut self, v: &[f64], r: &[f64], out: &mut [f64]) -> Result<()> {
         out.copy_from_slice(r);
         self.solve(out)?;
         for (o, x) in out.iter_mut().zip(v) {
@@ -435,7 +498,7 @@ impl BodyStepper {
 
     /// v += A⁻¹ Bᵀ r_b for a boundary impulse vector `r_boundary` (length 2 n_b, boundary node k
     /// owns entries 2k, 2k+1).
-    pub fn apply_boundary_impulse(&self, r_boundary: &[f64], v: &mut [f64]) -> Result<()> {
+    pub fn apply_boundary_impulse(&mut self, r_boundary: &[f64], v: &mut [f64]) -> Result<()> {
         let b = self.body.boundary();
         if r_boundary.len() != 2 * b.len() {
             return Err(GrancdError::InvalidInput(format!(
@@ -444,16 +507,18 @@ impl BodyStepper {
                 2 * b.len()
             )));
         }
-        let mut x = vec![0.0; self.body.n_dofs()];
-        for (k, &node) in b.iter().enumerate() {
+        let mut x = std::mem::take(&mut self.scratch);
+        x.iter_mut().for_each(|xi| *xi = 0.0);
+        for (k, &node) in self.body.boundary().iter().enumerate() {
             x[2 * node] = r_boundary[2 * k];
             x[2 * node + 1] = r_boundary[2 * k + 1];
         }
-        self.solve(&mut x)?;
+        let solved = self.solve(&mut x);
         for (vi, xi) in v.iter_mut().zip(&x) {
             *vi += xi;
         }
-        Ok(())
+        self.scratch = x;
+        solved
     }
 
     /// Replace the trial `v_new` by `v_old + ½(v_new − v_old)` until q(v_new) has no element
@@ -492,7 +557,10 @@ impl BodyStepper {
             let mut r = vec![0.0; n];
             self.residual(v, p, &mut r)?;
         }
-        self.body.set_positions(&self.cache_q.clone())?;
+        let q = std::mem::take(&mut self.cache_q);
+        let positioned = self.body.set_positions(&q);
+        self.cache_q = q;
+        positioned?;
         self.body.set_velocities(v)?;
         for i in 0..n {
             self.force_n[i] = self.external_force[i] - self.cache_f_int[i];
@@ -539,10 +607,7 @@ impl BodyStepper {
             let (new_norms, halvings) = self.backtrack(&v, &mut v_new, p, &mut r).map_err(at)?;
             report.halvings += halvings;
             report.iterations += 1;
-            let change = v_new
-                .iter()
-                .zip(&v)
-                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            let change = max_abs_difference(&v_new, &v);
             let dv_scaled = change / max_abs(&v_new).max(p.v_ref);
             let r_scaled = new_norms.residual / new_norms.scale(p.f_ref);
             report.velocity_changes.push(dv_scaled);

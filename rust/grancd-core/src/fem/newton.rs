@@ -11,6 +11,7 @@
 use super::body::Body;
 use super::cholesky::CholeskyFactor;
 use crate::error::{GrancdError, Result};
+use crate::numeric::{max_abs, max_abs_difference, nan_max};
 
 /// Tolerances of [`solve_static`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,9 +49,6 @@ pub struct StaticReport {
     pub halvings: usize,
 }
 
-fn max_abs(x: &[f64]) -> f64 {
-    x.iter().fold(0.0, |m, v| m.max(v.abs()))
-}
 
 /// Solve f_int(q) = f_ext for the free DOFs with q[d] = value for every `(d, value)` in
 /// `prescribed`, starting from the body's current positions, and store the solution in the body.
@@ -117,7 +115,7 @@ pub fn solve_static(
             .iter()
             .zip(&fixed)
             .filter(|(_, f)| !**f)
-            .fold(0.0f64, |m, (x, _)| m.max(x.abs()));
+            .fold(0.0f64, |m, (x, _)| nan_max(m, x.abs()));
         report.residuals.push(r_free);
         let dq_p: Vec<f64> = (0..n)
             .map(|i| if fixed[i] { target[i] - q[i] } else { 0.0 })
@@ -172,10 +170,7 @@ pub fn solve_static(
             }
         }
         report.halvings += halvings;
-        last_correction = trial
-            .iter()
-            .zip(&q)
-            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        last_correction = max_abs_difference(&trial, &q);
         report.corrections.push(last_correction);
         q = trial;
         report.iterations += 1;

@@ -1,0 +1,305 @@
+//! One particle of the integrator: its θ-stepper, the Newton iterate and every per-particle
+//! scratch buffer of a step, and the rule that decides when its iteration matrix is refreshed.
+
+use nalgebra::{DMatrix, Matrix2};
+
+use crate::error::{GrancdError, Result};
+use crate::fem::{Body, BodyStepper, ResidualNorms, ThetaParams};
+use crate::numeric::{max_abs, max_abs_difference};
+
+/// Where a particle's iteration matrix was assembled: positions, (h, θ), and the step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RefreshState {
+    pub positions: Vec<f64>,
+    pub h: f64,
+    pub theta: f64,
+    pub step: u64,
+}
+
+/// Convergence measures of one particle after a Newton update.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct UpdateMeasures {
+    /// ‖v_{k+1} − v_k‖∞ over max(‖v_{k+1}‖∞, v_ref).
+    pub scaled_change: f64,
+    /// ‖R(v_{k+1}) − Bᵀ R_p‖∞ over the residual scale.
+    pub scaled_residual: f64,
+    pub halvings: usize,
+}
+
+#[derive(Debug, Clone)]
+pub(super) struct Particle {
+    pub stepper: BodyStepper,
+    /// Deformation gradients when the iteration matrix was last refreshed.
+    f_at_refresh: Vec<Matrix2<f64>>,
+    refreshed_at_step: u64,
+    /// Where and with which (h, θ) the current iteration matrix was assembled (checkpoints store
+    /// it so that a resumed run refactorises the same matrix).
+    pub refresh_state: Option<RefreshState>,
+    /// The boundary compliance G_p matches the current factor.
+    pub compliance_valid: bool,
+    /// Some contact of this step touches the particle.
+    pub touching: bool,
+    /// Newton iterate, next iterate, residual R(v) and free velocity.
+    pub v: Vec<f64>,
+    v_next: Vec<f64>,
+    r: Vec<f64>,
+    pub v_free: Vec<f64>,
+    /// Scratch: R(v) − Bᵀ R_p for the residual test, positions for refresh decisions.
+    r_contact: Vec<f64>,
+    q: Vec<f64>,
+    /// Boundary velocity (2 n_b): of v_free during the contact solve, of v at acceptance.
+    pub boundary_velocity: Vec<f64>,
+    /// Boundary impulse vector R_p = Σ_α H_αpᵀ P_α of the current contact solution.
+    pub boundary_impulse: Vec<f64>,
+    /// Detection configuration q_n + (1 − θ) h v_n, as boundary points.
+    pub boundary_points: Vec<[f64; 2]>,
+    pub measures: UpdateMeasures,
+    /// ‖Δv‖∞ of the previous Newton update of this step (contraction test).
+    previous_change: f64,
+    /// Refresh before the next Newton iteration (the particle did not contract).
+    pub refresh_next: bool,
+    /// Error of the last parallel stage, collected in particle order (deterministic reporting).
+    pub error: Option<GrancdError>,
+    /// Which of this particle's stage outcomes happened (for the step counters).
+    pub refreshed: bool,
+    pub compliance_updated: bool,
+    pub shifted: bool,
+}
+
+impl Particle {
+    pub fn new(body: Body) -> Result<Self> {
+        let n = body.n_dofs();
+        let nb = body.boundary().len();
+        Ok(Particle {
+            stepper: BodyStepper::new(body)?,
+            f_at_refresh: Vec::new(),
+            refreshed_at_step: 0,
+            refresh_state: None,
+            compliance_valid: false,
+            touching: false,
+            v: vec![0.0; n],
+            v_next: vec![0.0; n],
+            r: vec![0.0; n],
+            v_free: vec![0.0; n],
+            r_contact: vec![0.0; n],
+            q: vec![0.0; n],
+            boundary_velocity: vec![0.0; 2 * nb],
+            boundary_impulse: vec![0.0; 2 * nb],
+            boundary_points: vec![[0.0; 2]; nb],
+            measures: UpdateMeasures::default(),
+            previous_change: f64::INFINITY,
+            refresh_next: false,
+            error: None,
+            refreshed: false,
+            compliance_updated: false,
+            shifted: false,
+        })
+    }
+
+    /// Forget the refresh history (a checkpoint is being restored).
+    pub fn reset_refresh(&mut self) {
+        self.f_at_refresh.clear();
+        self.refresh_state = None;
+        self.compliance_valid = false;
+    }
+
+    /// The state was set from outside: the deformation reference no longer applies, so a
+    /// touching particle is refreshed at its next step.
+    pub fn forget_deformation_reference(&mut self) {
+        self.f_at_refresh.clear();
+    }
+
+    /// Boundary points of the detection configuration q_n + (1 − θ) h v_n.
+    pub fn prepare_detection(&mut self, tp: &ThetaParams) {
+        self.stepper.detection_configuration_into(tp, &mut self.q);
+        let q = &self.q;
+        for (pt, &n) in self
+            .boundary_points
+            .iter_mut()
+            .zip(self.stepper.body().boundary())
+        {
+            *pt = [q[2 * n], q[2 * n + 1]];
+        }
+    }
+
+    /// Start the Newton loop at the predictor v⁰ = v_n: R(v⁰).
+    pub fn predict(&mut self, tp: &ThetaParams) -> Result<()> {
+        self.v.copy_from_slice(self.stepper.body().v());
+        self.stepper.residual(&self.v, tp, &mut self.r)?;
+        self.previous_change = f64::INFINITY;
+        self.refresh_next = false;
+        Ok(())
+    }
+
+    /// Refresh the iteration matrix if `policy` says it is stale, then bring G_p up to date for
+    /// a touching particle (written into `compliance`).
+    pub fn refresh_if_stale(
+        &mut self,
+        policy: &RefreshPolicy,
+        tp: &ThetaParams,
+        compliance: &mut DMatrix<f64>,
+    ) -> Result<()> {
+        let shifted_before = self.stepper.softened_factorisations();
+        self.refreshed = false;
+        self.compliance_updated = false;
+        if policy.needs_refresh(self, tp)? {
+            self.refresh(tp, policy.step)?;
+            self.refreshed = true;
+        }
+        self.shifted = self.stepper.softened_factorisations() > shifted_before;
+        if self.touching && !self.compliance_valid {
+            self.stepper.boundary_compliance_into(compliance)?;
+            self.compliance_valid = true;
+            self.compliance_updated = true;
+        }
+        Ok(())
+    }
+
+    fn refresh(&mut self, tp: &ThetaParams, step: u64) -> Result<()> {
+        self.stepper.positions_for(&self.v, tp, &mut self.q);
+        // reuse the previous state's position buffer: a refresh must not allocate
+        let mut state = self.refresh_state.take().unwrap_or(RefreshState {
+            positions: Vec::new(),
+            h: tp.h,
+            theta: tp.theta,
+            step,
+        });
+        state.positions.clear();
+        state.positions.extend_from_slice(&self.q);
+        state.h = tp.h;
+        state.theta = tp.theta;
+        state.step = step;
+        self.refresh_at(state, tp.j_min)
+    }
+
+    /// Assemble and factorise the iteration matrix where `state` says (also used on restore).
+    pub fn refresh_at(&mut self, state: RefreshState, j_min: f64) -> Result<()> {
+        self.compliance_valid = false;
+        self.stepper
+            .refresh_iteration_matrix_at(&state.positions, state.h, state.theta, j_min)?;
+        self.stepper
+            .body()
+            .deformation_gradients_into(&state.positions, &mut self.f_at_refresh)?;
+        self.refreshed_at_step = state.step;
+        self.refresh_state = Some(state);
+        Ok(())
+    }
+
+    /// Free velocity v_free = v − A⁻¹ R(v), and its boundary values for a touching particle.
+    pub fn free_velocity(&mut self) -> Result<()> {
+        self.stepper
+            .free_velocity(&self.v, &self.r, &mut self.v_free)?;
+        if self.touching {
+            gather_boundary(
+                self.stepper.body().boundary(),
+                &self.v_free,
+                &mut self.boundary_velocity,
+            );
+        }
+        Ok(())
+    }
+
+    /// v_{k+1} = v_free + A⁻¹ Bᵀ R_p, backtracked to keep J > J_min; measures convergence and
+    /// decides whether the particle's matrix is refreshed before the next iteration.
+    pub fn update(&mut self, tp: &ThetaParams, velocity_tol: f64) -> Result<()> {
+        self.v_next.copy_from_slice(&self.v_free);
+        if self.touching {
+            self.stepper
+                .apply_boundary_impulse(&self.boundary_impulse, &mut self.v_next)?;
+        }
+        let (norms, halvings) = self
+            .stepper
+            .backtrack(&self.v, &mut self.v_next, tp, &mut self.r)?;
+        let contact_residual = self.contact_residual(&norms);
+        let change = max_abs_difference(&self.v_next, &self.v);
+        let scaled_change = change / max_abs(&self.v_next).max(tp.v_ref);
+        // A particle whose update did not contract, and that has not converged, gets a fresh
+        // matrix; one that has converged only carries the contact solver's own noise.
+        self.refresh_next = !tp.full_newton
+            && change > tp.refresh_ratio * self.previous_change
+            && !(scaled_change <= velocity_tol);
+        self.previous_change = change;
+        self.measures = UpdateMeasures {
+            scaled_change,
+            scaled_residual: contact_residual / norms.scale(tp.f_ref).max(1e-300),
+            halvings,
+        };
+        std::mem::swap(&mut self.v, &mut self.v_next);
+        Ok(())
+    }
+
+    /// ‖R(v) − Bᵀ R_p‖∞: the residual of the step equation with the contact impulses.
+    fn contact_residual(&mut self, norms: &ResidualNorms) -> f64 {
+        if !self.touching {
+            return norms.residual;
+        }
+        self.r_contact.copy_from_slice(&self.r);
+        for (kb, &node) in self.stepper.body().boundary().iter().enumerate() {
+            self.r_contact[2 * node] -= self.boundary_impulse[2 * kb];
+            self.r_contact[2 * node + 1] -= self.boundary_impulse[2 * kb + 1];
+        }
+        max_abs(&self.r_contact)
+    }
+
+    /// End the step at the current iterate; the boundary velocity is left in
+    /// `boundary_velocity` (for the end-of-step penetration).
+    pub fn accept(&mut self, tp: &ThetaParams) -> Result<()> {
+        gather_boundary(
+            self.stepper.body().boundary(),
+            &self.v,
+            &mut self.boundary_velocity,
+        );
+        self.stepper.accept_step(&self.v, tp)
+    }
+}
+
+/// The detection configuration's boundary points (what the detector reads per particle).
+impl AsRef<[[f64; 2]]> for Particle {
+    fn as_ref(&self) -> &[[f64; 2]] {
+        &self.boundary_points
+    }
+}
+
+/// Boundary values (2 n_b) of a nodal vector (2 n).
+fn gather_boundary(boundary: &[usize], x: &[f64], out: &mut [f64]) {
+    for (k, &n) in boundary.iter().enumerate() {
+        out[2 * k] = x[2 * n];
+        out[2 * k + 1] = x[2 * n + 1];
+    }
+}
+
+/// When a particle's iteration matrix is refreshed (modified Newton, per particle): when it has
+/// none for this (h, θ); for a touching particle at the first iteration of a step when it is
+/// `every` steps old or its deformation moved by more than `delta_f` since it was assembled; and
+/// after an iteration in which that particle's update did not contract. A free particle's matrix
+/// only scales its own inertia-dominated dynamics: it is kept.
+pub(super) struct RefreshPolicy {
+    pub first_iteration: bool,
+    pub step: u64,
+    pub every: u64,
+    pub delta_f: f64,
+}
+
+impl RefreshPolicy {
+    fn needs_refresh(&self, part: &mut Particle, tp: &ThetaParams) -> Result<bool> {
+        if tp.full_newton || !part.stepper.has_iteration_matrix(tp) {
+            return Ok(true);
+        }
+        if !part.touching {
+            return Ok(false);
+        }
+        if !self.first_iteration {
+            return Ok(part.refresh_next);
+        }
+        if self.step.saturating_sub(part.refreshed_at_step) >= self.every {
+            return Ok(true);
+        }
+        part.stepper.positions_for(&part.v, tp, &mut part.q);
+        let moved = part
+            .stepper
+            .body()
+            .max_deformation_change(&part.q, &part.f_at_refresh)?;
+        // NaN (a broken state) refreshes, and the factorisation then reports it
+        Ok(!(moved <= self.delta_f))
+    }
+}

@@ -1,0 +1,367 @@
+//! One Moreau–Jean step as a pipeline of stages: detection → predictor → Newton loop
+//! { refresh of stale iteration matrices → free velocities → contact solve → velocity update }
+//! → acceptance. Each stage times itself into the [`StepReport`]; per-particle work runs in
+//! parallel and writes into the particle's own buffers, so that a Newton iteration allocates
+//! nothing once the buffers have their sizes.
+
+use std::time::Instant;
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+use super::particle::{Particle, RefreshPolicy};
+use super::{Simulation, SimulationParams, StepReport, WallForce};
+use crate::contact::{Antagonist, Contact, DetectionParams, Wall};
+use crate::error::{GrancdError, Result};
+use crate::fem::ThetaParams;
+use crate::numeric::{max_abs, nan_max};
+use crate::solver::ContactProblem;
+
+/// Buffers of the step that are not per particle, reused from step to step.
+#[derive(Debug, Default)]
+pub(super) struct StepScratch {
+    walls: Vec<Wall>,
+    contacts: Vec<Contact>,
+    impulses: Vec<[f64; 2]>,
+    free_velocity: Vec<[f64; 2]>,
+    compliance_changed: Vec<bool>,
+}
+
+/// Newton stopping rule of one step: the two scaled max-norm tests, and the inexact-Newton
+/// contact tolerance (loose while the bulk residual is large; the step converges only once the
+/// contact problem was solved at the full tolerance).
+struct NewtonControl {
+    nlgs_tol: f64,
+    inexact: bool,
+    max_iter: usize,
+    velocity_tol: f64,
+    residual_tol: f64,
+    last_residual: f64,
+    contact_tol: f64,
+}
+
+impl NewtonControl {
+    fn new(params: &SimulationParams, tp: &ThetaParams) -> Self {
+        let nlgs_tol = params.nlgs.tol;
+        NewtonControl {
+            nlgs_tol,
+            inexact: params.inexact_newton,
+            max_iter: tp.max_iter,
+            // The velocity change between iterations carries the contact solver's own error
+            // (relative size ~ its tolerance): demanding much less than that rejects steps whose
+            // residual has long converged.
+            velocity_tol: tp.tol_v.max(0.1 * nlgs_tol),
+            residual_tol: tp.tol_r,
+            last_residual: f64::INFINITY,
+            contact_tol: nlgs_tol,
+        }
+    }
+
+    fn contact_tolerance(&mut self, k: usize) -> f64 {
+        self.contact_tol = if self.inexact && k + 1 < self.max_iter {
+            self.nlgs_tol.max((0.1 * self.last_residual).min(1e-2))
+        } else {
+            self.nlgs_tol
+        };
+        self.contact_tol
+    }
+
+    fn converged(&mut self, scaled_change: f64, scaled_residual: f64) -> bool {
+        self.last_residual = scaled_residual;
+        scaled_change <= self.velocity_tol
+            && scaled_residual <= self.residual_tol
+            && self.contact_tol <= self.nlgs_tol
+    }
+}
+
+/// Run `stage` on every particle (with its compliance slot) in parallel; the first error in
+/// particle order is returned, tagged with its particle and step, whatever the thread timing.
+fn for_each_particle(
+    particles: &mut [Particle],
+    compliances: &mut [DMatrix<f64>],
+    step: u64,
+    stage: impl Fn(usize, &mut Particle, &mut DMatrix<f64>) -> Result<()> + Sync,
+) -> Result<()> {
+    particles
+        .par_iter_mut()
+        .zip(compliances.par_iter_mut())
+        .enumerate()
+        .for_each(|(p, (part, g))| part.error = stage(p, part, g).err());
+    let mut first = None;
+    for (p, part) in particles.iter_mut().enumerate() {
+        if let Some(e) = part.error.take() {
+            first.get_or_insert(e.in_particle(p).at_step(step));
+        }
+    }
+    first.map_or(Ok(()), Err)
+}
+
+/// Two distinct particles, mutably.
+fn two_mut(particles: &mut [Particle], a: usize, b: usize) -> (&mut Particle, &mut Particle) {
+    debug_assert_ne!(a, b);
+    if a < b {
+        let (lo, hi) = particles.split_at_mut(b);
+        (&mut lo[a], &mut hi[0])
+    } else {
+        let (lo, hi) = particles.split_at_mut(a);
+        (&mut hi[0], &mut lo[b])
+    }
+}
+
+impl Simulation {
+    /// One step of size `h` from the accepted state; on error the state at t_n is untouched.
+    pub(super) fn try_step(&mut self, h: f64) -> Result<StepReport> {
+        let t_start = Instant::now();
+        let tp = self.theta_params(h);
+        let mut report = StepReport {
+            step: self.step + 1,
+            dt: h,
+            ..Default::default()
+        };
+        let fastest = self.fastest_nodal_speed();
+        self.detect(&tp, fastest, &mut report)?;
+        self.predict(&tp, &mut report)?;
+        let mut newton = NewtonControl::new(&self.params, &tp);
+        // far above both the driving speed and the speeds the particles already have
+        let speed_limit = self.params.max_velocity_ratio * tp.v_ref.max(fastest).max(1e-3);
+        for k in 0..tp.max_iter {
+            self.refresh_stale(&tp, k == 0, &mut report)?;
+            self.free_velocities(speed_limit, &mut report)?;
+            self.solve_contacts(h, newton.contact_tolerance(k), &mut report)?;
+            let (change, residual) = self.update_velocities(&tp, newton.velocity_tol, &mut report)?;
+            if newton.converged(change, residual) {
+                self.accept(&tp, &mut report)?;
+                report.time_total = t_start.elapsed().as_secs_f64();
+                return Ok(report);
+            }
+        }
+        Err(GrancdError::NewtonNotConverged {
+            step: Some(self.step + 1),
+            iterations: report.newton_iterations as usize,
+            residual: newton.last_residual,
+        })
+    }
+
+    fn fastest_nodal_speed(&self) -> f64 {
+        self.particles
+            .iter()
+            .map(|p| max_abs(p.stepper.body().v()))
+            .fold(0.0, nan_max)
+    }
+
+    /// Detection on q_n + (1 − θ) h v_n with the walls at t_n + (1 − θ) h; warm-start impulses.
+    fn detect(&mut self, tp: &ThetaParams, fastest: f64, report: &mut StepReport) -> Result<()> {
+        let t0 = Instant::now();
+        self.particles
+            .par_iter_mut()
+            .for_each(|part| part.prepare_detection(tp));
+        let walls = &mut self.scratch.walls;
+        walls.clone_from(&self.walls);
+        for w in walls.iter_mut() {
+            w.advance((1.0 - tp.theta) * tp.h);
+        }
+        // A node must not cross the alert band in one step unseen: the band is at least 5 times
+        // the largest nodal travel of a step at the current speeds.
+        let detection = DetectionParams {
+            alert_distance: self
+                .alert_distance
+                .max(5.0 * tp.h * fastest * std::f64::consts::SQRT_2),
+            friction: self.friction,
+            symmetric: self.params.symmetric_detection,
+        };
+        let contacts = &mut self.scratch.contacts;
+        self.detector
+            .detect_into(&self.particles, walls, &detection, contacts)?;
+        self.warm.fetch_into(contacts, &mut self.scratch.impulses);
+        for part in &mut self.particles {
+            part.touching = false;
+        }
+        for c in contacts.iter() {
+            self.particles[c.candidate].touching = true;
+            if let Some(q) = c.antagonist_particle() {
+                self.particles[q].touching = true;
+            }
+        }
+        report.contacts = contacts.len();
+        report.time_detection = t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Newton predictor v⁰ = v_n and its residual.
+    fn predict(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
+        let t0 = Instant::now();
+        let step = self.step + 1;
+        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, _| {
+            part.predict(tp)
+        })?;
+        report.time_bulk += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// Refresh the iteration matrices that are stale, and the compliances G_p they invalidate.
+    fn refresh_stale(
+        &mut self,
+        tp: &ThetaParams,
+        first_iteration: bool,
+        report: &mut StepReport,
+    ) -> Result<()> {
+        let t0 = Instant::now();
+        let policy = RefreshPolicy {
+            first_iteration,
+            step: self.step,
+            every: self.params.refresh_every,
+            delta_f: self.params.refresh_delta_f,
+        };
+        let step = self.step + 1;
+        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, g| {
+            part.refresh_if_stale(&policy, tp, g)
+        })?;
+        let changed = &mut self.scratch.compliance_changed;
+        changed.clear();
+        for part in &self.particles {
+            report.refactorisations += part.refreshed as u32;
+            report.compliance_updates += part.compliance_updated as u32;
+            report.shifted_factorisations += part.shifted as u32;
+            changed.push(part.compliance_updated);
+        }
+        report.time_factorisation += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// v_free = v − A⁻¹ R(v) for every particle, rejecting a blow-up.
+    fn free_velocities(&mut self, speed_limit: f64, report: &mut StepReport) -> Result<()> {
+        let t0 = Instant::now();
+        let step = self.step + 1;
+        for_each_particle(&mut self.particles, &mut self.compliances, step, |p, part, _| {
+            part.free_velocity()?;
+            let speed = max_abs(&part.v_free);
+            if speed.is_nan() || speed > speed_limit {
+                return Err(GrancdError::VelocityBlowUp {
+                    step: Some(step),
+                    particle: p,
+                    speed,
+                    limit: speed_limit,
+                });
+            }
+            Ok(())
+        })?;
+        report.time_free_velocity += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The contact problem on the frozen contact set, from the free boundary velocities; leaves
+    /// each touching particle's boundary impulse vector R_p.
+    fn solve_contacts(&mut self, h: f64, tol: f64, report: &mut StepReport) -> Result<()> {
+        let t0 = Instant::now();
+        let s = &mut self.scratch;
+        let particles = &self.particles;
+        s.free_velocity.clear();
+        s.free_velocity.extend(s.contacts.iter().map(|c| {
+            let ant: &[f64] = c
+                .antagonist_particle()
+                .map_or(&[], |q| &particles[q].boundary_velocity);
+            c.local_velocity(&particles[c.candidate].boundary_velocity, ant)
+        }));
+        self.solver.set_tolerance(tol)?;
+        let problem = ContactProblem::new(&s.contacts, &self.compliances, &s.free_velocity, h)
+            .with_law(self.params.contact_law)
+            .with_gap_scale(self.params.gap_scale);
+        let nlgs = self.solver.solve(&problem, &mut s.impulses)?;
+        report.nlgs_sweeps += nlgs.sweeps as u64;
+        report.nlgs_solves += 1;
+        report.law_residual = nlgs.law_residual;
+        if !nlgs.converged {
+            return Err(nlgs.to_error(&s.contacts).at_step(self.step + 1));
+        }
+        for part in self.particles.iter_mut().filter(|p| p.touching) {
+            part.boundary_impulse.iter_mut().for_each(|x| *x = 0.0);
+        }
+        for (c, p) in s.contacts.iter().zip(&s.impulses) {
+            match c.antagonist_particle() {
+                Some(q) => {
+                    let (cand, ant) = two_mut(&mut self.particles, c.candidate, q);
+                    c.scatter_impulse(*p, &mut cand.boundary_impulse, &mut ant.boundary_impulse);
+                }
+                None => {
+                    let cand = &mut self.particles[c.candidate];
+                    c.scatter_impulse(*p, &mut cand.boundary_impulse, &mut []);
+                }
+            }
+        }
+        report.time_nlgs += t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// v_{k+1} = v_free + A⁻¹ Bᵀ R_p (backtracked); returns the largest scaled velocity change
+    /// and scaled residual over the particles.
+    fn update_velocities(
+        &mut self,
+        tp: &ThetaParams,
+        velocity_tol: f64,
+        report: &mut StepReport,
+    ) -> Result<(f64, f64)> {
+        let t0 = Instant::now();
+        let step = self.step + 1;
+        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, _| {
+            part.update(tp, velocity_tol)
+        })?;
+        let (mut change, mut residual) = (0.0f64, 0.0f64);
+        for part in &self.particles {
+            change = nan_max(change, part.measures.scaled_change);
+            residual = nan_max(residual, part.measures.scaled_residual);
+            report.halvings += part.measures.halvings as u32;
+        }
+        report.newton_iterations += 1;
+        report.newton_velocity_change = change;
+        report.newton_residual = residual;
+        report.time_bulk += t0.elapsed().as_secs_f64();
+        Ok((change, residual))
+    }
+
+    /// Accept the converged iterate: positions, end-of-step penetration, warm start, wall forces,
+    /// walls and clock.
+    fn accept(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
+        let t0 = Instant::now();
+        let step = self.step + 1;
+        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, _| {
+            part.accept(tp)
+        })?;
+        let s = &mut self.scratch;
+        // End-of-step gaps g + θ h U_n on the frozen geometry: the largest penetration.
+        let mut max_penetration = 0.0f64;
+        for c in &s.contacts {
+            let ant: &[f64] = c
+                .antagonist_particle()
+                .map_or(&[], |q| &self.particles[q].boundary_velocity);
+            let u = c.local_velocity(&self.particles[c.candidate].boundary_velocity, ant);
+            max_penetration = nan_max(max_penetration, -(c.gap + tp.theta * tp.h * u[1]));
+        }
+        self.warm.store(&s.contacts, &s.impulses)?;
+        let mut wall_forces = vec![WallForce::default(); self.walls.len()];
+        for (c, p) in s.contacts.iter().zip(&s.impulses) {
+            if let Antagonist::Wall { wall, .. } = c.antagonist {
+                let g = c.global_impulse(*p);
+                let wf = &mut wall_forces[wall];
+                // Force of the particles on the wall (the wall pushes the particles with +g/h).
+                wf.force[0] -= g[0] / tp.h;
+                wf.force[1] -= g[1] / tp.h;
+                wf.normal_force += p[1] / tp.h;
+                wf.contacts += 1;
+            }
+        }
+        for w in &mut self.walls {
+            w.advance(tp.h);
+        }
+        self.statuses = self.solver.statuses();
+        report.active_contacts = s.impulses.iter().filter(|p| p[1] > 0.0).count();
+        report.max_penetration = max_penetration;
+        report.wall_forces = wall_forces;
+        std::mem::swap(&mut self.contacts, &mut s.contacts);
+        std::mem::swap(&mut self.impulses, &mut s.impulses);
+        self.time += tp.h;
+        self.step += 1;
+        report.time = self.time;
+        report.time_update = t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+}
