@@ -44,9 +44,17 @@ def test_run_directory_contract(smoke_run) -> None:
     cfg = run.config
     assert s["phi"][-1] >= cfg.loading.stop_phi
     assert s["phi"][-2] < cfg.loading.stop_phi
-    # outputs land exactly every `output.every` of wall travel
+    # an output every k whole steps (the nearest to `output.every` of wall travel), never a
+    # shortened step; the wall travel recorded is the one reached
+    k = cfg.steps_per_output()
+    assert k == round(cfg.output.every / (cfg.loading.wall_speed * cfg.solver.dt))
+    np.testing.assert_array_equal(s["step"], k * s["output"])
+    assert np.all(s["dt"][1:] == cfg.solver.dt)
     np.testing.assert_allclose(
-        s["wall_displacement"], cfg.output.every * s["output"], rtol=1e-9, atol=1e-12
+        s["wall_displacement"],
+        cfg.loading.wall_speed * cfg.solver.dt * s["step"],
+        rtol=1e-9,
+        atol=1e-12,
     )
     np.testing.assert_allclose(
         s["strain"], -np.log(1 - s["wall_displacement"] / cfg.resolved_box()[1]), rtol=1e-12

@@ -297,3 +297,11 @@ class ContactSystem:
     def totals(self) -> dict[str, float]:
         """Counters summed over the run."""
         return dict(self._native.totals())
+
+    def take_interval(self) -> dict[str, Any]:
+        """Counters of the steps since the previous call (or since the system was built or its
+        state set), and start a new interval: ``steps``, ``duration`` (s), ``rejections``,
+        ``newton_iterations``, ``nlgs_sweeps``, ``refactorisations`` (sums),
+        ``max_penetration`` (m, the worst step), ``wall_impulse`` (n_walls, 2) and
+        ``wall_normal_impulse`` (n_walls,) (N·s/m, impulse of the particles on each wall)."""
+        return dict(self._native.take_interval())

@@ -181,14 +181,25 @@ class State:
     contacts: dict[str, NDArray[Any]]
 
 
-def measure(system: ContactSystem, initial_height: float, min_contacts: int) -> State:
+def measure(
+    system: ContactSystem,
+    initial_height: float,
+    min_contacts: int,
+    interval: dict[str, Any] | None = None,
+) -> State:
     """Measure the current state of a compaction in a box (walls 0–3 = bottom, top, left,
-    right). Stresses are positive in compression."""
+    right). Stresses are positive in compression. With ``interval`` (the counters of
+    :meth:`ContactSystem.take_interval` over the steps since the previous output) the wall
+    stresses are the wall impulses of the interval over its duration; without it, those of the
+    last step. Everything else is the state at the end of the last step."""
     walls = system.walls()
     width = float(walls[RIGHT, 0, 0] - walls[LEFT, 0, 0])
     height = float(walls[TOP, 0, 1] - walls[BOTTOM, 0, 1])
     areas = system.particle_areas()
-    _, normal = system.wall_forces()
+    if interval is not None and interval["duration"] > 0:
+        normal = np.asarray(interval["wall_normal_impulse"]) / interval["duration"]
+    else:
+        _, normal = system.wall_forces()
     contacts = system.contacts()
     n = system.n_particles
     stress = np.array([system.particle_stress(p) for p in range(n)])

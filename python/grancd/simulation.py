@@ -35,6 +35,12 @@ from .observe import State, measure, non_affine_mean
 from .packing import Packing
 
 #: Columns of series.csv, in order (SI units, stresses positive in compression).
+#: Version of the meaning of the series columns. 2: an output every whole number of steps; the
+#: wall stresses are the wall impulses over the output interval divided by its duration;
+#: ``newton_iterations`` and ``nlgs_sweeps`` are sums and ``max_penetration`` the maximum over
+#: the interval's steps (1: those of the output's last step, which landed the output exactly).
+SERIES_FORMAT = 2
+
 SERIES_COLUMNS = [
     "output",
     "step",
@@ -234,6 +240,7 @@ class Simulation:
             "python": platform.python_version(),
             "threads": threads,
             "config_hash": self.cfg.hash(),
+            "series_format": SERIES_FORMAT,
         }
         text = "# resolved configuration written by grancd\n"
         text += "".join(f"# {k} = {v}\n" for k, v in meta.items())
@@ -274,9 +281,10 @@ class Simulation:
         previous_displacement = float(progress_state.get("previous_displacement", 0.0))
         jammed_warned = kinetic_warned = False
         with guard.installed():
+            system.take_interval()  # outputs stand for the steps since the previous one
             if output == 0:
                 state = measure(system, height0, self._min_contacts())
-                self._write_output(system, state, output, previous, 0.0, frames, report=None)
+                self._write_output(system, state, output, previous, 0.0, frames, None, None)
                 previous = _all_positions(system)
                 previous_displacement = state.wall_displacement
                 progress_state = self._checkpoint(
@@ -289,11 +297,12 @@ class Simulation:
                 except SolverError as err:
                     self._fail(system, err)
                     raise
-                state = measure(system, height0, self._min_contacts())
+                interval = system.take_interval()
+                state = measure(system, height0, self._min_contacts(), interval)
                 report = system.last_report()
                 increment = state.wall_displacement - previous_displacement
                 na = self._write_output(
-                    system, state, output, previous, increment, frames, report
+                    system, state, output, previous, increment, frames, report, interval
                 )
                 previous = _all_positions(system)
                 previous_displacement = state.wall_displacement
@@ -354,8 +363,10 @@ class Simulation:
         increment: float,
         frames: list[tuple[float, str]],
         report: dict[str, Any] | None,
+        interval: dict[str, Any] | None,
     ) -> float:
-        """Append output ``output``; ``increment`` is the wall travel since the previous one."""
+        """Append output ``output``; ``increment`` is the wall travel since the previous one,
+        ``interval`` the solver counters of the steps in between."""
         cfg = self.cfg
         now = _all_positions(system)
         if output > 0 and increment > 0:
@@ -387,9 +398,9 @@ class Simulation:
             c.z_no_rattlers,
             c.n_rattlers,
             state.n_contacts,
-            report["newton_iterations"] if report else 0,
-            report["nlgs_sweeps"] if report else 0,
-            report["max_penetration"] if report else 0.0,
+            interval["newton_iterations"] if interval else 0,
+            interval["nlgs_sweeps"] if interval else 0,
+            interval["max_penetration"] if interval else 0.0,
             state.kinetic_energy,
             state.elastic_energy,
             state.stress_balance,

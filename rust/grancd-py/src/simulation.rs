@@ -202,6 +202,19 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     d.set_item("last_rejection", r.last_rejection.clone())?;
     d.set_item("newton_iterations", r.newton_iterations)?;
     d.set_item("newton_velocity_change", r.newton_velocity_change)?;
+    let trace: Vec<(f64, f64, u32, u32)> = r
+        .newton_trace
+        .iter()
+        .map(|it| {
+            (
+                it.velocity_change,
+                it.residual,
+                it.nlgs_sweeps,
+                it.refactorisations,
+            )
+        })
+        .collect();
+    d.set_item("newton_trace", trace)?;
     d.set_item("newton_residual", r.newton_residual)?;
     d.set_item("halvings", r.halvings)?;
     d.set_item("refactorisations", r.refactorisations)?;
@@ -782,6 +795,39 @@ impl Simulation {
     /// Counters of the last accepted step.
     fn last_report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         report_dict(py, self.inner.last_report())
+    }
+
+    /// Counters of the steps since the last call (sums, maxima, wall impulses), and start a new
+    /// interval.
+    fn take_interval<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = self.inner.take_interval();
+        let d = PyDict::new(py);
+        d.set_item("steps", t.steps)?;
+        d.set_item("duration", t.duration)?;
+        d.set_item("rejections", t.rejections)?;
+        d.set_item("newton_iterations", t.newton_iterations)?;
+        d.set_item("nlgs_sweeps", t.nlgs_sweeps)?;
+        d.set_item("refactorisations", t.refactorisations)?;
+        d.set_item("max_penetration", t.max_penetration)?;
+        let nw = self.inner.walls().len();
+        let mut impulse = vec![0.0; 2 * nw];
+        let mut normal = vec![0.0; nw];
+        for (w, (i, n)) in t
+            .wall_impulse
+            .iter()
+            .zip(&t.wall_normal_impulse)
+            .enumerate()
+        {
+            impulse[2 * w] = i[0];
+            impulse[2 * w + 1] = i[1];
+            normal[w] = *n;
+        }
+        d.set_item(
+            "wall_impulse",
+            PyArray1::from_vec(py, impulse).reshape([nw, 2])?,
+        )?;
+        d.set_item("wall_normal_impulse", PyArray1::from_vec(py, normal))?;
+        Ok(d)
     }
 
     /// Totals over the run.

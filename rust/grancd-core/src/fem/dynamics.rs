@@ -215,7 +215,6 @@ pub struct BodyStepper {
     steps: u64,
 }
 
-
 impl BodyStepper {
     /// Wrap a body (its current q, v are the state at t_0). Errors if an element of the current
     /// configuration is inverted (J ≤ 0).
@@ -483,7 +482,8 @@ impl BodyStepper {
 
     /// [`BodyStepper::boundary_compliance`] into `g` (resized when its shape differs).
     pub fn boundary_compliance_into(&self, g: &mut DMatrix<f64>) -> Result<()> {
-        self.factor.boundary_compliance_into(self.body.boundary(), g)
+        self.factor
+            .boundary_compliance_into(self.body.boundary(), g)
     }
 
     /// v_free = v − A⁻¹ R.

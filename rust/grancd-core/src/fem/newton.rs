@@ -49,7 +49,6 @@ pub struct StaticReport {
     pub halvings: usize,
 }
 
-
 /// Solve f_int(q) = f_ext for the free DOFs with q[d] = value for every `(d, value)` in
 /// `prescribed`, starting from the body's current positions, and store the solution in the body.
 /// `external_force` (length 2n) defaults to zero. Errors: invalid input, `ElementInverted` if no

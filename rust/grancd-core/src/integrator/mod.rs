@@ -19,7 +19,7 @@ mod step;
 
 pub use params::SimulationParams;
 pub use particle::RefreshState;
-pub use report::{RunCounters, StepReport, WallForce};
+pub use report::{IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce};
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -56,6 +56,7 @@ pub struct Simulation {
     good_steps_since_cut: u64,
     last_report: StepReport,
     totals: RunCounters,
+    interval: IntervalCounters,
     scratch: step::StepScratch,
 }
 
@@ -125,6 +126,7 @@ impl Simulation {
             good_steps_since_cut: 0,
             last_report: StepReport::default(),
             totals: RunCounters::default(),
+            interval: IntervalCounters::default(),
             scratch: step::StepScratch::default(),
         })
     }
@@ -174,6 +176,11 @@ impl Simulation {
     }
     pub fn totals(&self) -> &RunCounters {
         &self.totals
+    }
+    /// The counters of the steps since the last call (or since the simulation was created or
+    /// restored), and start a new interval.
+    pub fn take_interval(&mut self) -> IntervalCounters {
+        std::mem::take(&mut self.interval)
     }
 
     /// Replace the state of particle `p` (positions and velocities at the current time).
@@ -272,6 +279,7 @@ impl Simulation {
                         self.good_steps_since_cut = 0;
                     }
                     self.totals.add(&report);
+                    self.interval.add(&report);
                     self.last_report = report;
                     return Ok(&self.last_report);
                 }
@@ -374,6 +382,7 @@ impl Simulation {
         self.step = state.step;
         self.h = state.dt;
         self.good_steps_since_cut = state.good_steps_since_cut;
+        self.interval = IntervalCounters::default();
         self.contacts.clear();
         self.impulses.clear();
         self.statuses.clear();

@@ -207,9 +207,9 @@ impl Particle {
             self.stepper
                 .apply_boundary_impulse(&self.boundary_impulse, &mut self.v_next)?;
         }
-        let (norms, halvings) = self
-            .stepper
-            .backtrack(&self.v, &mut self.v_next, tp, &mut self.r)?;
+        let (norms, halvings) =
+            self.stepper
+                .backtrack(&self.v, &mut self.v_next, tp, &mut self.r)?;
         let contact_residual = self.contact_residual(&norms);
         let change = max_abs_difference(&self.v_next, &self.v);
         let scaled_change = change / max_abs(&self.v_next).max(tp.v_ref);

@@ -11,6 +11,18 @@ pub struct WallForce {
     pub contacts: usize,
 }
 
+/// Convergence of one Newton iteration of a step.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NewtonIteration {
+    /// Largest scaled velocity change ‖Δv‖∞ / max(‖v‖∞, v_ref) over the particles.
+    pub velocity_change: f64,
+    /// Largest scaled residual ‖R(v) − Bᵀ R_p‖∞ / scale over the particles.
+    pub residual: f64,
+    /// NLGS sweeps and iteration-matrix refreshes of this iteration.
+    pub nlgs_sweeps: u32,
+    pub refactorisations: u32,
+}
+
 /// What one accepted step did and what it cost.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct StepReport {
@@ -27,6 +39,8 @@ pub struct StepReport {
     pub newton_velocity_change: f64,
     pub newton_residual: f64,
     pub halvings: u32,
+    /// Every Newton iteration of the step, in order.
+    pub newton_trace: Vec<NewtonIteration>,
     /// Numeric factorisations of iteration matrices and boundary-compliance computations.
     pub refactorisations: u32,
     pub compliance_updates: u32,
@@ -91,5 +105,44 @@ impl RunCounters {
         self.time_nlgs += r.time_nlgs;
         self.time_update += r.time_update;
         self.time_total += r.time_total;
+    }
+}
+
+/// Sums and maxima over the accepted steps since the last [`super::Simulation::take_interval`]:
+/// what an output that stands for a whole interval reports (wall stresses as impulse over
+/// duration, the worst penetration of any step, the solver work done).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct IntervalCounters {
+    pub steps: u64,
+    /// Σ h over the steps (s).
+    pub duration: f64,
+    pub rejections: u64,
+    pub newton_iterations: u64,
+    pub nlgs_sweeps: u64,
+    pub refactorisations: u64,
+    /// Largest end-of-step penetration of any step (m).
+    pub max_penetration: f64,
+    /// Impulse of the particles on each wall (N·s per metre of thickness): vector and normal.
+    pub wall_impulse: Vec<[f64; 2]>,
+    pub wall_normal_impulse: Vec<f64>,
+}
+
+impl IntervalCounters {
+    pub fn add(&mut self, r: &StepReport) {
+        self.steps += 1;
+        self.duration += r.dt;
+        self.rejections += r.rejections as u64;
+        self.newton_iterations += r.newton_iterations as u64;
+        self.nlgs_sweeps += r.nlgs_sweeps;
+        self.refactorisations += r.refactorisations as u64;
+        self.max_penetration = crate::numeric::nan_max(self.max_penetration, r.max_penetration);
+        let n = r.wall_forces.len();
+        self.wall_impulse.resize(n, [0.0; 2]);
+        self.wall_normal_impulse.resize(n, 0.0);
+        for (w, f) in r.wall_forces.iter().enumerate() {
+            self.wall_impulse[w][0] += f.force[0] * r.dt;
+            self.wall_impulse[w][1] += f.force[1] * r.dt;
+            self.wall_normal_impulse[w] += f.normal_force * r.dt;
+        }
     }
 }

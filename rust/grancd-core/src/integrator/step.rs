@@ -10,7 +10,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::particle::{Particle, RefreshPolicy};
-use super::{Simulation, SimulationParams, StepReport, WallForce};
+use super::{NewtonIteration, Simulation, SimulationParams, StepReport, WallForce};
 use crate::contact::{Antagonist, Contact, DetectionParams, Wall};
 use crate::error::{GrancdError, Result};
 use crate::fem::ThetaParams;
@@ -116,6 +116,7 @@ impl Simulation {
         let mut report = StepReport {
             step: self.step + 1,
             dt: h,
+            newton_trace: Vec::with_capacity(tp.max_iter),
             ..Default::default()
         };
         let fastest = self.fastest_nodal_speed();
@@ -125,10 +126,18 @@ impl Simulation {
         // far above both the driving speed and the speeds the particles already have
         let speed_limit = self.params.max_velocity_ratio * tp.v_ref.max(fastest).max(1e-3);
         for k in 0..tp.max_iter {
+            let (sweeps, refreshes) = (report.nlgs_sweeps, report.refactorisations);
             self.refresh_stale(&tp, k == 0, &mut report)?;
             self.free_velocities(speed_limit, &mut report)?;
             self.solve_contacts(h, newton.contact_tolerance(k), &mut report)?;
-            let (change, residual) = self.update_velocities(&tp, newton.velocity_tol, &mut report)?;
+            let (change, residual) =
+                self.update_velocities(&tp, newton.velocity_tol, &mut report)?;
+            report.newton_trace.push(NewtonIteration {
+                velocity_change: change,
+                residual,
+                nlgs_sweeps: (report.nlgs_sweeps - sweeps) as u32,
+                refactorisations: report.refactorisations - refreshes,
+            });
             if newton.converged(change, residual) {
                 self.accept(&tp, &mut report)?;
                 report.time_total = t_start.elapsed().as_secs_f64();
@@ -191,9 +200,12 @@ impl Simulation {
     fn predict(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
         let t0 = Instant::now();
         let step = self.step + 1;
-        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, _| {
-            part.predict(tp)
-        })?;
+        for_each_particle(
+            &mut self.particles,
+            &mut self.compliances,
+            step,
+            |_, part, _| part.predict(tp),
+        )?;
         report.time_bulk += t0.elapsed().as_secs_f64();
         Ok(())
     }
@@ -213,9 +225,12 @@ impl Simulation {
             delta_f: self.params.refresh_delta_f,
         };
         let step = self.step + 1;
-        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, g| {
-            part.refresh_if_stale(&policy, tp, g)
-        })?;
+        for_each_particle(
+            &mut self.particles,
+            &mut self.compliances,
+            step,
+            |_, part, g| part.refresh_if_stale(&policy, tp, g),
+        )?;
         let changed = &mut self.scratch.compliance_changed;
         changed.clear();
         for part in &self.particles {
@@ -232,19 +247,24 @@ impl Simulation {
     fn free_velocities(&mut self, speed_limit: f64, report: &mut StepReport) -> Result<()> {
         let t0 = Instant::now();
         let step = self.step + 1;
-        for_each_particle(&mut self.particles, &mut self.compliances, step, |p, part, _| {
-            part.free_velocity()?;
-            let speed = max_abs(&part.v_free);
-            if speed.is_nan() || speed > speed_limit {
-                return Err(GrancdError::VelocityBlowUp {
-                    step: Some(step),
-                    particle: p,
-                    speed,
-                    limit: speed_limit,
-                });
-            }
-            Ok(())
-        })?;
+        for_each_particle(
+            &mut self.particles,
+            &mut self.compliances,
+            step,
+            |p, part, _| {
+                part.free_velocity()?;
+                let speed = max_abs(&part.v_free);
+                if speed.is_nan() || speed > speed_limit {
+                    return Err(GrancdError::VelocityBlowUp {
+                        step: Some(step),
+                        particle: p,
+                        speed,
+                        limit: speed_limit,
+                    });
+                }
+                Ok(())
+            },
+        )?;
         report.time_free_velocity += t0.elapsed().as_secs_f64();
         Ok(())
     }
@@ -302,9 +322,12 @@ impl Simulation {
     ) -> Result<(f64, f64)> {
         let t0 = Instant::now();
         let step = self.step + 1;
-        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, _| {
-            part.update(tp, velocity_tol)
-        })?;
+        for_each_particle(
+            &mut self.particles,
+            &mut self.compliances,
+            step,
+            |_, part, _| part.update(tp, velocity_tol),
+        )?;
         let (mut change, mut residual) = (0.0f64, 0.0f64);
         for part in &self.particles {
             change = nan_max(change, part.measures.scaled_change);
@@ -323,9 +346,12 @@ impl Simulation {
     fn accept(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
         let t0 = Instant::now();
         let step = self.step + 1;
-        for_each_particle(&mut self.particles, &mut self.compliances, step, |_, part, _| {
-            part.accept(tp)
-        })?;
+        for_each_particle(
+            &mut self.particles,
+            &mut self.compliances,
+            step,
+            |_, part, _| part.accept(tp),
+        )?;
         let s = &mut self.scratch;
         // End-of-step gaps g + θ h U_n on the frozen geometry: the largest penetration.
         let mut max_penetration = 0.0f64;
