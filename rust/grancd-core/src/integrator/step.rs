@@ -27,9 +27,15 @@ pub(super) struct StepScratch {
     compliance_changed: Vec<bool>,
 }
 
-/// Newton stopping rule of one step: the two scaled max-norm tests, and the inexact-Newton
-/// contact tolerance (loose while the bulk residual is large; the step converges only once the
-/// contact problem was solved at the full tolerance).
+/// Newton stopping rule of one step: the scaled residual test, a velocity test on the estimated
+/// remaining error, and the inexact-Newton contact tolerance (loose while the bulk residual is
+/// large; the step converges only once the contact problem was solved at the full tolerance).
+///
+/// Modified Newton converges linearly with a measured ratio ρ = ‖Δv_k‖/‖Δv_{k−1}‖ (typically
+/// 1e-2 here), so the error left after an update of size ‖Δv_k‖ is about ‖Δv_k‖ ρ/(1 − ρ), far
+/// below ‖Δv_k‖ itself: testing the update against the tolerance would spend one more iteration
+/// to learn what the ratio already tells. The estimate is used only while the iteration
+/// contracts (ρ < 1/2) and the update is already within [`RAW_CHANGE_FACTOR`] × the tolerance.
 struct NewtonControl {
     nlgs_tol: f64,
     inexact: bool,
@@ -37,8 +43,12 @@ struct NewtonControl {
     velocity_tol: f64,
     residual_tol: f64,
     last_residual: f64,
+    last_change: f64,
     contact_tol: f64,
 }
+
+/// How far above the velocity tolerance an update may be for its error estimate to count.
+const RAW_CHANGE_FACTOR: f64 = 100.0;
 
 impl NewtonControl {
     fn new(params: &SimulationParams, tp: &ThetaParams) -> Self {
@@ -53,6 +63,7 @@ impl NewtonControl {
             velocity_tol: tp.tol_v.max(0.1 * nlgs_tol),
             residual_tol: tp.tol_r,
             last_residual: f64::INFINITY,
+            last_change: f64::INFINITY,
             contact_tol: nlgs_tol,
         }
     }
@@ -67,8 +78,17 @@ impl NewtonControl {
     }
 
     fn converged(&mut self, scaled_change: f64, scaled_residual: f64) -> bool {
+        // the first update has no ratio (its predecessor is infinite)
+        let ratio = scaled_change / self.last_change;
+        let trusted = self.last_change.is_finite() && ratio < 0.5;
+        let remaining = if trusted && scaled_change <= RAW_CHANGE_FACTOR * self.velocity_tol {
+            scaled_change * ratio / (1.0 - ratio)
+        } else {
+            scaled_change
+        };
         self.last_residual = scaled_residual;
-        scaled_change <= self.velocity_tol
+        self.last_change = scaled_change;
+        remaining <= self.velocity_tol
             && scaled_residual <= self.residual_tol
             && self.contact_tol <= self.nlgs_tol
     }
@@ -389,5 +409,54 @@ impl Simulation {
         report.time = self.time;
         report.time_update = t0.elapsed().as_secs_f64();
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn control() -> NewtonControl {
+        let params = SimulationParams::default();
+        let tp = ThetaParams {
+            tol_v: params.newton_tol_v,
+            tol_r: params.newton_tol_r,
+            max_iter: params.newton_max_iter,
+            ..Default::default()
+        };
+        let mut c = NewtonControl::new(&params, &tp);
+        c.contact_tolerance(14); // the last iteration always solves at the full tolerance
+        c
+    }
+
+    #[test]
+    fn a_contracting_iteration_stops_on_its_error_estimate() {
+        // the updates of a step measured after jamming: ratio ~ 1e-2 per iteration
+        let mut c = control();
+        assert!((c.velocity_tol - 1.666e-6).abs() < 1e-12);
+        assert!(!c.converged(1.2, 2.5e-4));
+        assert!(!c.converged(7.9e-3, 3.0e-6)); // estimate 5.2e-5
+        assert!(c.converged(6.5e-5, 3.0e-8)); // estimate 5.4e-7 < 1.67e-6
+    }
+
+    #[test]
+    fn without_contraction_the_update_itself_is_tested() {
+        let mut c = control();
+        assert!(!c.converged(1e-5, 1e-9)); // the first update has no ratio
+        assert!(!c.converged(9e-6, 1e-9)); // ratio 0.9: the estimate is not used
+        assert!(c.converged(1.5e-6, 1e-9)); // ratio 0.17 but below the tolerance anyway
+        let mut c = control();
+        assert!(!c.converged(1.0, 1e-9));
+        // a tiny ratio on an update far above the tolerance is not trusted
+        assert!(!c.converged(1e-3, 1e-9));
+    }
+
+    #[test]
+    fn residual_and_nan_block_convergence() {
+        let mut c = control();
+        assert!(!c.converged(1e-2, 1e-9));
+        assert!(!c.converged(1e-8, 2e-6)); // velocity fine, residual above 1e-6
+        assert!(!c.converged(f64::NAN, 1e-9));
+        assert!(!c.converged(1e-9, f64::NAN));
     }
 }
