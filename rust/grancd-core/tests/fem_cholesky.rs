@@ -6,8 +6,10 @@ mod common;
 
 use common::*;
 use grancd_core::fem::{
-    Body, BodyOptions, BodyStepper, CholeskyFactor, ElementKind, MassKind, Mesh, ThetaParams,
+    Body, BodyOptions, BodyStepper, CholeskyFactor, ElementKind, FactorVariant, MassKind, Mesh,
+    ThetaParams,
 };
+use nalgebra::DMatrix;
 use grancd_core::material::NeoHookean;
 use grancd_core::GrancdError;
 use std::sync::Arc;
@@ -84,6 +86,130 @@ fn boundary_compliance_matches_dense_inverse() {
             assert!(max_abs(&res) < 1e-12 * max_abs(&rhs[col * n..(col + 1) * n]));
         }
     }
+}
+
+/// max |x − y| / max |y|.
+fn rel_diff(x: &DMatrix<f64>, y: &DMatrix<f64>) -> f64 {
+    (x - y).amax() / y.amax()
+}
+
+/// The boundary block of the dense inverse of A (boundary node k ↔ rows 2k, 2k+1).
+fn dense_boundary_inverse(b: &Body, a: &[f64]) -> DMatrix<f64> {
+    let inv = b.symbolic().to_dense(a).cholesky().expect("SPD").inverse();
+    let dofs = b.mesh().boundary_dofs();
+    DMatrix::from_fn(dofs.len(), dofs.len(), |r, c| inv[(dofs[r], dofs[c])])
+}
+
+#[test]
+fn trailing_block_compliance_matches_solves_and_dense_inverse() {
+    for (kind, mass) in [
+        (ElementKind::T3, MassKind::Lumped),
+        (ElementKind::T3, MassKind::Consistent),
+        (ElementKind::AveragedNodalJ, MassKind::Lumped),
+        (ElementKind::AveragedNodalJ, MassKind::Consistent),
+    ] {
+        let b = disk_body(kind, mass);
+        let sym = b.symbolic();
+        assert_eq!(sym.trailing(), b.mesh().boundary_dofs().as_slice());
+        let a = iteration_matrix(&b, 0.25e-6);
+        let reference = dense_boundary_inverse(&b, &a);
+        let plain_amd = Arc::new(sym.with_ordering(FactorVariant::Auto, &[]).unwrap());
+        for (label, s) in [
+            ("boundary-last, auto", sym.clone()),
+            (
+                "boundary-last, simplicial",
+                Arc::new(sym.with_variant(FactorVariant::Simplicial).unwrap()),
+            ),
+            (
+                "boundary-last, supernodal",
+                Arc::new(sym.with_variant(FactorVariant::Supernodal).unwrap()),
+            ),
+            ("plain AMD", plain_amd.clone()),
+        ] {
+            let mut factor = CholeskyFactor::new(s.clone());
+            factor.refactor(&a).unwrap();
+            assert_eq!(
+                factor.uses_trailing_block(b.boundary()),
+                !s.trailing().is_empty(),
+                "{label}"
+            );
+            let g = factor.boundary_compliance(b.boundary()).unwrap();
+            let g_solves = factor.boundary_compliance_by_solves(b.boundary()).unwrap();
+            assert_eq!(g, g.transpose(), "{kind:?} {mass:?} {label}: G not symmetric");
+            for (what, x) in [("G", &g), ("G by solves", &g_solves)] {
+                let rel = rel_diff(x, &reference);
+                assert!(
+                    rel < 1e-10,
+                    "{kind:?} {mass:?} {label}: {what} vs dense inverse {rel:.3e}"
+                );
+            }
+            let rel = rel_diff(&g, &g_solves);
+            assert!(rel < 1e-10, "{kind:?} {mass:?} {label}: G vs solves {rel:.3e}");
+            // writing into a reused matrix (of the wrong shape, then the right one)
+            let mut into = DMatrix::from_element(3, 5, f64::NAN);
+            for _ in 0..2 {
+                factor
+                    .boundary_compliance_into(b.boundary(), &mut into)
+                    .unwrap();
+                assert_eq!(into, g);
+            }
+            // another boundary list than the trailing one falls back to the solves
+            let some: Vec<usize> = b.boundary()[..5].to_vec();
+            assert!(!factor.uses_trailing_block(&some));
+            let part = factor.boundary_compliance(&some).unwrap();
+            assert_eq!(part.shape(), (10, 10));
+            assert!(rel_diff(&part, &reference.view((0, 0), (10, 10)).into_owned()) < 1e-10);
+        }
+        // the ordering changes the factor, not the matrix it solves
+        let n = b.n_dofs();
+        let rhs: Vec<f64> = (0..n).map(|i| (0.91 * i as f64).cos()).collect();
+        let mut x_new = rhs.clone();
+        let mut x_old = rhs.clone();
+        let mut f_new = CholeskyFactor::new(sym.clone());
+        let mut f_old = CholeskyFactor::new(plain_amd);
+        f_new.refactor(&a).unwrap();
+        f_old.refactor(&a).unwrap();
+        f_new.solve_in_place(&mut x_new).unwrap();
+        f_old.solve_in_place(&mut x_old).unwrap();
+        let diff: Vec<f64> = x_new.iter().zip(&x_old).map(|(p, q)| p - q).collect();
+        assert!(max_abs(&diff) < 1e-12 * max_abs(&x_old));
+    }
+}
+
+#[test]
+fn stepper_compliance_uses_the_trailing_block() {
+    let b = disk_body(ElementKind::T3, MassKind::Lumped);
+    let mut s = BodyStepper::new(b).unwrap();
+    let p = ThetaParams {
+        h: 1e-4,
+        ..Default::default()
+    };
+    let v = vec![0.02; s.body().n_dofs()];
+    s.refresh_iteration_matrix(&v, &p).unwrap();
+    assert!(s.factor().uses_trailing_block(s.body().boundary()));
+    let g = s.boundary_compliance().unwrap();
+    let mut into = DMatrix::zeros(0, 0);
+    s.boundary_compliance_into(&mut into).unwrap();
+    assert_eq!(g, into);
+    let g_solves = s
+        .factor()
+        .boundary_compliance_by_solves(s.body().boundary())
+        .unwrap();
+    assert!(rel_diff(&g, &g_solves) < 1e-10);
+}
+
+#[test]
+fn bad_trailing_lists_are_refused() {
+    let b = disk_body(ElementKind::T3, MassKind::Lumped);
+    let sym = b.symbolic();
+    let n = b.n_dofs();
+    assert!(sym.with_ordering(FactorVariant::Auto, &[0, 1, 0]).is_err());
+    assert!(sym.with_ordering(FactorVariant::Auto, &[n]).is_err());
+    // every DOF trailing is a valid (identity-like) ordering
+    let all: Vec<usize> = (0..n).rev().collect();
+    let s = Arc::new(sym.with_ordering(FactorVariant::Auto, &all).unwrap());
+    let mut f = CholeskyFactor::new(s);
+    f.refactor(&iteration_matrix(&b, 1e-8)).unwrap();
 }
 
 #[test]

@@ -151,15 +151,23 @@ impl Topology {
         };
 
         let n = 2 * n_nodes;
+        // Boundary DOFs last, so the boundary compliance comes from the trailing block of the
+        // factor (see `CholeskyFactor::boundary_compliance`).
+        let boundary_dofs: Vec<usize> = mesh
+            .boundary()
+            .iter()
+            .flat_map(|&b| [2 * b, 2 * b + 1])
+            .collect();
         let symbolic = match &stencil_nodes {
-            None => SymbolicFactor::from_entries(
+            None => SymbolicFactor::from_entries_with_trailing(
                 n,
                 tris.iter().flat_map(|t| {
                     (0..6)
                         .flat_map(move |r| (r..6).map(move |c| (local_dof(t, r), local_dof(t, c))))
                 }),
+                &boundary_dofs,
             )?,
-            Some(sn) => SymbolicFactor::from_entries(
+            Some(sn) => SymbolicFactor::from_entries_with_trailing(
                 n,
                 sn.iter().flat_map(|s| {
                     let m = 2 * s.len();
@@ -167,6 +175,7 @@ impl Topology {
                         (r..m).map(move |c| (2 * s[r / 2] + r % 2, 2 * s[c / 2] + c % 2))
                     })
                 }),
+                &boundary_dofs,
             )?,
         };
         let slot = |r: usize, c: usize| -> usize {

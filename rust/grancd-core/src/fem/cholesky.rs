@@ -6,20 +6,31 @@
 //! [`CholeskyFactor`] of every particle built from the same template; each refactorisation is
 //! numeric only.
 //!
+//! The analysis can be asked to eliminate a given list of DOFs last, in the given order (an AMD
+//! ordering of the others first). With a particle's boundary DOFs last, the trailing block L_BB
+//! of the factor satisfies L_BB L_BBᵀ = S, the Schur complement of the interior, so the boundary
+//! block of A⁻¹ is S⁻¹ = L_BB⁻ᵀ L_BB⁻¹: the boundary compliance is a small dense inverse of a
+//! triangle already computed by the factorisation, instead of one sparse solve per boundary DOF.
+//!
 //! Matrices are given by their upper triangle (row ≤ column) in compressed sparse column form,
 //! rows sorted within each column, diagonal present. `values[s]` is the entry in slot `s`.
 
 use crate::error::{GrancdError, Result};
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::linalg::cholesky::llt::inverse::{inverse as llt_inverse, inverse_scratch};
+use faer::perm::PermRef;
+use faer::sparse::linalg::amd;
+use faer::sparse::linalg::cholesky::supernodal::SupernodalLltRef;
 use faer::sparse::linalg::cholesky::{
     factorize_symbolic_cholesky, CholeskySymbolicParams, LltRef, SymbolicCholesky,
     SymbolicCholeskyRaw, SymmetricOrdering,
 };
 use faer::sparse::linalg::SupernodalThreshold;
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
-use faer::{Conj, MatMut, Par, Side};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat, SymbolicSparseColMatRef};
+use faer::{Conj, MatMut, MatRef, Par, Side};
 use nalgebra::DMatrix;
+use std::cell::RefCell;
 use std::sync::Arc;
 
 /// Which numeric LLᵀ variant the symbolic analysis prepares.
@@ -41,6 +52,8 @@ pub struct SymbolicFactor {
     pattern: SymbolicSparseColMat<usize>,
     diagonal_slots: Vec<usize>,
     symbolic: SymbolicCholesky<usize>,
+    /// DOFs eliminated last, in this order (empty: plain AMD ordering of everything).
+    trailing: Vec<usize>,
 }
 
 fn factorisation_failed(detail: String) -> GrancdError {
@@ -51,6 +64,68 @@ fn factorisation_failed(detail: String) -> GrancdError {
     }
 }
 
+/// Elimination order (forward: new → old, inverse: old → new) with `trailing` last in the given
+/// order and an AMD ordering of the remaining DOFs, computed on their own submatrix, first.
+fn trailing_last_ordering(
+    pattern: SymbolicSparseColMatRef<'_, usize>,
+    trailing: &[usize],
+) -> Result<(Vec<usize>, Vec<usize>)> {
+    let n = pattern.nrows();
+    const NONE: usize = usize::MAX;
+    // old index → position among the leading DOFs (NONE for trailing ones)
+    let mut lead_of = vec![0usize; n];
+    for &d in trailing {
+        if d >= n || lead_of[d] == NONE {
+            return Err(GrancdError::InvalidInput(format!(
+                "trailing DOF {d} repeated or outside a matrix of size {n}"
+            )));
+        }
+        lead_of[d] = NONE;
+    }
+    let mut lead = Vec::with_capacity(n - trailing.len());
+    for (d, l) in lead_of.iter_mut().enumerate() {
+        if *l != NONE {
+            *l = lead.len();
+            lead.push(d);
+        }
+    }
+    let n_lead = lead.len();
+    let mut col_ptr = Vec::with_capacity(n_lead + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for &d in &lead {
+        let rows = &pattern.row_idx()[pattern.col_ptr()[d]..pattern.col_ptr()[d + 1]];
+        // rows are sorted and `lead_of` is increasing on leading DOFs, so these stay sorted
+        row_idx.extend(rows.iter().map(|&r| lead_of[r]).filter(|&r| r != NONE));
+        col_ptr.push(row_idx.len());
+    }
+    let mut fwd = vec![0usize; n];
+    let mut inv = vec![0usize; n];
+    if n_lead > 0 {
+        let sub = SymbolicSparseColMatRef::new_checked(n_lead, n_lead, &col_ptr, None, &row_idx);
+        let mut mem = MemBuffer::new(amd::order_maybe_unsorted_scratch::<usize>(
+            n_lead,
+            row_idx.len(),
+        ));
+        amd::order_maybe_unsorted(
+            &mut fwd[..n_lead],
+            &mut inv[..n_lead],
+            sub,
+            amd::Control::default(),
+            MemStack::new(&mut mem),
+        )
+        .map_err(|e| factorisation_failed(format!("AMD ordering failed: {e:?}")))?;
+    }
+    for f in &mut fwd[..n_lead] {
+        *f = lead[*f];
+    }
+    fwd[n_lead..].copy_from_slice(trailing);
+    for (new, &old) in fwd.iter().enumerate() {
+        inv[old] = new;
+    }
+    Ok((fwd, inv))
+}
+
 impl SymbolicFactor {
     /// Build the pattern from a list of (row, column) positions of a symmetric matrix of size `n`
     /// (either triangle, duplicates allowed; the diagonal is always included) and run the
@@ -58,6 +133,16 @@ impl SymbolicFactor {
     pub fn from_entries(
         n: usize,
         entries: impl IntoIterator<Item = (usize, usize)>,
+    ) -> Result<Self> {
+        Self::from_entries_with_trailing(n, entries, &[])
+    }
+
+    /// [`SymbolicFactor::from_entries`] with the DOFs `trailing` eliminated last, in the given
+    /// order (see [`SymbolicFactor::from_upper_csc_ordered`]).
+    pub fn from_entries_with_trailing(
+        n: usize,
+        entries: impl IntoIterator<Item = (usize, usize)>,
+        trailing: &[usize],
     ) -> Result<Self> {
         let mut cols: Vec<Vec<usize>> = (0..n).map(|j| vec![j]).collect();
         for (r, c) in entries {
@@ -78,7 +163,7 @@ impl SymbolicFactor {
             row_idx.extend_from_slice(col);
             col_ptr.push(row_idx.len());
         }
-        Self::from_upper_csc(n, col_ptr, row_idx)
+        Self::from_upper_csc_ordered(n, col_ptr, row_idx, FactorVariant::Auto, trailing)
     }
 
     /// Build from an upper-triangular CSC pattern (rows sorted and unique in each column, every
@@ -93,6 +178,19 @@ impl SymbolicFactor {
         col_ptr: Vec<usize>,
         row_idx: Vec<usize>,
         variant: FactorVariant,
+    ) -> Result<Self> {
+        Self::from_upper_csc_ordered(n, col_ptr, row_idx, variant, &[])
+    }
+
+    /// [`SymbolicFactor::from_upper_csc_with`] with the DOFs `trailing` (distinct) eliminated
+    /// last, in the given order, after an AMD ordering of the other DOFs. Empty `trailing` is a
+    /// plain AMD ordering of the whole matrix.
+    pub fn from_upper_csc_ordered(
+        n: usize,
+        col_ptr: Vec<usize>,
+        row_idx: Vec<usize>,
+        variant: FactorVariant,
+        trailing: &[usize],
     ) -> Result<Self> {
         if n == 0 {
             return Err(GrancdError::InvalidInput("empty matrix pattern".into()));
@@ -135,17 +233,28 @@ impl SymbolicFactor {
             },
             ..Default::default()
         };
-        let symbolic = factorize_symbolic_cholesky(
-            pattern.as_ref(),
-            Side::Upper,
-            SymmetricOrdering::Amd,
-            params,
-        )
+        let symbolic = if trailing.is_empty() {
+            factorize_symbolic_cholesky(
+                pattern.as_ref(),
+                Side::Upper,
+                SymmetricOrdering::Amd,
+                params,
+            )
+        } else {
+            let (fwd, inv) = trailing_last_ordering(pattern.as_ref(), trailing)?;
+            factorize_symbolic_cholesky(
+                pattern.as_ref(),
+                Side::Upper,
+                SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n)),
+                params,
+            )
+        }
         .map_err(|e| factorisation_failed(format!("symbolic analysis failed: {e:?}")))?;
         Ok(SymbolicFactor {
             pattern,
             diagonal_slots,
             symbolic,
+            trailing: trailing.to_vec(),
         })
     }
 
@@ -163,12 +272,22 @@ impl SymbolicFactor {
     }
     /// The same pattern analysed for another factorisation variant.
     pub fn with_variant(&self, variant: FactorVariant) -> Result<Self> {
-        Self::from_upper_csc_with(
+        self.with_ordering(variant, &self.trailing)
+    }
+    /// The same pattern analysed for another variant and another list of trailing DOFs (empty:
+    /// plain AMD ordering).
+    pub fn with_ordering(&self, variant: FactorVariant, trailing: &[usize]) -> Result<Self> {
+        Self::from_upper_csc_ordered(
             self.n(),
             self.col_ptr().to_vec(),
             self.row_idx().to_vec(),
             variant,
+            trailing,
         )
+    }
+    /// The DOFs eliminated last, in elimination order (empty for a plain AMD ordering).
+    pub fn trailing(&self) -> &[usize] {
+        &self.trailing
     }
     /// Number of stored entries of the Cholesky factor L.
     pub fn factor_nnz(&self) -> usize {
@@ -371,12 +490,115 @@ impl CholeskyFactor {
         Ok(())
     }
 
-    /// Boundary compliance G = B A⁻¹ Bᵀ (ALGORITHMS.md §3.3, option A) for the boundary node list
-    /// `boundary` (mesh node indices, in boundary order): G[(2k+i, 2l+j)] = (A⁻¹)[(2b_k+i, 2b_l+j)],
-    /// i.e. boundary node k owns rows/columns 2k (x) and 2k+1 (y). Computed by one multi-RHS
-    /// solve on the unit columns of the boundary DOFs, then symmetrised (the two triangles agree
-    /// to round-off; the contact solver relies on exact symmetry).
+    /// Boundary compliance G = B A⁻¹ Bᵀ for the boundary node list `boundary` (mesh node
+    /// indices, in boundary order): G[(2k+i, 2l+j)] = (A⁻¹)[(2b_k+i, 2b_l+j)], i.e. boundary node
+    /// k owns rows/columns 2k (x) and 2k+1 (y). Exactly symmetric (the contact solver relies on
+    /// it). Taken from the trailing block of the factor when the symbolic analysis put exactly
+    /// these DOFs last in this order (see [`CholeskyFactor::uses_trailing_block`]), otherwise by
+    /// [`CholeskyFactor::boundary_compliance_by_solves`].
     pub fn boundary_compliance(&self, boundary: &[usize]) -> Result<DMatrix<f64>> {
+        let mut g = DMatrix::zeros(0, 0);
+        self.boundary_compliance_into(boundary, &mut g)?;
+        Ok(g)
+    }
+
+    /// [`CholeskyFactor::boundary_compliance`] written into `g` (resized only if its shape is
+    /// not 2 n_b × 2 n_b, so a reused matrix costs no allocation).
+    pub fn boundary_compliance_into(&self, boundary: &[usize], g: &mut DMatrix<f64>) -> Result<()> {
+        self.require_factored()?;
+        if !self.uses_trailing_block(boundary) {
+            *g = self.boundary_compliance_by_solves(boundary)?;
+            return Ok(());
+        }
+        let m = 2 * boundary.len();
+        if g.shape() != (m, m) {
+            *g = DMatrix::zeros(m, m);
+        }
+        DENSE_SCRATCH.with(|cell| {
+            let mut cell = cell.borrow_mut();
+            if cell.as_ref().is_none_or(|sc| sc.dim < m) {
+                *cell = Some(DenseScratch {
+                    dim: m,
+                    l: vec![0.0; m * m],
+                    stack: MemBuffer::new(inverse_scratch::<f64>(m, Par::Seq)),
+                });
+            }
+            let sc = cell.as_mut().expect("scratch allocated above");
+            let l = &mut sc.l[..m * m];
+            self.copy_trailing_factor(l, m);
+            llt_inverse(
+                MatMut::from_column_major_slice_mut(g.as_mut_slice(), m, m),
+                MatRef::from_column_major_slice(l, m, m),
+                Par::Seq,
+                MemStack::new(&mut sc.stack),
+            );
+        });
+        // only the lower triangle was computed; mirroring makes G exactly symmetric
+        for c in 1..m {
+            for r in 0..c {
+                g[(r, c)] = g[(c, r)];
+            }
+        }
+        Ok(())
+    }
+
+    /// Whether [`CholeskyFactor::boundary_compliance`] of `boundary` reads the trailing block of
+    /// the factor (the symbolic analysis ordered exactly the DOFs 2b_k, 2b_k+1 last, in boundary
+    /// order), rather than solving for every boundary DOF.
+    pub fn uses_trailing_block(&self, boundary: &[usize]) -> bool {
+        let t = self.symbolic.trailing();
+        !t.is_empty()
+            && t.len() == 2 * boundary.len()
+            && boundary
+                .iter()
+                .zip(t.chunks_exact(2))
+                .all(|(&b, d)| d[0] == 2 * b && d[1] == 2 * b + 1)
+    }
+
+    /// Dense lower triangle of the trailing m × m block of L (column-major into `l`, the strict
+    /// upper part zeroed).
+    fn copy_trailing_factor(&self, l: &mut [f64], m: usize) {
+        l.fill(0.0);
+        let n = self.symbolic.n();
+        let first = n - m;
+        match self.symbolic.symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(s) => {
+                let (col_ptr, row_idx) = (s.col_ptr(), s.row_idx());
+                for j in first..n {
+                    let col = &mut l[(j - first) * m..(j - first + 1) * m];
+                    for p in col_ptr[j]..col_ptr[j + 1] {
+                        col[row_idx[p] - first] = self.l_values[p];
+                    }
+                }
+            }
+            SymbolicCholeskyRaw::Supernodal(s) => {
+                let llt = SupernodalLltRef::new(s, &self.l_values);
+                // supernodes are consecutive column ranges, so scan back from the last one
+                for sn in (0..s.n_supernodes()).rev() {
+                    let node = llt.supernode(sn);
+                    let (start, val, pattern) = (node.start(), node.val(), node.pattern());
+                    let ncols = val.ncols();
+                    if start + ncols <= first {
+                        break;
+                    }
+                    for c in first.saturating_sub(start)..ncols {
+                        let col = &mut l[(start + c - first) * m..(start + c - first + 1) * m];
+                        for r in c..ncols {
+                            col[start + r - first] = val[(r, c)];
+                        }
+                        for (p, &i) in pattern.iter().enumerate() {
+                            col[i - first] = val[(ncols + p, c)];
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    /// Boundary compliance by one multi-RHS solve on the unit columns of the boundary DOFs, then
+    /// symmetrised (the two triangles agree to round-off). Works with any ordering; the reference
+    /// for the trailing-block path.
+    pub fn boundary_compliance_by_solves(&self, boundary: &[usize]) -> Result<DMatrix<f64>> {
         self.require_factored()?;
         let n = self.symbolic.n();
         let dofs: Vec<usize> = boundary.iter().flat_map(|&b| [2 * b, 2 * b + 1]).collect();
@@ -401,6 +623,19 @@ impl CholeskyFactor {
         }
         Ok(g)
     }
+}
+
+/// Per-thread dense workspace of the trailing-block compliance: factors are used from rayon
+/// workers through `&self`, and a 2n_b × 2n_b buffer per call would cost an allocation (and, at
+/// this size, fresh pages) comparable to the arithmetic.
+struct DenseScratch {
+    dim: usize,
+    l: Vec<f64>,
+    stack: MemBuffer,
+}
+
+thread_local! {
+    static DENSE_SCRATCH: RefCell<Option<DenseScratch>> = const { RefCell::new(None) };
 }
 
 #[cfg(test)]

@@ -423,6 +423,13 @@ impl BodyStepper {
         self.factor.boundary_compliance(self.body.boundary())
     }
 
+    /// [`BodyStepper::boundary_compliance`] written into `g` (no allocation when `g` already has
+    /// the right shape).
+    pub fn boundary_compliance_into(&self, g: &mut DMatrix<f64>) -> Result<()> {
+        self.factor
+            .boundary_compliance_into(self.body.boundary(), g)
+    }
+
     /// v_free = v − A⁻¹ R.
     pub fn free_velocity(&self, v: &[f64], r: &[f64], out: &mut [f64]) -> Result<()> {
         out.copy_from_slice(r);

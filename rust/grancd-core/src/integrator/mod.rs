@@ -524,7 +524,7 @@ impl Simulation {
                     let shifted = part.stepper.softened_factorisations() > shifted_before;
                     let mut compliance = false;
                     if touching && !part.compliance_valid {
-                        *g = part.stepper.boundary_compliance()?;
+                        part.stepper.boundary_compliance_into(g)?;
                         part.compliance_valid = true;
                         compliance = true;
                     }
