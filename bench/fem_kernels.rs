@@ -1,5 +1,7 @@
 //! FEM kernel benchmark (plain `main`, no harness): element throughput for f_int and f_int + K_T,
-//! and numeric Cholesky refactorisation / solves / boundary compliance of one particle body.
+//! and numeric Cholesky refactorisation / solves / boundary compliance of one particle body, for
+//! the plain AMD ordering and the boundary-last ordering (boundary compliance by 128-RHS solves,
+//! option A, or from the trailing block of the factor, option B).
 //!
 //! Body: polar disk mesh, R = 0.012 m, 64 boundary nodes, 404 T3, 235 nodes (470 DOFs), E = 0.45
 //! MPa, ν = 0.34, at a mildly deformed configuration. Every figure is the median over `REPEATS`
@@ -8,6 +10,7 @@
 use grancd_core::fem::element::{deformation_gradient, internal_force, stiffness};
 use grancd_core::fem::{Body, BodyOptions, CholeskyFactor, ElementKind, FactorVariant, Mesh};
 use grancd_core::material::NeoHookean;
+use nalgebra::DMatrix;
 use std::hint::black_box;
 use std::sync::Arc;
 use std::time::Instant;
@@ -120,25 +123,50 @@ fn main() {
         let mut a = k.clone();
         a.iter_mut().for_each(|x| *x *= 0.25e-8);
         body.add_mass_to(&mut a, 1.0);
-        for variant in [FactorVariant::Simplicial, FactorVariant::Supernodal] {
-            let sym_v = Arc::new(sym.with_variant(variant).expect("symbolic"));
-            let mut factor = CholeskyFactor::new(sym_v.clone());
-            let t_refactor = median_time(50, || factor.refactor(black_box(&a)).unwrap());
-            let mut rhs: Vec<f64> = (0..q.len()).map(|i| (i as f64).sin()).collect();
-            let t_solve = median_time(200, || factor.solve_in_place(black_box(&mut rhs)).unwrap());
-            let t_g = median_time(10, || {
-                black_box(factor.boundary_compliance(body.boundary()).unwrap());
-            });
-            println!(
-                "{kind:?} Cholesky ({variant:?}{}): nnz(A upper) {}, nnz(L) {}; numeric refactorisation \
-                 {:.1} us, solve {:.1} us, boundary compliance G (128x128, 128-RHS solve) {:.1} us",
-                if sym.is_supernodal() == (variant == FactorVariant::Supernodal) { ", = Auto" } else { "" },
-                sym_v.nnz(),
-                sym_v.factor_nnz(),
-                t_refactor * 1e6,
-                t_solve * 1e6,
-                t_g * 1e6
-            );
+        // Old ordering (AMD on everything) vs boundary-last (AMD on the interior, boundary DOFs
+        // last); G by 128-RHS solves (option A) vs from the trailing block of L (option B).
+        let trailing = sym.trailing().to_vec();
+        for (order_label, last) in [("AMD", &[][..]), ("boundary-last", &trailing[..])] {
+            for variant in [FactorVariant::Simplicial, FactorVariant::Supernodal] {
+                let sym_v = Arc::new(sym.with_ordering(variant, last).expect("symbolic"));
+                let auto = sym.with_ordering(FactorVariant::Auto, last).expect("symbolic");
+                let mut factor = CholeskyFactor::new(sym_v.clone());
+                let t_refactor = median_time(50, || factor.refactor(black_box(&a)).unwrap());
+                let mut rhs: Vec<f64> = (0..q.len()).map(|i| (i as f64).sin()).collect();
+                let t_solve =
+                    median_time(200, || factor.solve_in_place(black_box(&mut rhs)).unwrap());
+                let t_g_a = median_time(10, || {
+                    black_box(factor.boundary_compliance_by_solves(body.boundary()).unwrap());
+                });
+                let mut g = DMatrix::zeros(0, 0);
+                let t_g_b = if factor.uses_trailing_block(body.boundary()) {
+                    Some(median_time(50, || {
+                        factor
+                            .boundary_compliance_into(body.boundary(), black_box(&mut g))
+                            .unwrap();
+                    }))
+                } else {
+                    None
+                };
+                let t_g = t_g_b.unwrap_or(t_g_a);
+                println!(
+                    "{kind:?} Cholesky {order_label} ({variant:?}{}): nnz(A upper) {}, nnz(L) {}; \
+                     refactor {:.1} us, solve {:.1} us, G by solves (A) {:.1} us, G from L_BB (B) {}; \
+                     refactor + G {:.1} us",
+                    if auto.is_supernodal() == (variant == FactorVariant::Supernodal) {
+                        ", = Auto"
+                    } else {
+                        ""
+                    },
+                    sym_v.nnz(),
+                    sym_v.factor_nnz(),
+                    t_refactor * 1e6,
+                    t_solve * 1e6,
+                    t_g_a * 1e6,
+                    t_g_b.map_or("n/a".to_string(), |t| format!("{:.1} us", t * 1e6)),
+                    (t_refactor + t_g) * 1e6
+                );
+            }
         }
     }
 }
