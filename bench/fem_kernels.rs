@@ -129,14 +129,20 @@ fn main() {
         for (order_label, last) in [("AMD", &[][..]), ("boundary-last", &trailing[..])] {
             for variant in [FactorVariant::Simplicial, FactorVariant::Supernodal] {
                 let sym_v = Arc::new(sym.with_ordering(variant, last).expect("symbolic"));
-                let auto = sym.with_ordering(FactorVariant::Auto, last).expect("symbolic");
+                let auto = sym
+                    .with_ordering(FactorVariant::Auto, last)
+                    .expect("symbolic");
                 let mut factor = CholeskyFactor::new(sym_v.clone());
                 let t_refactor = median_time(50, || factor.refactor(black_box(&a)).unwrap());
                 let mut rhs: Vec<f64> = (0..q.len()).map(|i| (i as f64).sin()).collect();
                 let t_solve =
                     median_time(200, || factor.solve_in_place(black_box(&mut rhs)).unwrap());
                 let t_g_a = median_time(10, || {
-                    black_box(factor.boundary_compliance_by_solves(body.boundary()).unwrap());
+                    black_box(
+                        factor
+                            .boundary_compliance_by_solves(body.boundary())
+                            .unwrap(),
+                    );
                 });
                 let mut g = DMatrix::zeros(0, 0);
                 let t_g_b = if factor.uses_trailing_block(body.boundary()) {

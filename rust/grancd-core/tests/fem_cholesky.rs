@@ -9,9 +9,9 @@ use grancd_core::fem::{
     Body, BodyOptions, BodyStepper, CholeskyFactor, ElementKind, FactorVariant, MassKind, Mesh,
     ThetaParams,
 };
-use nalgebra::DMatrix;
 use grancd_core::material::NeoHookean;
 use grancd_core::GrancdError;
+use nalgebra::DMatrix;
 use std::sync::Arc;
 
 const R: f64 = 0.012;
@@ -135,7 +135,11 @@ fn trailing_block_compliance_matches_solves_and_dense_inverse() {
             );
             let g = factor.boundary_compliance(b.boundary()).unwrap();
             let g_solves = factor.boundary_compliance_by_solves(b.boundary()).unwrap();
-            assert_eq!(g, g.transpose(), "{kind:?} {mass:?} {label}: G not symmetric");
+            assert_eq!(
+                g,
+                g.transpose(),
+                "{kind:?} {mass:?} {label}: G not symmetric"
+            );
             for (what, x) in [("G", &g), ("G by solves", &g_solves)] {
                 let rel = rel_diff(x, &reference);
                 assert!(
@@ -144,7 +148,10 @@ fn trailing_block_compliance_matches_solves_and_dense_inverse() {
                 );
             }
             let rel = rel_diff(&g, &g_solves);
-            assert!(rel < 1e-10, "{kind:?} {mass:?} {label}: G vs solves {rel:.3e}");
+            assert!(
+                rel < 1e-10,
+                "{kind:?} {mass:?} {label}: G vs solves {rel:.3e}"
+            );
             // writing into a reused matrix (of the wrong shape, then the right one)
             let mut into = DMatrix::from_element(3, 5, f64::NAN);
             for _ in 0..2 {

@@ -524,11 +524,17 @@ impl CholeskyFactor {
                 });
             }
             let sc = cell.as_mut().expect("scratch allocated above");
-            let l = &mut sc.l[..m * m];
-            self.copy_trailing_factor(l, m);
+            let l = match self.trailing_supernode_block(m) {
+                Some(block) => block,
+                None => {
+                    let l = &mut sc.l[..m * m];
+                    self.copy_trailing_factor(l, m);
+                    MatRef::from_column_major_slice(l, m, m)
+                }
+            };
             llt_inverse(
                 MatMut::from_column_major_slice_mut(g.as_mut_slice(), m, m),
-                MatRef::from_column_major_slice(l, m, m),
+                l,
                 Par::Seq,
                 MemStack::new(&mut sc.stack),
             );
@@ -553,6 +559,23 @@ impl CholeskyFactor {
                 .iter()
                 .zip(t.chunks_exact(2))
                 .all(|(&b, d)| d[0] == 2 * b && d[1] == 2 * b + 1)
+    }
+
+    /// The trailing m × m block of L as a view into the factor, when it lies in the diagonal block
+    /// of the last supernode (the usual case: the boundary block is dense, so its columns form
+    /// one supernode). Only its lower triangle is meaningful.
+    fn trailing_supernode_block(&self, m: usize) -> Option<MatRef<'_, f64>> {
+        let SymbolicCholeskyRaw::Supernodal(s) = self.symbolic.symbolic.raw() else {
+            return None;
+        };
+        let n = self.symbolic.n();
+        let node = SupernodalLltRef::new(s, &self.l_values).supernode(s.n_supernodes() - 1);
+        let val = node.val();
+        let start = node.start();
+        (start + m <= n && start + val.ncols() == n).then(|| {
+            let k = n - m - start;
+            val.submatrix(k, k, m, m)
+        })
     }
 
     /// Dense lower triangle of the trailing m × m block of L (column-major into `l`, the strict
@@ -691,6 +714,49 @@ mod tests {
             f.refactor(&v),
             Err(GrancdError::FactorisationFailed { .. })
         ));
+    }
+
+    #[test]
+    fn trailing_block_view_matches_copy() {
+        use crate::fem::{Body, BodyOptions, Mesh};
+        use crate::material::NeoHookean;
+        let body = Body::new(
+            Mesh::polar_disk(0.012, 16).unwrap(),
+            NeoHookean::new(0.45e6, 0.34).unwrap(),
+            1180.0,
+            BodyOptions::default(),
+        )
+        .unwrap();
+        let sym = body.symbolic();
+        let m = sym.trailing().len();
+        assert_eq!(m, 32);
+        let mut a = vec![0.0; sym.nnz()];
+        body.add_mass_to(&mut a, 1.0);
+        for j in 0..sym.n() {
+            a[sym.diagonal_slot(j)] *= 1.0 + 0.01 * j as f64;
+        }
+        for (i, j) in [(0, 1), (2, 3), (1, 7)] {
+            if let Some(s) = sym.slot(2 * body.boundary()[i], 2 * body.boundary()[j]) {
+                a[s] = 0.1 * a[sym.diagonal_slot(2 * body.boundary()[i])];
+            }
+        }
+        let sn = Arc::new(sym.with_variant(FactorVariant::Supernodal).unwrap());
+        let mut f = CholeskyFactor::new(sn);
+        f.refactor(&a).unwrap();
+        let view = f
+            .trailing_supernode_block(m)
+            .expect("boundary block in the last supernode");
+        let mut copy = vec![0.0; m * m];
+        f.copy_trailing_factor(&mut copy, m);
+        for c in 0..m {
+            for r in c..m {
+                assert_eq!(view[(r, c)], copy[c * m + r]);
+            }
+        }
+        let simplicial = Arc::new(sym.with_variant(FactorVariant::Simplicial).unwrap());
+        let mut f = CholeskyFactor::new(simplicial);
+        f.refactor(&a).unwrap();
+        assert!(f.trailing_supernode_block(m).is_none());
     }
 
     #[test]
