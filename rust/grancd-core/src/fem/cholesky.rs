@@ -1,4 +1,4 @@
-//! Sparse LLᵀ factorisation of a particle's iteration matrix with faer (ALGORITHMS.md §3.3–3.4).
+//! Sparse LLᵀ factorisation of a particle's iteration matrix with faer.
 //!
 //! The symbolic analysis (AMD ordering, elimination tree, factor pattern) depends only on the
 //! sparsity pattern, which depends only on the mesh connectivity (and element kind). It is done
@@ -270,7 +270,7 @@ impl SymbolicFactor {
     pub fn is_supernodal(&self) -> bool {
         matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_))
     }
-    /// The same pattern analysed for another factorisation variant.
+    /// The same pattern and trailing DOFs analysed for another factorisation variant.
     pub fn with_variant(&self, variant: FactorVariant) -> Result<Self> {
         self.with_ordering(variant, &self.trailing)
     }
