@@ -26,7 +26,7 @@
 //!   d_e reaches every node of every element that shares a node with e, so the stiffness of this
 //!   kind has a wider pattern (the "stencil" of e) than plain T3.
 
-use super::cholesky::SymbolicFactor;
+use super::cholesky::{FactorVariant, SymbolicFactor};
 use super::element::{self, ReferenceTriangle};
 use super::mesh::{polygon_area, Mesh};
 use crate::error::{GrancdError, Result};
@@ -95,6 +95,8 @@ pub struct Topology {
     triangles: Vec<[usize; 3]>,
     boundary: Vec<usize>,
     symbolic: Arc<SymbolicFactor>,
+    /// The pattern analysed with the boundary DOFs last (for the boundary compliance).
+    compliance_symbolic: Arc<SymbolicFactor>,
     /// Per element, slots of its 6×6 block, packed upper (local r ≤ c).
     element_slots: Vec<[usize; 21]>,
     /// node → elements containing it (CSR).
@@ -151,6 +153,11 @@ impl Topology {
         };
 
         let n = 2 * n_nodes;
+        let boundary_dofs: Vec<usize> = mesh
+            .boundary()
+            .iter()
+            .flat_map(|&b| [2 * b, 2 * b + 1])
+            .collect();
         let symbolic = match &stencil_nodes {
             None => SymbolicFactor::from_entries(
                 n,
@@ -169,6 +176,11 @@ impl Topology {
                 }),
             )?,
         };
+        // The same pattern with the boundary DOFs eliminated last: the trailing block of its
+        // factor gives the boundary compliance without solves, but its dense trailing block
+        // makes solves about 3x dearer than with the plain fill-reducing ordering, so solves use
+        // the latter and this one is factorised only when a compliance is needed.
+        let compliance_symbolic = symbolic.with_ordering(FactorVariant::Auto, &boundary_dofs)?;
         let slot = |r: usize, c: usize| -> usize {
             symbolic
                 .slot(r, c)
@@ -238,6 +250,7 @@ impl Topology {
             triangles: tris.to_vec(),
             boundary: mesh.boundary().to_vec(),
             symbolic: Arc::new(symbolic),
+            compliance_symbolic: Arc::new(compliance_symbolic),
             element_slots,
             node_elem_ptr,
             node_elem,
@@ -431,6 +444,10 @@ impl Body {
     /// Shared sparsity pattern + symbolic factorisation of this body's matrices.
     pub fn symbolic(&self) -> &Arc<SymbolicFactor> {
         &self.topology.symbolic
+    }
+    /// The same pattern analysed with the boundary DOFs eliminated last, in boundary order.
+    pub fn compliance_symbolic(&self) -> &Arc<SymbolicFactor> {
+        &self.topology.compliance_symbolic
     }
     /// Reference mesh.
     pub fn mesh(&self) -> &Mesh {

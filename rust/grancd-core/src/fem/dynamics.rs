@@ -197,6 +197,9 @@ pub struct BodyStepper {
     /// f(q_n) = f_ext − f_int(q_n).
     force_n: Vec<f64>,
     factor: CholeskyFactor,
+    /// Factor of the same matrix with the boundary DOFs last, refactorised only when the
+    /// boundary compliance is asked for (its trailing block gives G without solves).
+    compliance_factor: CholeskyFactor,
     matrix_values: Vec<f64>,
     /// Scratch: K_T in the pattern's slots (kept apart to rebuild A with a mass shift).
     tangent_values: Vec<f64>,
@@ -221,6 +224,7 @@ impl BodyStepper {
     pub fn new(body: Body) -> Result<Self> {
         let n = body.n_dofs();
         let factor = CholeskyFactor::new(body.symbolic().clone());
+        let compliance_factor = CholeskyFactor::new(body.compliance_symbolic().clone());
         let solve_stack = SolveWorkspace::new(factor.single_solve_scratch());
         let nnz = body.symbolic().nnz();
         let mut s = BodyStepper {
@@ -230,6 +234,7 @@ impl BodyStepper {
             external_force: vec![0.0; n],
             force_n: vec![0.0; n],
             factor,
+            compliance_factor,
             matrix_values: vec![0.0; nnz],
             tangent_values: vec![0.0; nnz],
             softened_factorisations: 0,
@@ -475,14 +480,30 @@ impl BodyStepper {
             .solve_in_place_with(rhs, MemStack::new(&mut self.solve_stack.buffer))
     }
 
-    /// Boundary compliance G = B A⁻¹ Bᵀ of the current factor (boundary node k ↔ rows 2k, 2k+1).
-    pub fn boundary_compliance(&self) -> Result<DMatrix<f64>> {
-        self.factor.boundary_compliance(self.body.boundary())
+    /// Boundary compliance G = B A⁻¹ Bᵀ of the current iteration matrix (boundary node k ↔ rows
+    /// 2k, 2k+1).
+    pub fn boundary_compliance(&mut self) -> Result<DMatrix<f64>> {
+        let mut g = DMatrix::zeros(0, 0);
+        self.boundary_compliance_into(&mut g)?;
+        Ok(g)
     }
 
-    /// [`BodyStepper::boundary_compliance`] into `g` (resized when its shape differs).
-    pub fn boundary_compliance_into(&self, g: &mut DMatrix<f64>) -> Result<()> {
-        self.factor
+    /// The factor the boundary compliance is taken from (boundary DOFs last).
+    pub fn compliance_factor(&self) -> &CholeskyFactor {
+        &self.compliance_factor
+    }
+
+    /// [`BodyStepper::boundary_compliance`] written into `g` (no allocation when `g` already has
+    /// the right shape).
+    pub fn boundary_compliance_into(&mut self, g: &mut DMatrix<f64>) -> Result<()> {
+        if !self.factor.is_factored() {
+            return self
+                .factor
+                .boundary_compliance_into(self.body.boundary(), g);
+        }
+        // the last assembled matrix is the one the solve factor holds (mass shift included)
+        self.compliance_factor.refactor(&self.matrix_values)?;
+        self.compliance_factor
             .boundary_compliance_into(self.body.boundary(), g)
     }
 
