@@ -114,19 +114,22 @@ def nodal_contact_forces(
     """Contact force on every boundary node of every particle, (n_b, 2) each, from the contact
     list of :meth:`ContactSystem.contacts` (candidate node +F, antagonist segment nodes
     −(1−ξ)F and −ξF)."""
-    forces = [np.zeros((nb, 2)) for nb in n_boundary]
+    offsets = np.concatenate([[0], np.cumsum(n_boundary)]).astype(np.int64)
+    flat = np.zeros((int(offsets[-1]), 2))
     n = contacts["normal"]
     t = np.column_stack([n[:, 1], -n[:, 0]])
     f = contacts["force_t"][:, None] * t + contacts["force_n"][:, None] * n
-    for k in range(len(f)):
-        forces[contacts["candidate"][k]][contacts["node"][k]] += f[k]
-        q = contacts["antagonist"][k]
-        if q >= 0:
-            a, b = contacts["segment"][k]
-            xi = contacts["xi"][k]
-            forces[q][a] -= (1 - xi) * f[k]
-            forces[q][b] -= xi * f[k]
-    return forces
+    cand = offsets[np.asarray(contacts["candidate"], dtype=np.int64)] + contacts["node"]
+    np.add.at(flat, cand, f)
+    ant = np.asarray(contacts["antagonist"], dtype=np.int64)
+    on = ant >= 0
+    if on.any():
+        seg = np.asarray(contacts["segment"], dtype=np.int64)[on]
+        xi = np.asarray(contacts["xi"])[on][:, None]
+        base = offsets[ant[on]]
+        np.add.at(flat, base + seg[:, 0], -(1 - xi) * f[on])
+        np.add.at(flat, base + seg[:, 1], -xi * f[on])
+    return [flat[offsets[p] : offsets[p + 1]].copy() for p in range(len(n_boundary))]
 
 
 def love_weber_stress(
