@@ -4,10 +4,17 @@ jamming, plus the projected time of the paper's whole compaction.
 
     python bench/contact_step.py --n 30 --n-boundary 16
     python bench/contact_step.py --n 400 --n-boundary 64 --phi0 0.81
+    python bench/contact_step.py --state /work/cache/states/state_n100_phi0.8600.npz
+
 
 The packing starts at ``phi0`` in a box of the paper's aspect ratio and is compressed at the
 paper's wall speed until the top-wall stress exceeds ``--jam`` × E* (the jamming threshold),
 then ``--blocks`` blocks of ``--steps`` steps are timed. Figures are medians over the blocks.
+
+With ``--state FILE`` (an npz written by ``bench/compaction.py --save-state-at``) the system is
+rebuilt from the configuration and packing stored in the file, given the stored native state
+(``set_state_all``) and timed from there, with no approach phase. ``--threads`` (default 2) sizes
+the native pool.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import json
 import resource
 import statistics
 import time
+from typing import Any
 
 import numpy as np
 
@@ -46,6 +54,113 @@ def build(args: argparse.Namespace) -> tuple[grancd.ContactSystem, float, float]
     return system, width, mat.E_star
 
 
+def build_from_state(path: str) -> tuple[grancd.ContactSystem, dict[str, Any], grancd.Config]:
+    """The system saved by ``bench/compaction.py``: built as the driver builds it (the stored
+    configuration and packing), then given the stored native state."""
+    with np.load(path) as f:
+        arrays = dict(f)
+    cfg = grancd.Config.loads(bytes(arrays.pop("bench_config")).decode())
+    meta = json.loads(bytes(arrays.pop("bench_meta")).decode())
+    pk = {
+        k[len("bench_packing_") :]: arrays.pop(k)
+        for k in list(arrays)
+        if k.startswith("bench_packing_")
+    }
+    packing = grancd.Packing(
+        centers=pk["centers"],
+        radii=pk["radii"],
+        box=(float(pk["box"][0]), float(pk["box"][1])),
+        seed=int(pk["seed"]),
+        d_min=None if np.isnan(pk["d_min"]) else float(pk["d_min"]),
+        d_max=None if np.isnan(pk["d_max"]) else float(pk["d_max"]),
+    )
+    system = grancd.ContactSystem(
+        packing.meshes(cfg.mesh.n_boundary, cfg.mesh.n_triangles),
+        cfg.material(),
+        cfg.material.rho,
+        cfg.walls(packing.box),
+        cfg.contact.friction,
+        cfg.solver,
+        element=cfg.material.element,
+        mass=cfg.material.mass,
+    )
+    system.set_state_all(arrays)
+    meta["box"] = list(packing.box)
+    return system, meta, cfg
+
+
+def time_blocks(system: grancd.ContactSystem, blocks: int, steps: int) -> dict[str, Any]:
+    """Medians over ``blocks`` blocks of ``steps`` accepted steps."""
+    per_step, stages, newton, sweeps, refact, contacts = [], {s: [] for s in STAGES}, [], [], [], []
+    rejections = 0
+    for _ in range(blocks):
+        t_block = time.perf_counter()
+        before = system.totals()
+        system.advance(steps)
+        after = system.totals()
+        per_step.append((time.perf_counter() - t_block) / steps)
+        for s in STAGES:
+            stages[s].append((after[f"time_{s}"] - before[f"time_{s}"]) / steps)
+        newton.append((after["newton_iterations"] - before["newton_iterations"]) / steps)
+        sweeps.append((after["nlgs_sweeps"] - before["nlgs_sweeps"]) / steps)
+        refact.append(
+            (after["refactorisations"] - before["refactorisations"])
+            / (after["newton_iterations"] - before["newton_iterations"])
+            / system.n_particles
+        )
+        rejections += int(after["rejections"] - before["rejections"])
+        contacts.append(system.last_report()["contacts"])
+    med = statistics.median
+    return {
+        "contacts": int(med(contacts)),
+        "step_ms_median": 1e3 * med(per_step),
+        "step_ms_blocks": [1e3 * x for x in per_step],
+        "stage_ms_median": {s: 1e3 * med(v) for s, v in stages.items()},
+        "newton_iterations_per_step": med(newton),
+        "nlgs_sweeps_per_step": med(sweeps),
+        "refactorisation_fraction": med(refact),
+        "rejected_steps": rejections,
+    }
+
+
+def phi_now(system: grancd.ContactSystem) -> float:
+    walls = system.walls()
+    width = walls[3, 0, 0] - walls[2, 0, 0]
+    return float(system.particle_areas().sum() / (width * (walls[1, 0, 1] - walls[0, 0, 1])))
+
+
+def main_state(args: argparse.Namespace) -> None:
+    threads = grancd._core.init_threads(args.threads)
+    t0 = time.perf_counter()
+    system, meta, cfg = build_from_state(args.state)
+    setup = time.perf_counter() - t0
+    phi0 = phi_now(system)
+    timing = time_blocks(system, args.blocks, args.steps)
+    figures = {
+        "state": args.state,
+        "grancd_version": grancd.__version__,
+        "threads": threads,
+        "n_particles": system.n_particles,
+        "n_boundary": cfg.mesh.n_boundary,
+        "n_triangles": cfg.mesh.resolved_n_triangles,
+        "dofs": int(sum(2 * m.n_nodes for m in system.meshes)),
+        "dt": cfg.solver.dt,
+        "state_meta": meta,
+        "setup_s": setup,
+        "phi_at_start": phi0,
+        "phi_at_end": phi_now(system),
+        "blocks": args.blocks,
+        "steps_per_block": args.steps,
+        **timing,
+        # peak resident memory of the whole process (Linux reports KiB)
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+    print(json.dumps(figures, indent=2))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(figures, f, indent=2)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=30)
@@ -60,7 +175,18 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--parallel", type=int, default=1)
     ap.add_argument("--json", type=str, default=None, help="also write the figures here")
+    ap.add_argument(
+        "--state",
+        type=str,
+        default=None,
+        help="time steps from this state (npz of bench/compaction.py)",
+    )
+    ap.add_argument("--threads", type=int, default=2, help="native threads (default 2)")
     args = ap.parse_args()
+    if args.state:
+        main_state(args)
+        return
+    grancd._core.init_threads(args.threads)
 
     t0 = time.perf_counter()
     system, width, e_star = build(args)
@@ -79,23 +205,7 @@ def main() -> None:
             break
     approach = time.perf_counter() - t0
 
-    per_step, stages, newton, sweeps, refact, contacts = [], {s: [] for s in STAGES}, [], [], [], []
-    for _ in range(args.blocks):
-        t_block = time.perf_counter()
-        before = system.totals()
-        system.advance(args.steps)
-        after = system.totals()
-        per_step.append((time.perf_counter() - t_block) / args.steps)
-        for s in STAGES:
-            stages[s].append((after[f"time_{s}"] - before[f"time_{s}"]) / args.steps)
-        newton.append((after["newton_iterations"] - before["newton_iterations"]) / args.steps)
-        sweeps.append((after["nlgs_sweeps"] - before["nlgs_sweeps"]) / args.steps)
-        refact.append(
-            (after["refactorisations"] - before["refactorisations"])
-            / (after["newton_iterations"] - before["newton_iterations"])
-            / system.n_particles
-        )
-        contacts.append(system.last_report()["contacts"])
+    timing = time_blocks(system, args.blocks, args.steps)
 
     med = statistics.median
     walls = system.walls()
@@ -110,12 +220,7 @@ def main() -> None:
         "approach_s": approach,
         "pre_jamming_step_ms_median": 1e3 * med(pre_jam_step_times),
         "phi_at_timing": float(phi),
-        "contacts": int(med(contacts)),
-        "step_ms_median": 1e3 * med(per_step),
-        "stage_ms_median": {s: 1e3 * med(v) for s, v in stages.items()},
-        "newton_iterations_per_step": med(newton),
-        "nlgs_sweeps_per_step": med(sweeps),
-        "refactorisation_fraction": med(refact),
+        **timing,
         # peak resident memory of the whole process (Linux reports KiB)
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
@@ -123,7 +228,7 @@ def main() -> None:
     # about 20 % of them before jamming; compressible particles up to 2× more.
     steps = 23_600 * 1.0179e-4 / args.dt
     figures["projected_paper_run_h"] = (
-        0.2 * steps * med(pre_jam_step_times) + 0.8 * steps * med(per_step)
+        0.2 * steps * med(pre_jam_step_times) + 0.8 * steps * timing["step_ms_median"] / 1e3
     ) / 3600
     print(json.dumps(figures, indent=2))
     if args.json:

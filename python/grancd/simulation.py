@@ -17,7 +17,7 @@ import pathlib
 import platform
 import signal
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
@@ -62,6 +62,9 @@ SERIES_COLUMNS = [
 ]
 
 CHECKPOINT = "checkpoint/state.npz"
+
+#: ``on_output(system, state)`` of :meth:`Simulation.run`: called after each output is written.
+OnOutput = Callable[[ContactSystem, State], None]
 
 
 class Interrupted(GrancdError):
@@ -164,9 +167,10 @@ class Simulation:
         return self.cfg.rattler_min_contacts
 
     # -- running --------------------------------------------------------------------------
-    def run(self, progress: bool = False) -> Run:
+    def run(self, progress: bool = False, on_output: OnOutput | None = None) -> Run:
         """Run from the initial packing. The output directory must not hold a run already
-        (use :func:`resume` to continue one)."""
+        (use :func:`resume` to continue one). ``on_output(system, state)``, if given, is called
+        after each output is written (benchmarks read ``system.totals()`` there)."""
         if (self.out / "series.csv").exists():
             raise ConfigError(
                 f"invalid value for `out`: {str(self.out)!r} already holds a run "
@@ -187,7 +191,7 @@ class Simulation:
         with open(self.out / "series.csv", "w") as f:
             f.write(",".join(SERIES_COLUMNS) + "\n")
         progress_state = {"output": 0, "frames": [], "rows": 0}
-        return self._loop(system, packing, progress_state, None, progress)
+        return self._loop(system, packing, progress_state, None, progress, on_output)
 
     def resume(self, progress: bool = False) -> Run:
         """Continue the run in ``out`` from its last checkpoint."""
@@ -259,6 +263,7 @@ class Simulation:
         progress_state: dict[str, Any],
         previous: NDArray[np.float64] | None,
         progress: bool,
+        on_output: OnOutput | None = None,
     ) -> Run:
         cfg = self.cfg
         height0 = packing.box[1]
@@ -276,6 +281,8 @@ class Simulation:
             if output == 0:
                 state = measure(system, height0, self._min_contacts())
                 self._write_output(system, state, output, previous, frames, report=None)
+                if on_output is not None:
+                    on_output(system, state)
                 previous = _all_positions(system)
                 progress_state = self._checkpoint(system, output + 1, frames, previous)
                 output += 1
@@ -288,6 +295,8 @@ class Simulation:
                 state = measure(system, height0, self._min_contacts())
                 report = system.last_report()
                 na = self._write_output(system, state, output, previous, frames, report)
+                if on_output is not None:
+                    on_output(system, state)
                 previous = _all_positions(system)
                 stop = self._stop_reason(state)
                 if output % cfg.output.checkpoint_every == 0 or stop or guard.received:
