@@ -319,6 +319,8 @@ def run_once(
     cfg: grancd.Config, out: pathlib.Path, args: argparse.Namespace, save: bool
 ) -> dict[str, Any]:
     sim = grancd.Simulation(cfg, out)
+    load_before = os.getloadavg()
+    cpu0 = _cpu_s()
     t0 = time.perf_counter()
     rec = Recorder(
         cfg,
@@ -352,6 +354,7 @@ def run_once(
     except _StopBench:
         status = "stopped after the last state"
     wall = time.perf_counter() - t0
+    cpu = _cpu_s() - cpu0
     n = cfg.packing.n if cfg.packing.n is not None else len(cfg.packing.particles or ())
     figures = analyse(rec, n, args.jam_threshold)
     return {
@@ -359,6 +362,10 @@ def run_once(
         "status": status,
         "hook": "on_output" if has_callback else "_write_output (no on_output in this grancd)",
         "wall_s": wall,
+        # process CPU time (all threads): less sensitive than wall time to a shared machine
+        "cpu_s": cpu,
+        # 1-minute load average before and after: other work on the machine
+        "loadavg_1min": [load_before[0], os.getloadavg()[0]],
         "bench_overhead_s": rec.overhead,
         "outputs": len(rec.rows),
         "phi_final": rec.rows[-1]["phi"] if rec.rows else None,
@@ -370,6 +377,11 @@ def run_once(
         if args.per_output
         else None,
     }
+
+
+def _cpu_s() -> float:
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
 
 
 def _read_packing(out: pathlib.Path) -> grancd.Packing:
@@ -400,7 +412,9 @@ def _fmt(x: Any, spec: str = ".3g") -> str:
 def print_summary(res: dict[str, Any], info: dict[str, Any]) -> None:
     print(f"run {res['out']}: {res['status']} ({res['hook']})")
     print(
-        f"  wall {res['wall_s']:.1f} s (setup {_fmt(res['setup_s'], '.1f')} s, bench overhead "
+        f"  wall {res['wall_s']:.1f} s, cpu {res['cpu_s']:.1f} s, load avg "
+        f"{res['loadavg_1min'][0]:.1f}/{res['loadavg_1min'][1]:.1f} (setup "
+        f"{_fmt(res['setup_s'], '.1f')} s, bench overhead "
         f"{res['bench_overhead_s']:.2f} s), {res['outputs']} outputs, {res['steps']} steps, "
         f"{res['rejected_steps']} rejected, phi_final {_fmt(res['phi_final'], '.4f')}"
     )

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import statistics
 import time
@@ -154,6 +155,8 @@ def main_state(args: argparse.Namespace) -> None:
         **timing,
         # peak resident memory of the whole process (Linux reports KiB)
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        # 1-minute load average at the end: other work on the (shared) machine
+        "loadavg_1min": os.getloadavg()[0],
     }
     print(json.dumps(figures, indent=2))
     if args.json:
