@@ -128,3 +128,22 @@ def test_resume_after_signal_gives_identical_series(smoke_run, tmp_path, sig) ->
 def test_existing_run_directory_is_refused(smoke_run) -> None:
     with pytest.raises(grancd.ConfigError, match="already holds a run"):
         grancd.Simulation(grancd.Config.preset("smoke"), smoke_run).run()
+
+
+def test_on_output_callback_sees_every_output(tmp_path) -> None:
+    """``Simulation.run(on_output=...)`` is called after each output is written, with the
+    native system and the measured state of that output (what bench/compaction.py reads)."""
+    cfg = grancd.Config.preset("smoke").with_overrides(
+        {"loading.stop_phi": 0.72, "output.frames": False}
+    )
+    seen = []
+
+    def on_output(system, state) -> None:
+        seen.append((system.step, system.totals()["steps"], state.phi))
+
+    run = grancd.Simulation(cfg, tmp_path / "run").run(on_output=on_output)
+    s = run.series
+    assert len(seen) == len(s["output"])
+    np.testing.assert_array_equal([x[0] for x in seen], s["step"])
+    np.testing.assert_array_equal([x[1] for x in seen], s["step"])
+    np.testing.assert_allclose([x[2] for x in seen], s["phi"], rtol=1e-12)
