@@ -155,3 +155,24 @@ def test_on_output_callback_sees_every_output(tmp_path) -> None:
     np.testing.assert_array_equal([x[0] for x in seen], s["step"])
     np.testing.assert_array_equal([x[1] for x in seen], s["step"])
     np.testing.assert_allclose([x[2] for x in seen], s["phi"], rtol=1e-12)
+
+
+def test_packing_of_user_particles_round_trips_without_pickles(tmp_path) -> None:
+    """A run from user-given particles (no seed, no size bounds) can be resumed: its packing
+    file is read back with plain ``np.load``."""
+    from grancd.simulation import _packing_arrays, _packing_from_arrays
+
+    user = grancd.Packing.from_particles([[0.02, 0.02, 0.01], [0.05, 0.02, 0.012]], (0.08, 0.05))
+    generated = grancd.Packing.generate(n=6, phi0=0.5, box=(0.1, 0.1), seed=3)
+    for packing in (user, generated):
+        np.savez(tmp_path / "packing.npz", **_packing_arrays(packing))
+        with np.load(tmp_path / "packing.npz") as f:  # allow_pickle is False by default
+            back = _packing_from_arrays(dict(f))
+        np.testing.assert_array_equal(back.centers, packing.centers)
+        np.testing.assert_array_equal(back.radii, packing.radii)
+        assert (back.box, back.seed, back.d_min, back.d_max) == (
+            packing.box,
+            packing.seed,
+            packing.d_min,
+            packing.d_max,
+        )

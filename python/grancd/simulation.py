@@ -537,24 +537,31 @@ def _truncate_csv(path: pathlib.Path, rows: int) -> None:
 
 
 def _packing_arrays(p: Packing) -> dict[str, NDArray[Any]]:
+    """Plain numeric arrays (``np.load`` without pickles reads them): absent bounds are NaN, an
+    absent seed is -1 (user-supplied particles have neither)."""
     return {
         "centers": p.centers,
         "radii": p.radii,
         "box": np.array(p.box),
-        "seed": np.array(p.seed),
-        "d_min": np.array(p.d_min),
-        "d_max": np.array(p.d_max),
+        "seed": np.array(-1 if p.seed is None else p.seed, dtype=np.int64),
+        "d_min": np.array(np.nan if p.d_min is None else p.d_min, dtype=float),
+        "d_max": np.array(np.nan if p.d_max is None else p.d_max, dtype=float),
     }
 
 
 def _packing_from_arrays(a: dict[str, NDArray[Any]]) -> Packing:
+    def bound(x: NDArray[Any]) -> float | None:
+        value = float(x)
+        return None if np.isnan(value) else value
+
+    seed = int(a["seed"])
     return Packing(
         centers=a["centers"],
         radii=a["radii"],
         box=(float(a["box"][0]), float(a["box"][1])),
-        seed=int(a["seed"]),
-        d_min=float(a["d_min"]),
-        d_max=float(a["d_max"]),
+        seed=None if seed < 0 else seed,
+        d_min=bound(a["d_min"]),
+        d_max=bound(a["d_max"]),
     )
 
 
