@@ -1022,6 +1022,103 @@ fn colour_parallel_is_bit_identical_for_1_2_4_threads() {
     }
 }
 
+fn assert_bits_equal(a: &[[f64; 2]], b: &[[f64; 2]], what: &str) {
+    for (x, y) in a.iter().zip(b) {
+        assert_eq!(x[0].to_bits(), y[0].to_bits(), "{what}");
+        assert_eq!(x[1].to_bits(), y[1].to_bits(), "{what}");
+    }
+}
+
+/// `solve_updated` (solver form kept, only the `W` of changed compliances recomputed) gives
+/// bit for bit what a full rebuild gives, in a Newton-like sequence: new free velocities, a few
+/// new compliances, warm start from the previous iteration.
+#[test]
+fn solve_updated_is_bit_identical_to_a_full_rebuild() {
+    let s = synthetic(41, 80, 200, 50, 0.3, 0.6);
+    let m = s.contacts.len();
+    let mut rng = SplitMix64::new(77);
+    for variant in [NlgsVariant::Plain, NlgsVariant::default()] {
+        for parallel in [false, true] {
+            let params = NlgsParams {
+                variant,
+                parallel,
+                ..Default::default()
+            };
+            let mut updated = NlgsSolver::new(params.clone()).unwrap();
+            let mut p = vec![[0.0, 0.0]; m];
+            updated.solve(&s.problem(), &mut p).unwrap();
+            assert!(updated.last_solve_rebuilt());
+            let mut g = s.g.clone();
+            let mut ufree = s.ufree.clone();
+            for iteration in 0..3 {
+                // a Newton iteration: all free velocities move, a few compliances are refreshed
+                let mut changed = vec![false; g.len()];
+                for _ in 0..3 {
+                    let q = rng.below(g.len());
+                    changed[q] = true;
+                    g[q] *= rng.uniform(0.9, 1.1);
+                }
+                for u in &mut ufree {
+                    u[0] += rng.uniform(-1e-3, 1e-3);
+                    u[1] += rng.uniform(-1e-3, 1e-3);
+                }
+                let problem = ContactProblem::new(&s.contacts, &g, &ufree, s.h);
+                let mut pu = p.clone();
+                let ru = updated.solve_updated(&problem, &mut pu, &changed).unwrap();
+                assert!(!updated.last_solve_rebuilt());
+                let mut pf = p.clone();
+                let rf = NlgsSolver::new(params.clone())
+                    .unwrap()
+                    .solve(&problem, &mut pf)
+                    .unwrap();
+                let what = format!("{variant:?}, parallel {parallel}, iteration {iteration}");
+                assert!(ru.converged, "{what}");
+                assert_bits_equal(&pu, &pf, &what);
+                assert_eq!((ru.sweeps, ru.norms), (rf.sweeps, rf.norms), "{what}");
+                assert_eq!(ru.law_residual.to_bits(), rf.law_residual.to_bits());
+                assert_eq!(updated.local_velocities(), {
+                    let mut f = NlgsSolver::new(params.clone()).unwrap();
+                    let mut pf2 = p.clone();
+                    f.solve(&problem, &mut pf2).unwrap();
+                    f.local_velocities()
+                });
+                p = pu;
+            }
+            // a different contact set (one frame turned) is detected and rebuilt
+            let mut contacts = s.contacts.clone();
+            let (n, t) = (contacts[5].normal, contacts[5].tangent);
+            contacts[5].normal = t;
+            contacts[5].tangent = [-n[0], -n[1]];
+            let problem = ContactProblem::new(&contacts, &g, &ufree, s.h);
+            let mut pu = p.clone();
+            updated
+                .solve_updated(&problem, &mut pu, &vec![false; g.len()])
+                .unwrap();
+            assert!(updated.last_solve_rebuilt());
+            let mut pf = p.clone();
+            NlgsSolver::new(params.clone())
+                .unwrap()
+                .solve(&problem, &mut pf)
+                .unwrap();
+            assert_bits_equal(&pu, &pf, "rebuilt after a contact change");
+            // prepare, then an update without changes
+            updated.prepare(&s.problem()).unwrap();
+            let mut pu = vec![[0.0, 0.0]; m];
+            updated
+                .solve_updated(&s.problem(), &mut pu, &vec![false; s.g.len()])
+                .unwrap();
+            assert!(!updated.last_solve_rebuilt());
+            let (pf, _) = solve_condensed(&s, params.clone(), &vec![[0.0, 0.0]; m]);
+            assert_bits_equal(&pu, &pf, "after prepare");
+            // one flag per particle
+            assert!(updated
+                .solve_updated(&s.problem(), &mut pu, &[true])
+                .unwrap_err()
+                .is_input_error());
+        }
+    }
+}
+
 #[test]
 fn gap_laws() {
     let s = synthetic(51, 2, 2, 2, 0.0, 1.0);

@@ -10,10 +10,10 @@ use std::time::Instant;
 
 use nalgebra::DMatrix;
 
-use super::local::{solve_local, LocalStatus};
+use super::local::{gs_update, LocalCounts, LocalStatus};
 use super::nlgs::{check_diagonal, check_impulses, NlgsParams, NlgsReport, NlgsVariant};
 use super::prepared::{
-    coupling, mat_vec, relax, CheckSums, LawResidual, Prepared, Schedule, StatusCounts,
+    coupling, is_check_sweep, mat_vec, CheckSums, LawResidual, Prepared, Schedule, StatusCounts,
 };
 use super::problem::ContactProblem;
 use crate::error::{GrancdError, Result};
@@ -106,10 +106,11 @@ impl DelassusSolver {
             if m == 0 {
                 break;
             }
-            let check = (sweep + 1) % params.check_every == 0 || sweep + 1 == params.max_sweeps;
+            let check = is_check_sweep(sweep, params.check_every, params.max_sweeps);
             let (order, reverse) = schedule.sweep(sweep, n_units, params.shuffle, params.direction);
             let order = order.to_vec();
             let mut sums = CheckSums::default();
+            let mut counts = LocalCounts::default();
             for unit in order {
                 let range = prep.unit_pairs(unit);
                 let pairs: Vec<usize> = if reverse {
@@ -128,25 +129,27 @@ impl DelassusSolver {
                         let d = &prep.data[a];
                         let o = others(a, &p);
                         let u0 = [d.ufree[0] + o[0], d.ufree[1] + o[1] + d.e];
-                        let sol = solve_local(&d.w, u0, d.mu);
-                        report.local_solves += 1;
-                        if sol.status == LocalStatus::Fallback {
-                            report.local_fallbacks += 1;
-                        }
-                        status[a] = sol.status;
                         let p_old = p[a];
+                        let (p_loc, p_new) = gs_update(
+                            &d.w,
+                            u0,
+                            d.mu,
+                            p_old,
+                            params.relaxation,
+                            &mut status[a],
+                            &mut counts,
+                        );
                         if check {
-                            let dv = mat_vec(
-                                &d.w,
-                                [p_old[0] - sol.impulse[0], p_old[1] - sol.impulse[1]],
-                            );
-                            sums.add(&d.w, p_old, sol.impulse, dv);
+                            let dv = mat_vec(&d.w, [p_old[0] - p_loc[0], p_old[1] - p_loc[1]]);
+                            sums.add(&d.w, p_old, p_loc, dv);
                         }
-                        p[a] = relax(p_old, sol.impulse, params.relaxation);
+                        p[a] = p_new;
                     }
                 }
             }
             report.sweeps = sweep + 1;
+            report.local_solves += counts.solves;
+            report.local_fallbacks += counts.fallbacks;
             if check {
                 report.checks += 1;
                 report.norms = sums.norms(params.tol);

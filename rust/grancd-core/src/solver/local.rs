@@ -52,6 +52,45 @@ pub const FALLBACK_ITERATIONS: usize = 20;
 /// the stick/slide boundary can be rejected by every branch because of round-off.
 const BRANCH_SLACK: f64 = 1e-13;
 
+/// Local solves and fallbacks of a Gauss–Seidel run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct LocalCounts {
+    pub solves: u64,
+    pub fallbacks: u64,
+}
+
+impl LocalCounts {
+    pub fn merge(&mut self, o: &LocalCounts) {
+        self.solves += o.solves;
+        self.fallbacks += o.fallbacks;
+    }
+}
+
+/// One Gauss–Seidel update of a contact, shared by every NLGS variant so that they stay
+/// update-for-update identical: solve locally from `u0`, count, record the status, relax.
+/// Returns `(P_loc, P_new)`.
+#[inline]
+pub(crate) fn gs_update(
+    w: &Matrix2<f64>,
+    u0: [f64; 2],
+    mu: f64,
+    p_old: [f64; 2],
+    omega: f64,
+    status: &mut LocalStatus,
+    counts: &mut LocalCounts,
+) -> ([f64; 2], [f64; 2]) {
+    let sol = solve_local(w, u0, mu);
+    counts.solves += 1;
+    if sol.status == LocalStatus::Fallback {
+        counts.fallbacks += 1;
+    }
+    *status = sol.status;
+    (
+        sol.impulse,
+        super::prepared::relax(p_old, sol.impulse, omega),
+    )
+}
+
 /// Exact local solver (ALGORITHMS.md §4.6). `w` is `[[W_tt, W_tn], [W_nt, W_nn]]` (row-major as a
 /// `Matrix2`), `u0 = (Ũ⁰_t, Ũ⁰_n)` already includes the gap term on the normal component, `mu ≥ 0`.
 ///

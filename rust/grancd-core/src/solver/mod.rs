@@ -2,10 +2,15 @@
 //! compliance (plain, pair-block, colour-parallel), LMGC90 convergence norms, and a
 //! stored-Delassus reference NLGS for small systems (ALGORITHMS.md §3.3, §4.5–4.8, §8.8).
 //!
-//! Typical use by the integrator (one Newton iteration):
+//! Typical use by the integrator (one Newton iteration `k` of a step; the contact set is frozen
+//! within the step, `changed[p]`: `G_p` was recomputed in this iteration):
 //! ```ignore
 //! let problem = ContactProblem::new(&contacts, &compliance, &u_free, h);
-//! let report = solver.solve(&problem, &mut impulses)?;      // impulses: warm start in, result out
+//! let report = if k == 0 {
+//!     solver.solve(&problem, &mut impulses)?                 // impulses: warm start in, result out
+//! } else {
+//!     solver.solve_updated(&problem, &mut impulses, &changed)? // same result, W mostly reused
+//! };
 //! let report = report.into_result(&contacts)?;               // or decide yourself on non-convergence
 //! let c = solver.boundary_corrections();                      // c_p = G_p R_p, boundary DOFs
 //! let r = boundary_impulses(&contacts, &impulses, &n_bd)?;    // R_p, for the interior solve

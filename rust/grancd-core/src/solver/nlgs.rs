@@ -11,12 +11,11 @@
 use std::time::Instant;
 
 use nalgebra::DMatrix;
-use rayon::prelude::*;
 
-use super::local::{solve_local, LocalStatus};
+use super::local::{gs_update, LocalCounts, LocalStatus};
 use super::prepared::{
-    add_columns, mat_vec, relax, CheckSums, ContactData, LawResidual, Pair, Prepared, Schedule,
-    StatusCounts,
+    add_columns, is_check_sweep, mat_vec, CheckSums, ContactData, LawResidual, Pair, Prepared,
+    Schedule, StatusCounts,
 };
 use super::problem::{compliance_times, describe_contact, ContactProblem};
 use crate::contact::Contact;
@@ -260,6 +259,10 @@ impl NlgsReport {
 /// Colours with at least this many pairs are processed with rayon (the result is the same).
 const PARALLEL_MIN_PAIRS: usize = 8;
 
+/// A parallel colour is split recursively (by contact count) down to at most this many pairs
+/// per rayon task.
+const LEAF_PAIRS: usize = 2;
+
 /// Read-only context of the pair kernels.
 #[derive(Clone, Copy)]
 pub(crate) struct Kernel<'a> {
@@ -274,16 +277,26 @@ pub(crate) struct Kernel<'a> {
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct PairOutcome {
     pub sums: CheckSums,
-    pub solves: u64,
-    pub fallbacks: u64,
+    pub counts: LocalCounts,
 }
 
 impl PairOutcome {
     fn merge(&mut self, o: &PairOutcome) {
         self.sums.merge(&o.sums);
-        self.solves += o.solves;
-        self.fallbacks += o.fallbacks;
+        self.counts.merge(&o.counts);
     }
+}
+
+/// Buffers of the pair-block kernel, kept between pairs and sweeps so that a sweep does not
+/// allocate.
+#[derive(Debug, Default)]
+pub(crate) struct PairScratch {
+    /// Impulses of the pair before the update.
+    p0: Vec<[f64; 2]>,
+    /// Block-local free velocities.
+    b: Vec<[f64; 2]>,
+    /// Net `ΔR` per touched boundary node: `(slot, dof, x, y)`.
+    touched: Vec<(usize, usize, f64, f64)>,
 }
 
 impl Kernel<'_> {
@@ -299,6 +312,7 @@ impl Kernel<'_> {
         g: [&DMatrix<f64>; 2],
         reverse: bool,
         check: bool,
+        scratch: &mut PairScratch,
     ) -> PairOutcome {
         match self.variant {
             NlgsVariant::PairBlock {
@@ -310,10 +324,9 @@ impl Kernel<'_> {
                 status,
                 c,
                 g,
-                reverse,
-                check,
-                max_inner_sweeps,
-                inner_tol_factor,
+                (reverse, check),
+                (max_inner_sweeps, inner_tol_factor),
+                scratch,
             ),
             _ => self.pair_plain(pair, p, status, c, g, reverse, check),
         }
@@ -338,17 +351,19 @@ impl Kernel<'_> {
             let u = d.velocity(c);
             let wp = mat_vec(&d.w, p[k]);
             let u0 = [u[0] - wp[0], u[1] - wp[1] + d.e];
-            let sol = solve_local(&d.w, u0, d.mu);
-            out.solves += 1;
-            if sol.status == LocalStatus::Fallback {
-                out.fallbacks += 1;
-            }
-            status[k] = sol.status;
             let p_old = p[k];
-            let p_new = relax(p_old, sol.impulse, self.omega);
+            let (p_loc, p_new) = gs_update(
+                &d.w,
+                u0,
+                d.mu,
+                p_old,
+                self.omega,
+                &mut status[k],
+                &mut out.counts,
+            );
             if check {
-                let dv = mat_vec(&d.w, [p_old[0] - sol.impulse[0], p_old[1] - sol.impulse[1]]);
-                out.sums.add(&d.w, p_old, sol.impulse, dv);
+                let dv = mat_vec(&d.w, [p_old[0] - p_loc[0], p_old[1] - p_loc[1]]);
+                out.sums.add(&d.w, p_old, p_loc, dv);
             }
             let dp = [p_new[0] - p_old[0], p_new[1] - p_old[1]];
             if dp != [0.0, 0.0] {
@@ -367,10 +382,9 @@ impl Kernel<'_> {
         status: &mut [LocalStatus],
         c: &mut [Vec<f64>; 2],
         g: [&DMatrix<f64>; 2],
-        reverse: bool,
-        check: bool,
-        max_inner: usize,
-        inner_tol_factor: f64,
+        (reverse, check): (bool, bool),
+        (max_inner, inner_tol_factor): (usize, f64),
+        scratch: &mut PairScratch,
     ) -> PairOutcome {
         let mut out = PairOutcome::default();
         let m = pair.len();
@@ -385,9 +399,11 @@ impl Kernel<'_> {
             ]
         };
         let data = &self.data[pair.start..pair.end];
+        let PairScratch { p0, b, touched } = scratch;
         // block-local free velocities: U(c) without the pair's own impulses, plus the gap term
-        let p0: Vec<[f64; 2]> = p.to_vec();
-        let mut b: Vec<[f64; 2]> = Vec::with_capacity(m);
+        p0.clear();
+        p0.extend_from_slice(p);
+        b.clear();
         for (a, d) in data.iter().enumerate() {
             let mut u = d.velocity(c);
             for (bb, pb) in p0.iter().enumerate() {
@@ -413,14 +429,16 @@ impl Kernel<'_> {
                         u0[1] += wp[1];
                     }
                 }
-                let sol = solve_local(&d.w, u0, d.mu);
-                out.solves += 1;
-                if sol.status == LocalStatus::Fallback {
-                    out.fallbacks += 1;
-                }
-                status[a] = sol.status;
                 let p_old = p[a];
-                let p_new = relax(p_old, sol.impulse, self.omega);
+                let (_, p_new) = gs_update(
+                    &d.w,
+                    u0,
+                    d.mu,
+                    p_old,
+                    self.omega,
+                    &mut status[a],
+                    &mut out.counts,
+                );
                 let du = mat_vec(&d.w, [p_new[0] - p_old[0], p_new[1] - p_old[1]]);
                 let wp = mat_vec(&d.w, p_new);
                 du2 += du[0] * du[0] + du[1] * du[1];
@@ -432,7 +450,7 @@ impl Kernel<'_> {
             }
         }
         // net ΔR of the pair, merged per boundary node, applied once
-        let mut touched: Vec<(usize, usize, f64, f64)> = Vec::with_capacity(3 * m);
+        touched.clear();
         for (a, d) in data.iter().enumerate() {
             let dp = [p[a][0] - p0[a][0], p[a][1] - p0[a][1]];
             if dp == [0.0, 0.0] {
@@ -450,7 +468,7 @@ impl Kernel<'_> {
                 }
             }
         }
-        for &(slot, dof, x, y) in &touched {
+        for &(slot, dof, x, y) in touched.iter() {
             add_columns(g[slot], dof, x, y, &mut c[slot]);
         }
         if check {
@@ -468,27 +486,42 @@ impl Kernel<'_> {
     }
 }
 
-/// One pair's share of a parallel colour.
-struct Task<'a> {
-    pair: usize,
-    p: &'a mut [[f64; 2]],
-    status: &'a mut [LocalStatus],
+/// Per-pair working state of a schedule unit, reused across units and sweeps: the boundary
+/// corrections of the pair's bodies (moved in and out, never copied), the kernel's buffers and
+/// the outcome, merged afterwards in processing order.
+#[derive(Debug, Default)]
+struct Slot {
     c: [Vec<f64>; 2],
+    scratch: PairScratch,
     out: PairOutcome,
 }
 
 /// Condensed-compliance NLGS. Owns its scratch (per-particle `c_p`, per-contact `W_αα`, pair
-/// grouping, colouring, order), reused across solves.
+/// grouping, colouring, order, kernel buffers), reused across solves: after a first solve, a
+/// solve of a problem of the same size does not allocate.
+///
+/// Within a time step the contact set is frozen and only the free velocities and a few
+/// compliances change between Newton iterations. [`Self::solve_updated`] exploits this: it keeps
+/// the solver order, pairs, colours and every `W_αα`, `W_PP` not involving a changed particle,
+/// with results bit-identical to [`Self::solve`].
 #[derive(Debug, Default)]
 pub struct NlgsSolver {
     params: NlgsParams,
     prep: Prepared,
+    /// `prep` holds the structure and numbers of the last solved or prepared problem.
+    prepared: bool,
+    /// The last solve rebuilt `prep` entirely.
+    rebuilt: bool,
     /// Impulses in solver order.
     p: Vec<[f64; 2]>,
     status: Vec<LocalStatus>,
     /// `c_p = G_p R_p`, one per particle (length `G_p.nrows()`).
     c: Vec<Vec<f64>>,
-    order: Vec<usize>,
+    /// `R_p` scratch of the initial corrections, and which particles it touches.
+    r: Vec<Vec<f64>>,
+    r_touched: Vec<bool>,
+    schedule: Schedule,
+    slots: Vec<Slot>,
 }
 
 impl NlgsSolver {
@@ -511,9 +544,20 @@ impl NlgsSolver {
         Ok(())
     }
 
+    /// The preparation layout implied by the parameters: coloured, with pair blocks.
+    fn layout(&self) -> (bool, bool) {
+        (
+            self.params.parallel,
+            matches!(self.params.variant, NlgsVariant::PairBlock { .. }),
+        )
+    }
+
     /// Solve `problem`. `impulses` (one `(P_t, P_n)` per contact, in the problem's order) is the
     /// initial guess (warm start) and receives the result. Input errors give `Err`;
     /// non-convergence gives `Ok` with `converged = false` (see [`NlgsReport::into_result`]).
+    ///
+    /// Rebuilds everything (solver order, pairs, colours, all `W_αα` and `W_PP`); see
+    /// [`Self::solve_updated`] for the Newton iterations of one time step.
     pub fn solve(
         &mut self,
         problem: &ContactProblem,
@@ -522,10 +566,87 @@ impl NlgsSolver {
         let t0 = Instant::now();
         problem.validate()?;
         check_impulses(problem, impulses)?;
-        let params = self.params.clone();
-        let with_blocks = matches!(params.variant, NlgsVariant::PairBlock { .. });
-        self.prep.build(problem, params.parallel, with_blocks);
+        self.rebuild(problem)?;
+        self.run(problem, impulses, t0)
+    }
+
+    /// Build the solver form of `problem` (structure and every `W`) without solving, e.g. once
+    /// per time step. The next [`Self::solve_updated`] of the same contact set then only
+    /// recomputes what its `changed` flags require.
+    pub fn prepare(&mut self, problem: &ContactProblem) -> Result<()> {
+        problem.validate()?;
+        self.rebuild(problem)
+    }
+
+    /// As [`Self::solve`], reusing the solver form of the last solved or prepared problem when
+    /// the contact set is the same. `changed[p]` (one flag per particle) says that `G_p` differs
+    /// from the compliance of that last problem; only the `W_αα` of contacts and the `W_PP` of
+    /// pairs involving such a particle are recomputed, and free velocities and gap terms are
+    /// always taken from `problem`. The result is bit-identical to [`Self::solve`].
+    ///
+    /// The contact set is compared contact by contact (particles, nodes, H weights, frames,
+    /// friction; O(contacts)) together with the boundary sizes and the parameters that shape the
+    /// solver form (`parallel`, `variant`); on any difference everything is rebuilt, so a stale
+    /// solver form is never used. An unflagged change of a `G_p` is not detected.
+    ///
+    /// Per time step of the integrator: Newton iteration 0 calls [`Self::solve`] (or
+    /// [`Self::prepare`] then this), later iterations call this with `changed[p]` set for the
+    /// particles whose compliance was recomputed in that iteration.
+    pub fn solve_updated(
+        &mut self,
+        problem: &ContactProblem,
+        impulses: &mut [[f64; 2]],
+        changed: &[bool],
+    ) -> Result<NlgsReport> {
+        let t0 = Instant::now();
+        problem.validate()?;
+        check_impulses(problem, impulses)?;
+        if changed.len() != problem.compliance.len() {
+            return Err(GrancdError::InvalidInput(format!(
+                "{} change flags for {} particles",
+                changed.len(),
+                problem.compliance.len()
+            )));
+        }
+        let (coloured, with_blocks) = self.layout();
+        if self.prepared && self.prep.matches(problem, coloured, with_blocks) {
+            self.prep.update_velocities(problem);
+            if changed.iter().any(|&ch| ch) {
+                self.prepared = false;
+                self.prep.update_numbers(problem, Some(changed));
+                check_diagonal(problem, &self.prep.data)?;
+                self.prepared = true;
+            }
+            self.rebuilt = false;
+        } else {
+            self.rebuild(problem)?;
+        }
+        self.run(problem, impulses, t0)
+    }
+
+    /// Whether the last solve rebuilt the solver form entirely (always for [`Self::solve`]).
+    pub fn last_solve_rebuilt(&self) -> bool {
+        self.rebuilt
+    }
+
+    fn rebuild(&mut self, problem: &ContactProblem) -> Result<()> {
+        let (coloured, with_blocks) = self.layout();
+        self.prepared = false;
+        self.prep.build(problem, coloured, with_blocks);
         check_diagonal(problem, &self.prep.data)?;
+        self.prepared = true;
+        self.rebuilt = true;
+        Ok(())
+    }
+
+    /// The sweeps on the solver form in `self.prep`, which matches `problem`.
+    fn run(
+        &mut self,
+        problem: &ContactProblem,
+        impulses: &mut [[f64; 2]],
+        t0: Instant,
+    ) -> Result<NlgsReport> {
+        let params = self.params.clone();
         let n = self.prep.data.len();
         self.p.clear();
         self.p
@@ -545,7 +666,13 @@ impl NlgsSolver {
             ..Default::default()
         };
         if n > 0 {
-            self.sweeps(problem, &params, &mut report);
+            if params.parallel {
+                // one entry into the pool per solve: the colour splits below then run as
+                // worker-local joins instead of one injection (and allocation) per colour
+                rayon::scope(|_| self.sweeps(problem, &params, &mut report));
+            } else {
+                self.sweeps(problem, &params, &mut report);
+            }
         } else {
             report.converged = true;
         }
@@ -557,12 +684,16 @@ impl NlgsSolver {
     fn init_corrections(&mut self, problem: &ContactProblem) {
         let g = problem.compliance;
         self.c.resize_with(g.len(), Vec::new);
-        let mut r: Vec<Vec<f64>> = Vec::new();
-        r.resize_with(g.len(), Vec::new);
-        let mut touched = vec![false; g.len()];
-        for (cp, gp) in self.c.iter_mut().zip(g) {
+        self.r.resize_with(g.len(), Vec::new);
+        self.r_touched.clear();
+        self.r_touched.resize(g.len(), false);
+        // every R_p is sized, not only those with an impulse: a particle whose first non-zero
+        // impulse comes in a later solve would otherwise allocate then
+        for ((cp, rp), gp) in self.c.iter_mut().zip(self.r.iter_mut()).zip(g) {
             cp.clear();
             cp.resize(gp.nrows(), 0.0);
+            rp.clear();
+            rp.resize(gp.nrows(), 0.0);
         }
         for (d, p) in self.prep.data.iter().zip(&self.p) {
             if *p == [0.0, 0.0] {
@@ -570,25 +701,29 @@ impl NlgsSolver {
             }
             let dg = d.global_impulse(*p);
             for e in d.entries() {
-                let rp = &mut r[e.particle];
-                if rp.is_empty() {
-                    rp.resize(g[e.particle].nrows(), 0.0);
-                }
+                let rp = &mut self.r[e.particle];
+                self.r_touched[e.particle] = true;
                 rp[e.dof] += e.weight * dg[0];
                 rp[e.dof + 1] += e.weight * dg[1];
-                touched[e.particle] = true;
             }
         }
         for (i, cp) in self.c.iter_mut().enumerate() {
-            if touched[i] {
-                compliance_times(&g[i], &r[i], cp);
+            if self.r_touched[i] {
+                compliance_times(&g[i], &self.r[i], cp);
             }
         }
     }
 
     fn sweeps(&mut self, problem: &ContactProblem, params: &NlgsParams, report: &mut NlgsReport) {
-        let mut schedule = Schedule::new(params.seed);
+        self.schedule.reset(params.seed);
         let n_units = self.prep.n_units();
+        let widest = (0..n_units)
+            .map(|u| self.prep.unit_pairs(u).len())
+            .max()
+            .unwrap_or(0);
+        if self.slots.len() < widest.max(1) {
+            self.slots.resize_with(widest.max(1), Slot::default);
+        }
         let kernel = Kernel {
             data: &self.prep.data,
             blocks: &self.prep.blocks,
@@ -598,31 +733,34 @@ impl NlgsSolver {
         };
         let g = problem.compliance;
         for sweep in 0..params.max_sweeps {
-            let check = (sweep + 1) % params.check_every == 0 || sweep + 1 == params.max_sweeps;
-            let (order, reverse) = schedule.sweep(sweep, n_units, params.shuffle, params.direction);
-            self.order.clear();
-            self.order.extend_from_slice(order);
+            let check = is_check_sweep(sweep, params.check_every, params.max_sweeps);
+            let (order, reverse) =
+                self.schedule
+                    .sweep(sweep, n_units, params.shuffle, params.direction);
+            let ctx = SweepCtx {
+                kernel: &kernel,
+                g,
+                reverse,
+                check,
+            };
             let mut total = PairOutcome::default();
-            for &unit in &self.order {
+            for &unit in order {
                 let range = self.prep.unit_pairs(unit);
                 let parallel = params.parallel && range.len() >= PARALLEL_MIN_PAIRS;
                 let out = run_pairs(
-                    &kernel,
-                    &self.prep.pairs,
-                    range,
+                    ctx,
+                    &self.prep.pairs[range],
                     &mut self.p,
                     &mut self.status,
                     &mut self.c,
-                    g,
-                    reverse,
-                    check,
+                    &mut self.slots,
                     parallel,
                 );
                 total.merge(&out);
             }
             report.sweeps = sweep + 1;
-            report.local_solves += total.solves;
-            report.local_fallbacks += total.fallbacks;
+            report.local_solves += total.counts.solves;
+            report.local_fallbacks += total.counts.fallbacks;
             if check {
                 report.checks += 1;
                 report.norms = total.sums.norms(params.tol);
@@ -727,94 +865,133 @@ pub(crate) fn check_diagonal(problem: &ContactProblem, data: &[ContactData]) -> 
     Ok(())
 }
 
+/// What every pair update of one sweep shares.
+#[derive(Clone, Copy)]
+struct SweepCtx<'a> {
+    kernel: &'a Kernel<'a>,
+    g: &'a [DMatrix<f64>],
+    reverse: bool,
+    check: bool,
+}
+
+impl SweepCtx<'_> {
+    fn pair(&self, pair: &Pair, p: &mut [[f64; 2]], st: &mut [LocalStatus], slot: &mut Slot) {
+        let g = [&self.g[pair.bodies[0]], &self.g[pair.bodies[1]]];
+        slot.out = self.kernel.pair(
+            pair,
+            p,
+            st,
+            &mut slot.c,
+            g,
+            self.reverse,
+            self.check,
+            &mut slot.scratch,
+        );
+    }
+}
+
+fn take_corrections(c: &mut [Vec<f64>], pair: &Pair, slot: &mut Slot) {
+    slot.c[0] = std::mem::take(&mut c[pair.bodies[0]]);
+    if pair.n_bodies == 2 {
+        slot.c[1] = std::mem::take(&mut c[pair.bodies[1]]);
+    }
+}
+
+fn give_back_corrections(c: &mut [Vec<f64>], pair: &Pair, slot: &mut Slot) {
+    c[pair.bodies[0]] = std::mem::take(&mut slot.c[0]);
+    if pair.n_bodies == 2 {
+        c[pair.bodies[1]] = std::mem::take(&mut slot.c[1]);
+    }
+}
+
 /// Run the pairs of one schedule unit, in order (reversed when `reverse`), optionally in
 /// parallel. Per-pair outcomes are merged in processing order in both cases, so the result does
 /// not depend on `parallel` nor on the number of threads.
-#[allow(clippy::too_many_arguments)]
 fn run_pairs(
-    kernel: &Kernel,
+    ctx: SweepCtx,
     pairs: &[Pair],
-    range: std::ops::Range<usize>,
     p: &mut [[f64; 2]],
     status: &mut [LocalStatus],
     c: &mut [Vec<f64>],
-    g: &[DMatrix<f64>],
-    reverse: bool,
-    check: bool,
+    slots: &mut [Slot],
     parallel: bool,
 ) -> PairOutcome {
     let mut total = PairOutcome::default();
-    let take = |c: &mut [Vec<f64>], pair: &Pair| -> [Vec<f64>; 2] {
-        let c0 = std::mem::take(&mut c[pair.bodies[0]]);
-        let c1 = if pair.n_bodies == 2 {
-            std::mem::take(&mut c[pair.bodies[1]])
-        } else {
-            Vec::new()
-        };
-        [c0, c1]
-    };
-    let give_back = |c: &mut [Vec<f64>], pair: &Pair, cs: [Vec<f64>; 2]| {
-        let [c0, c1] = cs;
-        c[pair.bodies[0]] = c0;
-        if pair.n_bodies == 2 {
-            c[pair.bodies[1]] = c1;
-        }
-    };
-    let gs = |pair: &Pair| [&g[pair.bodies[0]], &g[pair.bodies[1]]];
+    let len = pairs.len();
     if !parallel {
-        let len = range.len();
+        let slot = &mut slots[0];
         for i in 0..len {
-            let k = if reverse {
-                range.end - 1 - i
-            } else {
-                range.start + i
-            };
-            let pair = &pairs[k];
-            let mut cs = take(c, pair);
-            let out = kernel.pair(
-                pair,
-                &mut p[pair.start..pair.end],
-                &mut status[pair.start..pair.end],
-                &mut cs,
-                gs(pair),
-                reverse,
-                check,
-            );
-            give_back(c, pair, cs);
-            total.merge(&out);
+            let pair = &pairs[if ctx.reverse { len - 1 - i } else { i }];
+            take_corrections(c, pair, slot);
+            let range = pair.start..pair.end;
+            ctx.pair(pair, &mut p[range.clone()], &mut status[range], slot);
+            give_back_corrections(c, pair, slot);
+            total.merge(&slot.out);
         }
         return total;
     }
-    // pairs of one colour are contiguous in the solver order, and so are their contacts
-    let first = pairs[range.start].start;
-    let last = pairs[range.end - 1].end;
-    let mut p_rest = &mut p[first..last];
-    let mut s_rest = &mut status[first..last];
-    let mut tasks: Vec<Task> = Vec::with_capacity(range.len());
-    for k in range.clone() {
-        let pair = &pairs[k];
-        let (pa, pb) = std::mem::take(&mut p_rest).split_at_mut(pair.len());
-        let (sa, sb) = std::mem::take(&mut s_rest).split_at_mut(pair.len());
-        p_rest = pb;
-        s_rest = sb;
-        tasks.push(Task {
-            pair: k,
-            p: pa,
-            status: sa,
-            c: take(c, pair),
-            out: PairOutcome::default(),
-        });
+    // pairs of one colour share no particle and are contiguous in the solver order, and so are
+    // their contacts
+    let slots = &mut slots[..len];
+    for (pair, slot) in pairs.iter().zip(slots.iter_mut()) {
+        take_corrections(c, pair, slot);
     }
-    tasks.par_iter_mut().for_each(|t| {
-        let pair = &pairs[t.pair];
-        t.out = kernel.pair(pair, t.p, t.status, &mut t.c, gs(pair), reverse, check);
-    });
-    if reverse {
-        tasks.reverse();
-    }
-    for t in tasks {
-        total.merge(&t.out);
-        give_back(c, &pairs[t.pair], t.c);
+    let (first, last) = (pairs[0].start, pairs[len - 1].end);
+    run_split(
+        ctx,
+        pairs,
+        &mut p[first..last],
+        &mut status[first..last],
+        slots,
+        first,
+    );
+    let mut collect = |pair: &Pair, slot: &mut Slot| {
+        total.merge(&slot.out);
+        give_back_corrections(c, pair, slot);
+    };
+    if ctx.reverse {
+        pairs
+            .iter()
+            .zip(slots.iter_mut())
+            .rev()
+            .for_each(|(pair, slot)| collect(pair, slot));
+    } else {
+        pairs
+            .iter()
+            .zip(slots.iter_mut())
+            .for_each(|(pair, slot)| collect(pair, slot));
     }
     total
+}
+
+/// Recursive halving of a colour (at the middle contact) into `rayon::join` tasks: no
+/// allocation, unlike collecting per-pair tasks. `p`, `status` start at contact `base`.
+fn run_split(
+    ctx: SweepCtx,
+    pairs: &[Pair],
+    p: &mut [[f64; 2]],
+    status: &mut [LocalStatus],
+    slots: &mut [Slot],
+    base: usize,
+) {
+    if pairs.len() <= LEAF_PAIRS {
+        for (pair, slot) in pairs.iter().zip(slots.iter_mut()) {
+            let range = pair.start - base..pair.end - base;
+            ctx.pair(pair, &mut p[range.clone()], &mut status[range], slot);
+        }
+        return;
+    }
+    let half = base + p.len() / 2;
+    let mid = pairs
+        .partition_point(|q| q.end <= half)
+        .clamp(1, pairs.len() - 1);
+    let split = pairs[mid].start;
+    let (pl, pr) = p.split_at_mut(split - base);
+    let (sl, sr) = status.split_at_mut(split - base);
+    let (kl, kr) = slots.split_at_mut(mid);
+    let (ql, qr) = pairs.split_at(mid);
+    rayon::join(
+        || run_split(ctx, ql, pl, sl, kl, base),
+        || run_split(ctx, qr, pr, sr, kr, split),
+    );
 }

@@ -157,7 +157,11 @@ impl Pair {
 /// Sort key of a pair: particle pairs `(lo, 0, hi)`, wall pairs `(p, 1, wall)`.
 type PairKey = (usize, u8, usize);
 
-/// Everything precomputed for one solve.
+/// Everything precomputed for one solve, in two layers: the structure (solver order, pairs,
+/// colours, H maps) depends only on the contact set and the boundary sizes, the numbers (`W_αα`,
+/// `W_PP`) also on the compliances. Within a time step the contact set is frozen while a few
+/// `G_p` change between Newton iterations, so the structure is built once and only the numbers
+/// touching a changed particle are recomputed.
 #[derive(Debug, Default)]
 pub(crate) struct Prepared {
     /// Contacts in solver order (grouped by pair; pairs grouped by colour when coloured).
@@ -166,29 +170,103 @@ pub(crate) struct Prepared {
     /// Colour `k` owns pairs `colour_start[k]..colour_start[k + 1]` (coloured schedule only).
     pub colour_start: Vec<usize>,
     pub coloured: bool,
+    pub with_blocks: bool,
     /// Dense `W_PP` blocks, row-major `2m × 2m` each (pair-block variant only).
     pub blocks: Vec<f64>,
+    /// `G_p.nrows()` per particle when the structure was built: the within-pair order depends
+    /// on the number of boundary nodes.
+    rows: Vec<usize>,
+    /// Particles with a changed compliance, for [`Self::update_numbers`].
+    dirty: Vec<bool>,
+    /// Buffers of [`Self::build_structure`], kept so that a rebuild does not allocate.
+    scratch: StructureScratch,
+}
+
+#[derive(Debug, Default)]
+struct StructureScratch {
+    keys: Vec<PairKey>,
+    order: Vec<usize>,
+    /// Key, start, end in `order`.
+    pairs_by_key: Vec<(PairKey, usize, usize)>,
+    pair_order: Vec<usize>,
+    /// Colours already used at each particle.
+    used: Vec<Vec<usize>>,
+    colour: Vec<usize>,
+    counts: Vec<usize>,
 }
 
 impl Prepared {
-    /// Build the solver form of `problem` (which must have been validated).
+    /// Build the solver form of `problem` (which must have been validated): structure and
+    /// numbers.
     pub fn build(&mut self, problem: &ContactProblem, coloured: bool, with_blocks: bool) {
-        let contacts = problem.contacts;
-        // pair key of each contact, then the solver order
-        let keys: Vec<PairKey> = contacts
-            .iter()
-            .map(|c| match c.antagonist {
-                Antagonist::Particle { particle, .. } => {
-                    (c.candidate.min(particle), 0, c.candidate.max(particle))
-                }
-                Antagonist::Wall { wall, .. } => (c.candidate, 1, wall),
+        self.build_structure(problem, coloured, with_blocks);
+        self.update_numbers(problem, None);
+    }
+
+    /// Whether the solver form was built for this contact set (every contact's particles,
+    /// nodes, H weights, frame and friction, bit for bit), these boundary sizes and options: then
+    /// only velocities and the numbers of changed compliances need updating.
+    pub fn matches(&self, problem: &ContactProblem, coloured: bool, with_blocks: bool) -> bool {
+        if self.coloured != coloured
+            || self.with_blocks != with_blocks
+            || self.data.len() != problem.contacts.len()
+            || self.rows.len() != problem.compliance.len()
+            || self
+                .rows
+                .iter()
+                .zip(problem.compliance)
+                .any(|(&n, g)| n != g.nrows())
+        {
+            return false;
+        }
+        self.pairs.iter().all(|pair| {
+            self.data[pair.start..pair.end].iter().all(|d| {
+                let x = contact_data(problem, d.index, &pair.bodies[..pair.n_bodies]);
+                let same_entries = d.n_entries == x.n_entries
+                    && d.entries().iter().zip(x.entries()).all(|(a, b)| {
+                        a.particle == b.particle
+                            && a.slot == b.slot
+                            && a.dof == b.dof
+                            && a.weight.to_bits() == b.weight.to_bits()
+                    });
+                let bits = |v: [f64; 2]| [v[0].to_bits(), v[1].to_bits()];
+                same_entries
+                    && bits(d.t) == bits(x.t)
+                    && bits(d.n) == bits(x.n)
+                    && d.mu.to_bits() == x.mu.to_bits()
             })
-            .collect();
-        let mut order: Vec<usize> = (0..contacts.len()).collect();
-        order.sort_by_key(|&i| (keys[i], contacts[i].candidate, contacts[i].node, i));
+        })
+    }
+
+    /// Solver order, pairs, colours and the H maps of `problem`'s contact set. The numbers are
+    /// left for [`Self::update_numbers`].
+    pub fn build_structure(&mut self, problem: &ContactProblem, coloured: bool, with_blocks: bool) {
+        let contacts = problem.contacts;
+        let StructureScratch {
+            keys,
+            order,
+            pairs_by_key,
+            pair_order,
+            used,
+            colour,
+            counts,
+        } = &mut self.scratch;
+        // pair key of each contact, then the solver order
+        keys.clear();
+        keys.extend(contacts.iter().map(|c| match c.antagonist {
+            Antagonist::Particle { particle, .. } => {
+                (c.candidate.min(particle), 0, c.candidate.max(particle))
+            }
+            Antagonist::Wall { wall, .. } => (c.candidate, 1, wall),
+        }));
+        order.clear();
+        order.extend(0..contacts.len());
+        // the key is unique (it ends with the index), so the unstable sort (which, unlike the
+        // stable one, needs no buffer) gives the same order
+        order.sort_unstable_by_key(|&i| (keys[i], contacts[i].candidate, contacts[i].node, i));
 
         // pairs in key order
-        let mut pairs_by_key: Vec<(PairKey, usize, usize)> = Vec::new(); // key, start, end in `order`
+        pairs_by_key.clear();
         for (pos, &i) in order.iter().enumerate() {
             match pairs_by_key.last_mut() {
                 Some(last) if last.0 == keys[i] => last.2 = pos + 1,
@@ -197,7 +275,7 @@ impl Prepared {
         }
         // within a pair, sweep along the boundary: the nodes of each candidate are sorted, then
         // rotated to start after the largest cyclic gap (a zone across node 0 stays contiguous)
-        for &(_, s, e) in &pairs_by_key {
+        for &(_, s, e) in pairs_by_key.iter() {
             let mut a = s;
             while a < e {
                 let cand = contacts[order[a]].candidate;
@@ -225,12 +303,16 @@ impl Prepared {
         }
 
         // optional greedy colouring: no two pairs of a colour share a particle
-        let mut pair_order: Vec<usize> = (0..pairs_by_key.len()).collect();
+        pair_order.clear();
+        pair_order.extend(0..pairs_by_key.len());
         self.colour_start.clear();
         self.coloured = coloured;
+        self.with_blocks = with_blocks;
         if coloured {
-            let mut used: Vec<Vec<usize>> = vec![Vec::new(); problem.compliance.len()];
-            let mut colour = vec![0usize; pairs_by_key.len()];
+            used.resize_with(problem.compliance.len(), Vec::new);
+            used.iter_mut().for_each(Vec::clear);
+            colour.clear();
+            colour.resize(pairs_by_key.len(), 0);
             let mut n_colours = 0;
             for (k, &(key, _, _)) in pairs_by_key.iter().enumerate() {
                 let bodies: &[usize] = if key.1 == 0 {
@@ -248,23 +330,25 @@ impl Prepared {
                 colour[k] = col;
                 n_colours = n_colours.max(col + 1);
             }
-            pair_order.sort_by_key(|&k| (colour[k], k));
-            let mut counts = vec![0usize; n_colours];
-            for &c in &colour {
+            // unique keys again: unstable sort, same order
+            pair_order.sort_unstable_by_key(|&k| (colour[k], k));
+            counts.clear();
+            counts.resize(n_colours, 0);
+            for &c in colour.iter() {
                 counts[c] += 1;
             }
             self.colour_start.push(0);
-            for c in counts {
+            for &c in counts.iter() {
                 let last = *self.colour_start.last().unwrap_or(&0);
                 self.colour_start.push(last + c);
             }
         }
 
-        // contact data in final order
+        // contact data in final order, block storage laid out
         self.data.clear();
         self.pairs.clear();
-        self.blocks.clear();
-        for &k in &pair_order {
+        let mut block_len = 0;
+        for &k in pair_order.iter() {
             let (key, s, e) = pairs_by_key[k];
             let (bodies, n_bodies) = if key.1 == 0 && key.0 != key.2 {
                 ([key.0, key.2], 2)
@@ -277,26 +361,10 @@ impl Prepared {
                     .push(contact_data(problem, i, &bodies[..n_bodies]));
             }
             let end = self.data.len();
-            let block_offset = self.blocks.len();
+            let block_offset = block_len;
             if with_blocks {
-                let m = end - start;
-                let dim = 2 * m;
-                self.blocks.resize(block_offset + dim * dim, 0.0);
-                for a in 0..m {
-                    for b in 0..m {
-                        let wab = coupling(
-                            &self.data[start + a],
-                            &self.data[start + b],
-                            problem.compliance,
-                        );
-                        for i in 0..2 {
-                            for j in 0..2 {
-                                self.blocks[block_offset + (2 * a + i) * dim + 2 * b + j] =
-                                    wab[(i, j)];
-                            }
-                        }
-                    }
-                }
+                let dim = 2 * (end - start);
+                block_len += dim * dim;
             }
             self.pairs.push(Pair {
                 bodies,
@@ -306,8 +374,61 @@ impl Prepared {
                 block_offset,
             });
         }
+        self.blocks.clear();
+        self.blocks.resize(block_len, 0.0);
+        self.rows.clear();
+        self.rows
+            .extend(problem.compliance.iter().map(|g| g.nrows()));
+        self.dirty.clear();
+        self.dirty.resize(problem.compliance.len(), false);
+    }
+
+    /// Free velocities and gap terms of every contact (they change with every problem even
+    /// when the contact set does not).
+    pub fn update_velocities(&mut self, problem: &ContactProblem) {
         for d in &mut self.data {
-            d.w = coupling(d, d, problem.compliance);
+            let c = &problem.contacts[d.index];
+            d.ufree = problem.free_velocity[d.index];
+            d.e = problem.gap_velocity(c);
+        }
+    }
+
+    /// Recompute `W_αα` and `W_PP` from `problem.compliance`: all of them (`changed = None`), or
+    /// only those involving a particle `p` with `changed[p]` (`changed.len()` = number of
+    /// particles). The same products as a full rebuild, so the result is bit-identical.
+    pub fn update_numbers(&mut self, problem: &ContactProblem, changed: Option<&[bool]>) {
+        let g = problem.compliance;
+        let all = changed.is_none();
+        if let Some(ch) = changed {
+            self.dirty.clear();
+            self.dirty.extend_from_slice(ch);
+        }
+        let dirty = &self.dirty;
+        let touches = |mut particles: std::slice::Iter<usize>| all || particles.any(|&p| dirty[p]);
+        if self.with_blocks {
+            for pair in &self.pairs {
+                if !touches(pair.bodies[..pair.n_bodies].iter()) {
+                    continue;
+                }
+                let (start, m) = (pair.start, pair.len());
+                let dim = 2 * m;
+                let blk = &mut self.blocks[pair.block_offset..pair.block_offset + dim * dim];
+                for a in 0..m {
+                    for b in 0..m {
+                        let wab = coupling(&self.data[start + a], &self.data[start + b], g);
+                        for i in 0..2 {
+                            for j in 0..2 {
+                                blk[(2 * a + i) * dim + 2 * b + j] = wab[(i, j)];
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for d in &mut self.data {
+            if all || d.entries().iter().any(|e| dirty[e.particle]) {
+                d.w = coupling(d, d, g);
+            }
         }
     }
 
@@ -393,12 +514,23 @@ pub(crate) struct Schedule {
     order: Vec<usize>,
 }
 
+impl Default for Schedule {
+    fn default() -> Self {
+        Schedule::new(0)
+    }
+}
+
 impl Schedule {
     pub fn new(seed: u64) -> Self {
         Schedule {
             rng: SplitMix64::new(seed),
             order: Vec::new(),
         }
+    }
+
+    /// Restart the sequence of [`Self::new`]`(seed)`, keeping the buffer.
+    pub fn reset(&mut self, seed: u64) {
+        self.rng = SplitMix64::new(seed);
     }
 
     /// Unit order of one sweep and whether the sweep runs backward (pairs and contacts within
@@ -426,6 +558,13 @@ impl Schedule {
         }
         (&self.order, reverse)
     }
+}
+
+/// Whether sweep `sweep` (0-based) ends with a convergence check.
+#[inline]
+pub(crate) fn is_check_sweep(sweep: usize, check_every: usize, max_sweeps: usize) -> bool {
+    let done = sweep + 1;
+    done % check_every == 0 || done == max_sweeps
 }
 
 /// LMGC90's convergence sums (`solve_nlgs`, `i_check` branch), accumulated over the contacts
