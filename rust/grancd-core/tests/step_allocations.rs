@@ -1,7 +1,8 @@
-//! A Newton iteration of a contact-dynamics step allocates nothing once the step's buffers have
-//! their sizes: two runs from the same state, one with a much tighter Newton residual
-//! tolerance (so its step takes more iterations on the same contact set), allocate exactly as
-//! often. The binary has one test, so the global counter sees only it.
+//! A Newton iteration of a contact-dynamics step allocates nothing: two runs restored from the
+//! same state, one with a much tighter Newton residual tolerance, take their first step on the
+//! same contact set (the same detection, the same buffers to size) but with more Newton
+//! iterations in the tight one, and allocate exactly as often. The binary has one test, so the
+//! global counter sees only it.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -62,11 +63,12 @@ fn counted_step(sim: &mut Simulation) -> (u64, u32) {
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     sim.advance(1).unwrap();
     let after = ALLOCATIONS.load(Ordering::SeqCst);
+    // a rejected attempt would be a second step, not more iterations of one
+    assert_eq!(sim.last_report().rejections, 0);
     (after - before, sim.last_report().newton_iterations)
 }
 
 #[test]
-#[ignore = "the contact solver still rebuilds its prepared form per solve"]
 fn newton_iterations_do_not_allocate() {
     let params = SimulationParams {
         dt: 2e-4,
@@ -81,16 +83,13 @@ fn newton_iterations_do_not_allocate() {
     let state = warm_up.state();
 
     let tight = SimulationParams {
-        newton_tol_r: 1e-11,
+        newton_tol_r: 1e-9,
         ..params.clone()
     };
     let mut loose_run = three_disks(params);
     let mut tight_run = three_disks(tight);
     loose_run.restore(&state).unwrap();
     tight_run.restore(&state).unwrap();
-    // the first step sizes the step buffers and the contact solver's
-    loose_run.advance(1).unwrap();
-    tight_run.advance(1).unwrap();
     let (loose_allocations, loose_iterations) = counted_step(&mut loose_run);
     let (tight_allocations, tight_iterations) = counted_step(&mut tight_run);
     assert!(

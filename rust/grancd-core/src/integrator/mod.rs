@@ -236,10 +236,15 @@ impl Simulation {
 
     /// Advance `n` accepted steps.
     pub fn advance(&mut self, n: u64) -> Result<()> {
-        for _ in 0..n {
-            self.step_once(None)?;
-        }
-        Ok(())
+        // Run the steps on a worker of the thread pool: the parallel stages then split work
+        // inside the pool instead of each waking it from outside (which costs a cross-thread
+        // hand-off per stage and, now and then, a job-queue allocation).
+        rayon::scope(|_| {
+            for _ in 0..n {
+                self.step_once(None)?;
+            }
+            Ok(())
+        })
     }
 
     /// Advance until `time` is reached exactly (the last step is shortened to land on it), or

@@ -149,7 +149,7 @@ impl Simulation {
             let (sweeps, refreshes) = (report.nlgs_sweeps, report.refactorisations);
             self.refresh_stale(&tp, k == 0, &mut report)?;
             self.free_velocities(speed_limit, &mut report)?;
-            self.solve_contacts(h, newton.contact_tolerance(k), &mut report)?;
+            self.solve_contacts(h, k == 0, newton.contact_tolerance(k), &mut report)?;
             let (change, residual) =
                 self.update_velocities(&tp, newton.velocity_tol, &mut report)?;
             report.newton_trace.push(NewtonIteration {
@@ -290,8 +290,16 @@ impl Simulation {
     }
 
     /// The contact problem on the frozen contact set, from the free boundary velocities; leaves
-    /// each touching particle's boundary impulse vector R_p.
-    fn solve_contacts(&mut self, h: f64, tol: f64, report: &mut StepReport) -> Result<()> {
+    /// each touching particle's boundary impulse vector R_p. The solver's prepared form (order,
+    /// pairs, colours, W blocks) is built at the first Newton iteration of the step; later ones
+    /// only update the W blocks of particles whose compliance changed.
+    fn solve_contacts(
+        &mut self,
+        h: f64,
+        first_iteration: bool,
+        tol: f64,
+        report: &mut StepReport,
+    ) -> Result<()> {
         let t0 = Instant::now();
         let s = &mut self.scratch;
         let particles = &self.particles;
@@ -306,7 +314,12 @@ impl Simulation {
         let problem = ContactProblem::new(&s.contacts, &self.compliances, &s.free_velocity, h)
             .with_law(self.params.contact_law)
             .with_gap_scale(self.params.gap_scale);
-        let nlgs = self.solver.solve(&problem, &mut s.impulses)?;
+        let nlgs = if first_iteration {
+            self.solver.solve(&problem, &mut s.impulses)?
+        } else {
+            self.solver
+                .solve_updated(&problem, &mut s.impulses, &s.compliance_changed)?
+        };
         report.nlgs_sweeps += nlgs.sweeps as u64;
         report.nlgs_solves += 1;
         report.law_residual = nlgs.law_residual;
