@@ -210,18 +210,21 @@ impl Particle {
         let (norms, halvings) =
             self.stepper
                 .backtrack(&self.v, &mut self.v_next, tp, &mut self.r)?;
-        let contact_residual = self.contact_residual(&norms);
+        let scaled_residual = self.contact_residual(&norms) / norms.scale(tp.f_ref).max(1e-300);
         let change = max_abs_difference(&self.v_next, &self.v);
         let scaled_change = change / max_abs(&self.v_next).max(tp.v_ref);
-        // A particle whose update did not contract, and that has not converged, gets a fresh
-        // matrix; one that has converged only carries the contact solver's own noise.
+        // A particle whose update did not contract, and whose step equation is not yet solved,
+        // gets a fresh matrix. Once its residual has converged, what still moves it is the
+        // contact solution (solved to its own tolerance in each iteration), which a fresh
+        // matrix would not change.
         self.refresh_next = !tp.full_newton
             && change > tp.refresh_ratio * self.previous_change
-            && !(scaled_change <= velocity_tol);
+            && !(scaled_change <= velocity_tol)
+            && !(scaled_residual <= tp.tol_r);
         self.previous_change = change;
         self.measures = UpdateMeasures {
             scaled_change,
-            scaled_residual: contact_residual / norms.scale(tp.f_ref).max(1e-300),
+            scaled_residual,
             halvings,
         };
         std::mem::swap(&mut self.v, &mut self.v_next);

@@ -50,6 +50,10 @@ struct NewtonControl {
 /// How far above the velocity tolerance an update may be for its error estimate to count.
 const RAW_CHANGE_FACTOR: f64 = 100.0;
 
+/// Contact tolerance, relative to the NLGS tolerance, of an iteration whose predecessor had
+/// already solved the step equation.
+const CONTACT_TIGHTENING: f64 = 0.1;
+
 impl NewtonControl {
     fn new(params: &SimulationParams, tp: &ThetaParams) -> Self {
         let nlgs_tol = params.nlgs.tol;
@@ -69,12 +73,22 @@ impl NewtonControl {
     }
 
     fn contact_tolerance(&mut self, k: usize) -> f64 {
-        self.contact_tol = if self.inexact && k + 1 < self.max_iter {
+        self.contact_tol = if self.bulk_converged() {
+            // Only the contact solution still moves the velocities: a solve that stops after
+            // one or two sweeps from its warm start leaves a slowly drifting remainder, and
+            // another Newton iteration costs many sweeps. Solve this one tighter instead.
+            CONTACT_TIGHTENING * self.nlgs_tol
+        } else if self.inexact && k + 1 < self.max_iter {
             self.nlgs_tol.max((0.1 * self.last_residual).min(1e-2))
         } else {
             self.nlgs_tol
         };
         self.contact_tol
+    }
+
+    /// The previous iteration solved the step equation but failed the velocity test.
+    fn bulk_converged(&self) -> bool {
+        self.last_residual <= self.residual_tol && self.last_change.is_finite()
     }
 
     fn converged(&mut self, scaled_change: f64, scaled_residual: f64) -> bool {
