@@ -272,10 +272,11 @@ fn gather_boundary(boundary: &[usize], x: &[f64], out: &mut [f64]) {
 }
 
 /// When a particle's iteration matrix is refreshed (modified Newton, per particle): when it has
-/// none for this (h, θ); for a touching particle at the first iteration of a step when it is
-/// `every` steps old or its deformation moved by more than `delta_f` since it was assembled; and
-/// after an iteration in which that particle's update did not contract. A free particle's matrix
-/// only scales its own inertia-dominated dynamics: it is kept.
+/// none for this (h, θ); at the first iteration of a step when it is `every` steps old or its
+/// deformation moved by more than `delta_f` since it was assembled; and after an iteration in
+/// which that particle's update did not contract. Free particles (rattlers) follow the same
+/// rule: they vibrate freely, and one with a matrix from long ago converged at a tenth per
+/// iteration and set the iteration count of the whole packing.
 pub(super) struct RefreshPolicy {
     pub first_iteration: bool,
     pub step: u64,
@@ -287,9 +288,6 @@ impl RefreshPolicy {
     fn needs_refresh(&self, part: &mut Particle, tp: &ThetaParams) -> Result<bool> {
         if tp.full_newton || !part.stepper.has_iteration_matrix(tp) {
             return Ok(true);
-        }
-        if !part.touching {
-            return Ok(false);
         }
         if !self.first_iteration {
             return Ok(part.refresh_next);
