@@ -75,16 +75,7 @@ def build_from_state(path: str) -> tuple[grancd.ContactSystem, dict[str, Any], g
         d_min=None if np.isnan(pk["d_min"]) else float(pk["d_min"]),
         d_max=None if np.isnan(pk["d_max"]) else float(pk["d_max"]),
     )
-    system = grancd.ContactSystem(
-        packing.meshes(cfg.mesh.n_boundary, cfg.mesh.n_triangles),
-        cfg.material(),
-        cfg.material.rho,
-        cfg.walls(packing.box),
-        cfg.contact.friction,
-        cfg.solver,
-        element=cfg.material.element,
-        mass=cfg.material.mass,
-    )
+    system = cfg.build_system(packing)
     system.set_state_all(arrays)
     meta["box"] = list(packing.box)
     return system, meta, cfg

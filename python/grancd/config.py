@@ -51,7 +51,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from .dynamics import SolverParams, WallSpec, box_walls
+from .dynamics import ContactSystem, SolverParams, WallSpec, box_walls
 from .errors import ConfigError, check_int, check_range
 from .material import NeoHookean
 from .mesh import _triangle_range, default_triangles
@@ -886,6 +886,20 @@ class Config:
         return self.with_overrides({key: value})
 
     # ------------------------------------------------------------------ derived values
+
+    def build_system(self, packing: Packing) -> ContactSystem:
+        """The native contact system of this configuration for ``packing`` (meshed disks, material,
+        walls, friction, solver parameters), at rest in its initial state."""
+        return ContactSystem(
+            packing.meshes(self.mesh.n_boundary, self.mesh.n_triangles),
+            self.material(),
+            self.material.rho,
+            self.walls(packing.box),
+            self.contact.friction,
+            self.solver,
+            element=self.material.element,
+            mass=self.material.mass,
+        )
 
     def steps_per_output(self) -> int:
         """Whole time steps between outputs: ``round(output.every / (wall_speed · dt))``, at

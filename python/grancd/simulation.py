@@ -146,18 +146,7 @@ class Simulation:
 
     # -- setup ----------------------------------------------------------------------------
     def _build(self, packing: Packing) -> ContactSystem:
-        cfg = self.cfg
-        meshes = packing.meshes(cfg.mesh.n_boundary, cfg.mesh.n_triangles)
-        return ContactSystem(
-            meshes,
-            cfg.material(),
-            cfg.material.rho,
-            cfg.walls(packing.box),
-            cfg.contact.friction,
-            cfg.solver,
-            element=cfg.material.element,
-            mass=cfg.material.mass,
-        )
+        return self.cfg.build_system(packing)
 
     def _log(self, message: str) -> None:
         stamp = time.strftime("%Y-%m-%d %H:%M:%S")
