@@ -173,3 +173,47 @@ fn step_is_cut_at_an_impact_and_grows_back() {
     assert_eq!(sim.current_dt(), dt, "the step grows back to dt");
     assert!(sim.totals().max_penetration < 0.01 * 2.0 * std::f64::consts::PI * r / 24.0);
 }
+
+/// With `dt_regrow_after = 0` a rejected step is completed in sub-steps within its own
+/// interval: `advance(n)` ends exactly on the dt grid, the step after a cut is dt again, and no
+/// more steps are taken than intervals plus rejections.
+#[test]
+fn cut_step_is_completed_within_its_interval() {
+    let r = 0.005;
+    let mut body = disk_body(r, 24, [0.02, 0.02], 0.34);
+    let v: Vec<f64> = (0..body.n_dofs())
+        .map(|i| if i % 2 == 0 { 30.0 } else { 0.0 })
+        .collect();
+    body.set_velocities(&v).unwrap();
+    let walls = box_walls(0.0251 + r, 0.04, [0.0, 0.0]).unwrap();
+    let params = SimulationParams {
+        dt: 5e-4,
+        theta: 1.0,
+        dt_regrow_after: 0,
+        ..Default::default()
+    };
+    let dt = params.dt;
+    let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
+    let n = 200u64;
+    let mut min_dt = dt;
+    for k in 1..=n {
+        sim.advance(1).unwrap();
+        min_dt = min_dt.min(sim.last_report().dt);
+        let grid = k as f64 * dt;
+        assert!(
+            (sim.time() - grid).abs() <= 1e-12 * grid,
+            "interval {k} ends at {} instead of {grid}",
+            sim.time()
+        );
+        assert_eq!(sim.current_dt(), dt);
+    }
+    let rejections = sim.totals().rejections;
+    assert!(rejections >= 1, "the impact must be cut");
+    assert!(min_dt < dt);
+    assert!(
+        sim.step_count() <= n + rejections,
+        "{} steps for {n} intervals and {rejections} rejections",
+        sim.step_count()
+    );
+    assert!(sim.step_count() > n, "the cut interval took sub-steps");
+}

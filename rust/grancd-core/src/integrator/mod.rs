@@ -234,17 +234,44 @@ impl Simulation {
         Ok(())
     }
 
-    /// Advance `n` accepted steps.
+    /// Advance `n` steps: `n` intervals of `dt` when `dt_regrow_after = 0` (each one step, or
+    /// halved sub-steps after a rejection), else `n` accepted steps of the current size.
     pub fn advance(&mut self, n: u64) -> Result<()> {
         // Run the steps on a worker of the thread pool: the parallel stages then split work
         // inside the pool instead of each waking it from outside (which costs a cross-thread
         // hand-off per stage and, now and then, a job-queue allocation).
         rayon::scope(|_| {
             for _ in 0..n {
-                self.step_once(None)?;
+                if self.params.dt_regrow_after == 0 {
+                    self.advance_interval()?;
+                } else {
+                    self.step_once(None)?;
+                }
             }
             Ok(())
         })
+    }
+
+    /// One interval of `dt`: after a rejection the remaining part is covered by the largest step
+    /// that fits it (halved again when rejected). The sizes are dyadic fractions of dt, so the
+    /// covered sum is exact and the interval ends on the dt grid.
+    fn advance_interval(&mut self) -> Result<()> {
+        let dt = self.params.dt;
+        self.h = dt;
+        let mut covered = 0.0;
+        let result = loop {
+            let remaining = dt - covered;
+            if remaining <= 0.0 {
+                break Ok(());
+            }
+            self.h = self.h.min(remaining);
+            match self.step_once(None) {
+                Ok(report) => covered += report.dt,
+                Err(e) => break Err(e),
+            }
+        };
+        self.h = dt;
+        result
     }
 
     /// Advance until `time` is reached exactly (the last step is shortened to land on it), or
@@ -277,7 +304,10 @@ impl Simulation {
                     report.rejections = rejections;
                     report.last_rejection = last_reason;
                     self.good_steps_since_cut += 1;
-                    if self.h < self.params.dt
+                    if self.params.dt_regrow_after == 0 {
+                        // the step that follows a cut one tries dt again
+                        self.h = self.params.dt;
+                    } else if self.h < self.params.dt
                         && self.good_steps_since_cut >= self.params.dt_regrow_after
                     {
                         self.h = (self.h * self.params.dt_regrow_factor).min(self.params.dt);

@@ -39,7 +39,15 @@ pub struct SimulationParams {
     pub alert_distance: f64,
     /// Detect both directions of every particle pair.
     pub symmetric_detection: bool,
-    /// Step-size control: smallest step as a fraction of `dt`, and regrowth.
+    /// Step-size control: smallest step as a fraction of `dt`, and regrowth. With
+    /// `dt_regrow_after = 0` a rejected step is completed in halved sub-steps
+    /// within its own interval of `dt` and the next step starts at `dt` again, so that
+    /// [`super::Simulation::advance`] always covers whole intervals (outputs stay on the dt grid
+    /// and a rejection costs one extra sub-step, not a run of short steps). Otherwise (the
+    /// default, 20) the step stays cut and grows by `dt_regrow_factor` after every
+    /// `dt_regrow_after` good steps: retrying dt right after a hard impact lost one run of the
+    /// 25-disk benchmark packing (an element inverted at every step size), which the gradual
+    /// regrowth survives.
     pub dt_min_factor: f64,
     pub dt_regrow_after: u64,
     pub dt_regrow_factor: f64,

@@ -295,11 +295,10 @@ impl RefreshPolicy {
         if self.step.saturating_sub(part.refreshed_at_step) >= self.every {
             return Ok(true);
         }
-        part.stepper.positions_for(&part.v, tp, &mut part.q);
-        let moved = part
-            .stepper
-            .body()
-            .max_deformation_change(&part.q, &part.f_at_refresh)?;
+        // measured on the accepted state q_n: the predictor q_n + h v_n of a vibrating particle
+        // (whose velocity may reverse within a step) is not a configuration it passes through
+        let body = part.stepper.body();
+        let moved = body.max_deformation_change(body.q(), &part.f_at_refresh)?;
         // NaN (a broken state) refreshes, and the factorisation then reports it
         Ok(!(moved <= self.delta_f))
     }
