@@ -832,9 +832,8 @@ fn report_counters_are_consistent() {
                 assert!(rep.norms.quad_dv < 1.0 && rep.norms.maxm_dv < 16.666)
             }
         }
-        // checks after sweeps 1, 2, 4, then every 7
         assert_eq!(rep.sweeps % 7, 0);
-        assert_eq!(rep.checks, rep.sweeps / 7 + 3);
+        assert_eq!(rep.checks, rep.sweeps / 7);
         assert_eq!(rep.local_solves, (rep.sweeps * m) as u64);
         assert_eq!(rep.n_open + rep.n_stick + rep.n_slide, m);
         assert_eq!(rep.n_contacts, m);
@@ -846,7 +845,7 @@ fn report_counters_are_consistent() {
             "{norm:?}: {} sweeps, norms {:?}, law residual {:.2e}",
             rep.sweeps, rep.norms, rep.law_residual
         );
-        // warm start from the converged impulses: converged at the first check, after sweep 1
+        // warm start from the converged impulses: converged at the first check
         let (_, rep2) = solve_condensed(
             &s,
             NlgsParams {
@@ -857,10 +856,7 @@ fn report_counters_are_consistent() {
             },
             &p,
         );
-        assert!(
-            rep2.converged && rep2.sweeps == 1 && rep2.checks == 1,
-            "{rep2:?}"
-        );
+        assert!(rep2.converged && rep2.sweeps == 7, "{rep2:?}");
     }
     // a tighter tolerance needs more sweeps and gives a smaller law residual
     let loose = solve_condensed(
@@ -893,8 +889,7 @@ fn report_counters_are_consistent() {
         },
         &vec![[0.0, 0.0]; m],
     );
-    // checks after sweeps 1, 2 and the last
-    assert!(!rep.converged && rep.sweeps == 3 && rep.checks == 3);
+    assert!(!rep.converged && rep.sweeps == 3 && rep.checks == 1);
     let worst = rep.worst_contact.unwrap();
     let err = rep.clone().into_result(&s.contacts).unwrap_err();
     match &err {

@@ -73,8 +73,7 @@ pub struct NlgsParams {
     /// `max_sweeps` sweeps).
     pub tol: f64,
     pub max_sweeps: usize,
-    /// Convergence is checked after sweeps 1, 2, 4, … below `check_every`, then every
-    /// `check_every` sweeps, and after the last sweep.
+    /// Convergence is checked every `check_every` sweeps and after the last sweep.
     pub check_every: usize,
     /// Relaxation `ω ∈ (0, 2)`: `P ← ω P_loc + (1 − ω) P_old`.
     pub relaxation: f64,

@@ -560,15 +560,11 @@ impl Schedule {
     }
 }
 
-/// Whether sweep `sweep` (0-based) ends with a convergence check: after sweeps 1, 2, 4, … below
-/// `check_every`, then every `check_every` sweeps, and after the last. The early checks let a
-/// warm start that is already (almost) converged, as in the later Newton iterations of a step,
-/// stop after one or two sweeps instead of `check_every`; they cost one check each (a check
-/// adds roughly a tenth to its sweep).
+/// Whether sweep `sweep` (0-based) ends with a convergence check.
 #[inline]
 pub(crate) fn is_check_sweep(sweep: usize, check_every: usize, max_sweeps: usize) -> bool {
     let done = sweep + 1;
-    done % check_every == 0 || done == max_sweeps || (done < check_every && done.is_power_of_two())
+    done % check_every == 0 || done == max_sweeps
 }
 
 /// LMGC90's convergence sums (`solve_nlgs`, `i_check` branch), accumulated over the contacts
