@@ -11,6 +11,12 @@ pub fn nan_max(a: f64, b: f64) -> f64 {
     }
 }
 
+/// `x > limit`, or `x` is NaN: a quantity that fails its test.
+#[inline]
+pub fn above(x: f64, limit: f64) -> bool {
+    x > limit || x.is_nan()
+}
+
 /// ‖x‖∞, NaN if any entry is NaN; 0 for an empty slice.
 pub fn max_abs(x: &[f64]) -> f64 {
     x.iter().fold(0.0, |m, v| nan_max(m, v.abs()))
@@ -39,5 +45,6 @@ mod tests {
         assert_eq!(max_abs_difference(&[1.0, 2.0], &[1.5, -1.0]), 3.0);
         assert!(max_abs_difference(&[1.0, f64::NAN], &[1.0, 0.0]).is_nan());
         assert_eq!(max_abs(&[f64::INFINITY, 1.0]), f64::INFINITY);
+        assert!(above(2.0, 1.0) && !above(1.0, 1.0) && above(f64::NAN, 1.0));
     }
 }

@@ -5,7 +5,7 @@ use nalgebra::{DMatrix, Matrix2};
 
 use crate::error::{GrancdError, Result};
 use crate::fem::{Body, BodyStepper, ResidualNorms, ThetaParams};
-use crate::numeric::{max_abs, max_abs_difference};
+use crate::numeric::{above, max_abs, max_abs_difference};
 
 /// Where a particle's iteration matrix was assembled: positions, (h, θ), and the step.
 #[derive(Debug, Clone, PartialEq)]
@@ -219,8 +219,8 @@ impl Particle {
         // matrix would not change.
         self.refresh_next = !tp.full_newton
             && change > tp.refresh_ratio * self.previous_change
-            && !(scaled_change <= velocity_tol)
-            && !(scaled_residual <= tp.tol_r);
+            && above(scaled_change, velocity_tol)
+            && above(scaled_residual, tp.tol_r);
         self.previous_change = change;
         self.measures = UpdateMeasures {
             scaled_change,
@@ -300,6 +300,6 @@ impl RefreshPolicy {
         let body = part.stepper.body();
         let moved = body.max_deformation_change(body.q(), &part.f_at_refresh)?;
         // NaN (a broken state) refreshes, and the factorisation then reports it
-        Ok(!(moved <= self.delta_f))
+        Ok(above(moved, self.delta_f))
     }
 }
