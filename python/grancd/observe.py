@@ -199,10 +199,11 @@ def measure(
     width = float(walls[RIGHT, 0, 0] - walls[LEFT, 0, 0])
     height = float(walls[TOP, 0, 1] - walls[BOTTOM, 0, 1])
     areas = system.particle_areas()
+    _, last_step = system.wall_forces()
     if interval is not None and interval["duration"] > 0:
         normal = np.asarray(interval["wall_normal_impulse"]) / interval["duration"]
     else:
-        _, normal = system.wall_forces()
+        normal = last_step
     contacts = system.contacts()
     n = system.n_particles
     stress = np.array([system.particle_stress(p) for p in range(n)])
@@ -218,9 +219,10 @@ def measure(
     top = float(normal[TOP] / width)
     bottom = float(normal[BOTTOM] / width)
     # Σ A_p σ^p_yy / (W H) against the mean of the two plate stresses: equal at equilibrium, and
-    # the mean cancels the first-order inertial term of a packing that is still moving.
+    # the mean cancels the first-order inertial term of a packing that is still moving. Both are
+    # taken at the same instant (the particle stresses are those of the end of the last step).
     mean_yy = float(-(areas * stress[:, 1, 1]).sum() / (width * height))
-    plates = 0.5 * (top + bottom)
+    plates = 0.5 * float(last_step[TOP] + last_step[BOTTOM]) / width
     balance = abs(mean_yy / plates - 1.0) if plates > 0 else float("nan")
     return State(
         time=system.time,

@@ -27,15 +27,12 @@ pub(super) struct StepScratch {
     compliance_changed: Vec<bool>,
 }
 
-/// Newton stopping rule of one step: the scaled residual test, a velocity test on the estimated
-/// remaining error, and the inexact-Newton contact tolerance (loose while the bulk residual is
-/// large; the step converges only once the contact problem was solved at the full tolerance).
-///
-/// Modified Newton converges linearly with a measured ratio ρ = ‖Δv_k‖/‖Δv_{k−1}‖ (typically
-/// 1e-2 here), so the error left after an update of size ‖Δv_k‖ is about ‖Δv_k‖ ρ/(1 − ρ), far
-/// below ‖Δv_k‖ itself: testing the update against the tolerance would spend one more iteration
-/// to learn what the ratio already tells. The estimate is used only while the iteration
-/// contracts (ρ < 1/2) and the update is already within [`RAW_CHANGE_FACTOR`] × the tolerance.
+/// Newton stopping rule of one step: the scaled residual and velocity tests, and the
+/// inexact-Newton contact tolerance (loose while the bulk residual is large; the step converges
+/// only once the contact problem was solved at the full tolerance). The velocity test is on the
+/// last update itself: stopping on an error estimate from the contraction ratio saved about one
+/// iteration in four but let contacts sink further (largest penetration of a 25-disk compaction
+/// 1.25 % of a segment against 0.31 %), so it was taken out again.
 struct NewtonControl {
     nlgs_tol: f64,
     inexact: bool,
@@ -46,9 +43,6 @@ struct NewtonControl {
     last_change: f64,
     contact_tol: f64,
 }
-
-/// How far above the velocity tolerance an update may be for its error estimate to count.
-const RAW_CHANGE_FACTOR: f64 = 100.0;
 
 /// Contact tolerance, relative to the NLGS tolerance, of an iteration whose predecessor had
 /// already solved the step equation.
@@ -92,17 +86,9 @@ impl NewtonControl {
     }
 
     fn converged(&mut self, scaled_change: f64, scaled_residual: f64) -> bool {
-        // the first update has no ratio (its predecessor is infinite)
-        let ratio = scaled_change / self.last_change;
-        let trusted = self.last_change.is_finite() && ratio < 0.5;
-        let remaining = if trusted && scaled_change <= RAW_CHANGE_FACTOR * self.velocity_tol {
-            scaled_change * ratio / (1.0 - ratio)
-        } else {
-            scaled_change
-        };
         self.last_residual = scaled_residual;
         self.last_change = scaled_change;
-        remaining <= self.velocity_tol
+        scaled_change <= self.velocity_tol
             && scaled_residual <= self.residual_tol
             && self.contact_tol <= self.nlgs_tol
     }
@@ -457,25 +443,13 @@ mod tests {
     }
 
     #[test]
-    fn a_contracting_iteration_stops_on_its_error_estimate() {
-        // the updates of a step measured after jamming: ratio ~ 1e-2 per iteration
+    fn the_last_update_is_tested_against_the_tolerance() {
         let mut c = control();
         assert!((c.velocity_tol - 1.666e-6).abs() < 1e-12);
         assert!(!c.converged(1.2, 2.5e-4));
-        assert!(!c.converged(7.9e-3, 3.0e-6)); // estimate 5.2e-5
-        assert!(c.converged(6.5e-5, 3.0e-8)); // estimate 5.4e-7 < 1.67e-6
-    }
-
-    #[test]
-    fn without_contraction_the_update_itself_is_tested() {
-        let mut c = control();
-        assert!(!c.converged(1e-5, 1e-9)); // the first update has no ratio
-        assert!(!c.converged(9e-6, 1e-9)); // ratio 0.9: the estimate is not used
-        assert!(c.converged(1.5e-6, 1e-9)); // ratio 0.17 but below the tolerance anyway
-        let mut c = control();
-        assert!(!c.converged(1.0, 1e-9));
-        // a tiny ratio on an update far above the tolerance is not trusted
-        assert!(!c.converged(1e-3, 1e-9));
+        assert!(!c.converged(7.9e-3, 3.0e-6));
+        assert!(!c.converged(6.5e-5, 3.0e-8)); // contracting fast, but not yet within 1.67e-6
+        assert!(c.converged(1.5e-6, 3.0e-8));
     }
 
     #[test]
