@@ -141,10 +141,9 @@ fn restored_state_continues_identically() {
     assert_eq!(resumed.state(), reference.state());
 }
 
-/// An impact the step cannot resolve is rejected and the step halved; after `dt_regrow_after`
-/// good steps it grows back by `dt_regrow_factor`, up to `dt`.
-#[test]
-fn step_is_cut_at_an_impact_and_grows_back() {
+/// A disk (R = 5 mm, 24 boundary nodes) flying at 30 m/s into the right wall of a fixed box:
+/// an impact the first steps cannot resolve at dt = 5e-4.
+fn impact(params: SimulationParams) -> Simulation {
     let r = 0.005;
     let mut body = disk_body(r, 24, [0.02, 0.02], 0.34);
     let v: Vec<f64> = (0..body.n_dofs())
@@ -152,6 +151,14 @@ fn step_is_cut_at_an_impact_and_grows_back() {
         .collect();
     body.set_velocities(&v).unwrap();
     let walls = box_walls(0.0251 + r, 0.04, [0.0, 0.0]).unwrap();
+    Simulation::new(vec![body], walls, 0.0, params).unwrap()
+}
+
+/// An impact the step cannot resolve is rejected and the step halved; after `dt_regrow_after`
+/// good steps it grows back by `dt_regrow_factor`, up to `dt`.
+#[test]
+fn step_is_cut_at_an_impact_and_grows_back() {
+    let r = 0.005;
     let params = SimulationParams {
         dt: 5e-4,
         theta: 1.0,
@@ -160,7 +167,7 @@ fn step_is_cut_at_an_impact_and_grows_back() {
         ..Default::default()
     };
     let dt = params.dt;
-    let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
+    let mut sim = impact(params);
     let mut min_dt = dt;
     let mut rejections = 0;
     for _ in 0..200 {
@@ -179,13 +186,6 @@ fn step_is_cut_at_an_impact_and_grows_back() {
 /// more steps are taken than intervals plus rejections.
 #[test]
 fn cut_step_is_completed_within_its_interval() {
-    let r = 0.005;
-    let mut body = disk_body(r, 24, [0.02, 0.02], 0.34);
-    let v: Vec<f64> = (0..body.n_dofs())
-        .map(|i| if i % 2 == 0 { 30.0 } else { 0.0 })
-        .collect();
-    body.set_velocities(&v).unwrap();
-    let walls = box_walls(0.0251 + r, 0.04, [0.0, 0.0]).unwrap();
     let params = SimulationParams {
         dt: 5e-4,
         theta: 1.0,
@@ -193,7 +193,7 @@ fn cut_step_is_completed_within_its_interval() {
         ..Default::default()
     };
     let dt = params.dt;
-    let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
+    let mut sim = impact(params);
     let n = 200u64;
     let mut min_dt = dt;
     for k in 1..=n {
