@@ -182,3 +182,34 @@ def test_corrupt_checkpoint_is_a_config_error() -> None:
         system.set_state_all(state)
     with pytest.raises(ConfigError, match="lacks `clock`"):
         system.set_state_all({k: v for k, v in system.get_state().items() if k != "clock"})
+
+
+def test_interval_counters_sum_the_steps_since_the_last_call() -> None:
+    """``take_interval`` returns the wall impulses, solver work and worst penetration of the
+    steps since the previous call, and starts a new interval (what an output reports)."""
+    system = two_disks(dt=2e-4, theta=1.0)
+    system.advance(40)  # the stack is squeezed: both plates carry load
+    system.take_interval()
+    impulse = np.zeros(4)
+    newton = sweeps = 0
+    duration = penetration = 0.0
+    for _ in range(12):
+        system.advance(1)
+        report = system.last_report()
+        _, normal = system.wall_forces()
+        impulse += normal * report["dt"]
+        duration += report["dt"]
+        newton += report["newton_iterations"]
+        sweeps += report["nlgs_sweeps"]
+        penetration = max(penetration, report["max_penetration"])
+    interval = system.take_interval()
+    assert impulse[0] > 0 and impulse[1] > 0
+    assert interval["steps"] == 12
+    assert interval["duration"] == pytest.approx(duration, rel=1e-14)
+    np.testing.assert_allclose(interval["wall_normal_impulse"], impulse, rtol=1e-12)
+    assert interval["newton_iterations"] == newton and interval["nlgs_sweeps"] == sweeps
+    assert interval["max_penetration"] == penetration
+    assert interval["wall_impulse"].shape == (4, 2)
+    empty = system.take_interval()  # a new interval has begun
+    assert empty["steps"] == 0 and empty["duration"] == 0.0
+    assert not np.any(empty["wall_normal_impulse"])
