@@ -1,4 +1,4 @@
-//! Contact dynamics of meshed disks between rigid walls (ALGORITHMS.md §8.4–8.6).
+//! Contact dynamics of meshed disks between rigid walls.
 
 use grancd_core::contact::{box_walls, Wall};
 use grancd_core::fem::{Body, BodyOptions, Mesh};
@@ -40,7 +40,7 @@ fn hertz_load(delta_over_d: f64) -> f64 {
 
 #[test]
 fn hertz_reference_table() {
-    // ALGORITHMS.md §8.4 table
+    // Johnson's law evaluated at four compressions (independent of the bisection)
     for (d, p) in [
         (0.005, 2.032e-3),
         (0.01, 4.535e-3),
@@ -54,6 +54,17 @@ fn hertz_reference_table() {
         );
     }
 }
+
+/// Compression Δ/D from which the Hertz contact width 2a = 2R √(4P/(π E* R)) (≈ 0.15 R at
+/// Δ/D = 0.01) spans more than one node spacing 2πR/64 ≈ 0.098 R of the 64-node boundary; below
+/// it one node carries the load and the coarse mesh is stiffer than Hertz (+40 % at Δ/D = 2e-4,
+/// +15 % at 4e-3, the point-load singularity it cannot represent).
+const HERTZ_RESOLVED_FROM: f64 = 0.01;
+
+/// |P/P_Hertz − 1| allowed from HERTZ_RESOLVED_FROM to the end of the loading (Δ/D = 0.022):
+/// measured between −0.1 % and +6.1 % (the mesh error of a contact 2–3 nodes wide), while a
+/// stiffness 20 % off fails at once (measured with E × 0.8: −21 %, E × 1.2: +32 % at Δ/D = 0.01).
+const HERTZ_TOLERANCE: f64 = 0.10;
 
 #[test]
 fn disk_between_plates_quasi_static() {
@@ -69,36 +80,43 @@ fn disk_between_plates_quasi_static() {
         ..Default::default()
     };
     let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
-    let mut rows = Vec::new();
+    let mut resolved = 0;
     for _ in 0..70 {
         sim.advance(1).unwrap();
         let rep = sim.last_report();
         let walls: &[Wall] = sim.walls();
         let gap = walls[1].point[1] - walls[0].point[1];
-        let delta = 2.0 * r - gap;
-        let p_bottom = rep.wall_forces[0].normal_force;
-        let p_top = rep.wall_forces[1].normal_force;
-        rows.push((
-            delta / (2.0 * r),
-            p_bottom / (e_star * r),
-            p_top / (e_star * r),
-        ));
+        let delta_over_d = (2.0 * r - gap) / (2.0 * r);
+        let p_bottom = rep.wall_forces[0].normal_force / (e_star * r);
+        let p_top = rep.wall_forces[1].normal_force / (e_star * r);
+        let hertz = if delta_over_d > 0.0 {
+            hertz_load(delta_over_d)
+        } else {
+            0.0
+        };
         eprintln!(
-            "{:.5} {:.4e} {:.4e} hertz {:.4e} newton {} sweeps {} pen {:.2e}",
-            delta / (2.0 * r),
-            p_bottom / (e_star * r),
-            p_top / (e_star * r),
-            if delta > 0.0 {
-                hertz_load(delta / (2.0 * r))
-            } else {
-                0.0
-            },
-            rep.newton_iterations,
-            rep.nlgs_sweeps,
-            rep.max_penetration
+            "{delta_over_d:.5} {p_bottom:.4e} {p_top:.4e} hertz {hertz:.4e} newton {} sweeps {} \
+             pen {:.2e}",
+            rep.newton_iterations, rep.nlgs_sweeps, rep.max_penetration
         );
+        // quasi-static: both plates carry the same load (measured within 3e-4 once loaded)
+        if delta_over_d > 0.002 {
+            assert!(
+                (p_top / p_bottom - 1.0).abs() < 1e-3,
+                "{delta_over_d}: {p_top} {p_bottom}"
+            );
+        }
+        if delta_over_d >= HERTZ_RESOLVED_FROM {
+            let error = p_bottom / hertz - 1.0;
+            assert!(
+                error.abs() < HERTZ_TOLERANCE,
+                "Δ/D = {delta_over_d}: P/(E*R) = {p_bottom}, Hertz {hertz} ({error:+.3})"
+            );
+            resolved += 1;
+        }
     }
-    assert!(!rows.is_empty());
+    // the loading reaches Δ/D = 0.022: 39 steps past HERTZ_RESOLVED_FROM
+    assert_eq!(resolved, 39);
 }
 
 fn three_disks() -> Simulation {
