@@ -442,9 +442,10 @@ class OutputConfig(_Section):
 
 @dataclass(frozen=True)
 class AnalysisConfig(_Section):
-    """``[analysis]``: jamming threshold s_J on ⟨σ_yy⟩/E* (ALGORITHMS.md §7.8) and the rattler
-    rule for Z* (§7.7): particles with fewer than ``rattler_min_contacts`` neighbours are
-    removed iteratively; ``None`` means 3 if ``contact.friction == 0`` else 2."""
+    """``[analysis]``: jamming threshold s_J on ⟨σ_yy⟩/E* and the rattler rule for Z*:
+    particles with fewer than ``rattler_min_contacts`` force-bearing contacts with non-rattler
+    particles and walls are removed iteratively (:func:`grancd.observe.rattlers`); ``None``
+    means 3 if ``contact.friction == 0`` else 2."""
 
     _name: ClassVar[str] = "analysis"
 
@@ -930,7 +931,7 @@ class Config:
     @property
     def rattler_min_contacts(self) -> int:
         """The rattler rule in effect: ``analysis.rattler_min_contacts``, else 3 for
-        frictionless particles and 2 otherwise (ALGORITHMS.md §7.7)."""
+        frictionless particles and 2 otherwise (contacts with walls included)."""
         k = self.analysis.rattler_min_contacts
         if k is not None:
             return k

@@ -1,4 +1,4 @@
-"""Quantities measured on a state of a compaction (ALGORITHMS.md §7): packing fraction, strain,
+"""Quantities measured on a state of a compaction: packing fraction, strain,
 wall stresses, per-particle stresses (with the Love–Weber cross-check), contact network and
 coordination numbers, non-affine displacement.
 
@@ -55,13 +55,21 @@ def wall_neighbours(candidate: IntArray, wall: IntArray, bearing: NDArray[np.boo
     return np.unique(np.column_stack([candidate[sel], wall[sel]]), axis=0)
 
 
-def rattlers(n_particles: int, pairs: IntArray, min_contacts: int) -> NDArray[np.bool_]:
-    """Particles removed by iteratively dropping those with fewer than ``min_contacts``
-    neighbours among the remaining ones (walls not counted)."""
+def rattlers(
+    n_particles: int, pairs: IntArray, wall_pairs: IntArray, min_contacts: int
+) -> NDArray[np.bool_]:
+    """Rattlers: particles that cannot carry load. A particle is stable if it has at least
+    ``min_contacts`` force-bearing contacts with distinct non-rattler particles and distinct
+    walls (a wall is never a rattler, so a particle held by a wall and two neighbours is
+    stable); the others are removed one round at a time, since removing one can leave its
+    neighbours short, until none is left short. ``pairs`` are the particle pairs of
+    :func:`neighbour_pairs`, ``wall_pairs`` the (particle, wall) pairs of
+    :func:`wall_neighbours`. Walls count for stability only: Z* counts particle pairs."""
+    on_walls = np.bincount(wall_pairs[:, 0], minlength=n_particles) if len(wall_pairs) else 0
     alive = np.ones(n_particles, dtype=bool)
     while True:
         keep = alive[pairs[:, 0]] & alive[pairs[:, 1]] if len(pairs) else np.zeros(0, bool)
-        degree = np.bincount(pairs[keep].ravel(), minlength=n_particles)
+        degree = np.bincount(pairs[keep].ravel(), minlength=n_particles) + on_walls
         drop = alive & (degree < min_contacts)
         if not np.any(drop):
             return ~alive
@@ -70,13 +78,14 @@ def rattlers(n_particles: int, pairs: IntArray, min_contacts: int) -> NDArray[np
 
 @dataclass(frozen=True)
 class Coordination:
-    """Coordination numbers of one state (ALGORITHMS.md §7.7)."""
+    """Coordination numbers of one state."""
 
     #: 2 N_pairs / N, particles only (the paper's Z).
     z: float
     #: (2 N_pp + N_pw) / N, wall contacts counted.
     z_walls: float
-    #: 2 N_pairs / N' over the N' particles left after removing rattlers.
+    #: 2 N_pairs / N' over the N' particles left after removing the :func:`rattlers`, pairs
+    #: between two of them only (wall contacts keep a particle in, but are not counted).
     z_no_rattlers: float
     n_rattlers: int
     n_pairs: int
@@ -91,10 +100,13 @@ def coordination(
     impulse_n: FloatArray,
     min_contacts: int,
 ) -> Coordination:
+    """Coordination numbers from the contact arrays of :meth:`ContactSystem.contacts`: a pair
+    of particles (or a particle and a wall) counts once whatever its number of force-bearing
+    contact nodes; ``min_contacts`` is the rattler rule of :func:`rattlers`."""
     bearing = force_bearing(impulse_n)
     pairs = neighbour_pairs(candidate, antagonist, bearing)
     walls = wall_neighbours(candidate, wall, bearing)
-    rat = rattlers(n_particles, pairs, min_contacts)
+    rat = rattlers(n_particles, pairs, walls, min_contacts)
     kept = ~rat
     inner = kept[pairs[:, 0]] & kept[pairs[:, 1]] if len(pairs) else np.zeros(0, bool)
     n_kept = int(kept.sum())
