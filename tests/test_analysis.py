@@ -24,6 +24,7 @@ from grancd.analysis import (
     non_affine_map,
     non_affine_series,
     particle_stress_samples,
+    series_jamming_point,
     stress_pdf,
     z_excess,
     z_excess_from_series,
@@ -188,6 +189,59 @@ def test_z_excess_on_a_synthetic_series() -> None:
     assert out["z_no_rattlers_at_jamming"] == out["z_at_jamming"] + 0.5
     assert out["z_walls_at_jamming"] == out["z_at_jamming"] + 0.25
     np.testing.assert_array_equal(out["z"], series["z"])
+
+
+def plates_series() -> dict[str, np.ndarray]:
+    """The mobile (top) wall loaded from ε = 0.05 (1e-3 (x / 0.15)^1.5, x = ε − 0.05), the fixed
+    bottom wall only from ε = 0.08 (1.5e-3 (x / 0.15)^1.5, x = ε − 0.08: the load takes that long
+    to cross the packing); the bottom stress passes the top one at ε = 0.177."""
+    series = synthetic_series(0.05)
+    bottom = 1.5 * synthetic(0.08)[2] * 2e5
+    assert bottom[-1] > series["sigma_yy_top"][-1]  # min(top, bottom) switches plate
+    return series | {"sigma_yy_bottom": bottom}
+
+
+def test_jamming_is_read_on_the_mobile_wall_by_default() -> None:
+    series = plates_series()
+    mobile = series_jamming_point(series, 2e5, 1e-5)
+    both = series_jamming_point(series, 2e5, 1e-5, wall="min")
+    assert mobile is not None and both is not None
+    # the onsets: 1e-3 (x / 0.15)^1.5 = 1e-5 on the top plate, 1.5e-3 (…) = 1e-5 on the bottom
+    eps_top = 0.05 + 0.15 * (1e-5 / 1e-3) ** (2 / 3)  # 0.0570
+    eps_bottom = 0.08 + 0.15 * (1e-5 / 1.5e-3) ** (2 / 3)  # 0.0853
+    assert mobile.strain == pytest.approx(eps_top, abs=1e-3)  # the grid spacing
+    assert both.strain == pytest.approx(eps_bottom, abs=1e-3)
+    assert mobile.phi == pytest.approx(0.8 * np.exp(eps_top), abs=1e-3)  # 0.8469
+    assert both.phi == pytest.approx(0.8 * np.exp(eps_bottom), abs=1e-3)  # 0.8712
+    np.testing.assert_array_equal(jamming_load(series), series["sigma_yy_top"])
+    np.testing.assert_array_equal(
+        jamming_load(series, "min"), np.minimum(series["sigma_yy_top"], series["sigma_yy_bottom"])
+    )
+    # z_excess_from_series follows the same readings
+    z_mobile = z_excess_from_series(series, 2e5, 1e-5)
+    z_min = z_excess_from_series(series, 2e5, 1e-5, wall="min")
+    assert (z_mobile["phi_j"], z_mobile["jamming_index"], z_mobile["wall"]) == (
+        mobile.phi,
+        mobile.index,
+        "mobile",
+    )
+    assert (z_min["phi_j"], z_min["jamming_index"], z_min["wall"]) == (both.phi, both.index, "min")
+    assert z_min["z_at_jamming"] == series["z"][both.index]
+
+
+def test_jamming_wall_bad_input() -> None:
+    series = plates_series()
+    with pytest.raises(ConfigError, match=r"`wall`: 'top' \(allowed: 'mobile', 'min'\)"):
+        jamming_load(series, "top")
+    with pytest.raises(ConfigError, match="`wall`"):
+        z_excess_from_series(series, 2e5, wall="bottom")
+    no_bottom = synthetic_series()
+    with pytest.raises(ConfigError, match=r"missing columns \['sigma_yy_bottom'\].*wall='min'"):
+        series_jamming_point(no_bottom, 2e5, wall="min")
+    with pytest.raises(ConfigError, match="sigma_yy_top"):
+        jamming_load({"sigma_yy_bottom": np.ones(3)})
+    with pytest.raises(ConfigError, match="e_star"):
+        series_jamming_point(series, -1.0)
 
 
 def test_z_excess_bad_input() -> None:
@@ -451,8 +505,11 @@ def test_z_excess_of_a_run(smoke: grancd.Run) -> None:
     s = smoke.series
     out = z_excess(smoke)
     e_star = smoke.config.material().E_star
-    jp = jamming_point(s["strain"], s["phi"], jamming_load(s) / e_star, 1e-5)
+    jp = jamming_point(s["strain"], s["phi"], s["sigma_yy_top"] / e_star, 1e-5)  # mobile wall
     assert jp is not None and out["phi_j"] == jp.phi
+    both = np.minimum(s["sigma_yy_top"], s["sigma_yy_bottom"]) / e_star
+    jp_min = jamming_point(s["strain"], s["phi"], both, 1e-5)
+    assert jp_min is not None and z_excess(smoke, wall="min")["phi_j"] == jp_min.phi
     assert out["phi_minus_phi_j"].shape == (len(smoke),)
     assert out["z_at_jamming"] == s["z"][jp.index]
     np.testing.assert_array_equal(out["z_no_rattlers"], s["z_no_rattlers"])

@@ -1,4 +1,4 @@
-"""End-to-end physics of a compaction (ALGORITHMS.md §8.10) on a reduced quick preset: 50 disks,
+"""End-to-end physics of a compaction on a reduced quick preset: 50 disks,
 frictionless, loaded quasi-statically (θ = 1, dt = 5e-4 s) to Φ = 0.90, for ν = 0.495 and
 ν = 0.05 on the same packing."""
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import grancd
-from grancd.analysis import jamming_load, jamming_point
+from grancd.analysis import series_jamming_point
 
 REDUCED = {
     "contact.friction": 0.0,
@@ -67,12 +67,14 @@ def test_quasi_static_wall_and_particle_stresses(runs) -> None:
 
 
 def test_jamming_point_does_not_depend_on_compressibility(runs) -> None:
+    # Read on min(top, bottom): Φ_J = 0.7459 and 0.7486. On the mobile wall alone the 50-disk
+    # packing's impacts on the top plate (σ_yy/E* up to 7e-5 before jamming) make the reading at
+    # s_J = 1e-5 noisier: 0.7405 and 0.7486, 0.008 apart.
     phi_j = {}
     for nu, run in runs.items():
-        s = run.series
         e_star = run.config.material().E_star
-        load = jamming_load(s) / e_star  # the load must cross the packing
-        jp = jamming_point(s["strain"], s["phi"], load, run.config.analysis.jamming_threshold)
+        threshold = run.config.analysis.jamming_threshold
+        jp = series_jamming_point(run.series, e_star, threshold, wall="min")
         assert jp is not None
         phi_j[nu] = jp.phi
     assert abs(phi_j[0.495] - phi_j[0.05]) < 0.005, phi_j

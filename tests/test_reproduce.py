@@ -7,6 +7,8 @@ import csv
 
 import pytest
 
+import grancd
+from grancd.analysis import series_jamming_point
 from grancd.cli import main
 
 FIGURES = [
@@ -35,13 +37,33 @@ def check_outputs(out, n_points: int) -> str:
     return report
 
 
+def phi_j_rows(out, wall: str) -> list[str]:
+    """The rows the report's Φ_J table of the one-seed smoke grid must have for ``wall``."""
+    with open(out / "summary.csv") as f:
+        points = list(csv.DictReader(f))
+    cells: dict[float, list[str]] = {}
+    for nu in (0.05, 0.495):
+        for mu in (0.0, 0.8):
+            (row,) = [
+                r
+                for r in points
+                if float(r["material.nu"]) == nu and float(r["contact.friction"]) == mu
+            ]
+            run = grancd.load(out / "points" / row["hash"])
+            e_star = run.config.material().E_star
+            jp = series_jamming_point(run.series, e_star, wall=wall)
+            cells.setdefault(nu, []).append(f"{jp.phi:.4f} ± 0.0000")
+    return [f"| {nu} | " + " | ".join(c) + " |" for nu, c in cells.items()]
+
+
 def test_reproduce_smoke(tmp_path, capsys) -> None:
     out = tmp_path / "reproduce"
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
     report = check_outputs(out, 4)
-    # every (ν, μ_f) of the smoke grid jammed and has its Φ_J in the table
+    # every (ν, μ_f) of the smoke grid jammed and has its Φ_J in both tables: read on the
+    # mobile wall first, then on min(top, bottom)
     table = [line for line in report.splitlines() if line.startswith("| 0.")]
-    assert len(table) == 2 and "—" not in "".join(table)
+    assert table == phi_j_rows(out, "mobile") + phi_j_rows(out, "min")
     assert "holds" in report
     # a second call reuses the finished points
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0

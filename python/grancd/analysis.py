@@ -62,7 +62,7 @@ def jamming_sensitivity(
     stress_over_e_star: ArrayLike,
     thresholds: tuple[float, ...] = (3e-6, 1e-5, 3e-5),
 ) -> dict[float, JammingPoint | None]:
-    """:func:`jamming_point` for each threshold (ALGORITHMS.md §7.8)."""
+    """:func:`jamming_point` for each threshold."""
     return {t: jamming_point(strain, phi, stress_over_e_star, t) for t in thresholds}
 
 
@@ -411,59 +411,102 @@ def cv_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
 # ------------------------------------------------------------------------------ coordination
 
 
-def jamming_load(series: Mapping[str, ArrayLike]) -> NDArray[np.float64]:
-    """The stress the jamming point is read from: the smaller of the top (moving) and bottom
-    (fixed) plate stresses, so that the load must cross the packing; an impact of a few
-    particles on the moving plate alone is not jamming. Falls back to ``sigma_yy_top`` for a
-    series without the bottom plate."""
-    top = np.asarray(series["sigma_yy_top"], dtype=float)
-    if "sigma_yy_bottom" not in series:
+#: Series column of the mobile wall's stress: the top wall moves down at ``loading.wall_speed``
+#: (:meth:`grancd.Config.walls`), the bottom one stays put.
+MOBILE_WALL_STRESS = "sigma_yy_top"
+_PLATES = (MOBILE_WALL_STRESS, "sigma_yy_bottom")
+#: Readings of the jamming load (:func:`jamming_load`).
+JAMMING_WALLS = ("mobile", "min")
+
+
+def _require_columns(series: Mapping[str, ArrayLike], need: Sequence[str], why: str = "") -> None:
+    missing = [k for k in need if k not in series]
+    if missing:
+        raise ConfigError(
+            f"invalid value for `series`: missing columns {missing} (allowed: a series with "
+            f"columns {', '.join(need)}{why})"
+        )
+
+
+def _check_jamming_wall(wall: str) -> str:
+    if not isinstance(wall, str) or wall not in JAMMING_WALLS:
+        raise ConfigError(
+            f"invalid value for `wall`: {wall!r} (allowed: {', '.join(map(repr, JAMMING_WALLS))})"
+        )
+    return wall
+
+
+def jamming_load(series: Mapping[str, ArrayLike], wall: str = "mobile") -> NDArray[np.float64]:
+    """The stress the jamming point is read from, per output. The series' wall stresses are
+    interval averages (the wall impulse over the output interval divided by its duration).
+
+    ``wall="mobile"`` (the default, the paper's reading): the stress on the mobile (top) wall.
+    ``wall="min"``: the smaller of the top and bottom plate stresses, a stricter reading in
+    which the load must cross the packing (an impact of a few particles on the moving plate
+    alone is not jamming). Raises :class:`~grancd.errors.ConfigError` for another ``wall`` or a
+    series without the columns the reading needs."""
+    need = (MOBILE_WALL_STRESS,) if _check_jamming_wall(wall) == "mobile" else _PLATES
+    _require_columns(series, need, f" for wall={wall!r}")
+    top = np.asarray(series[MOBILE_WALL_STRESS], dtype=float)
+    if wall == "mobile":
         return top
     return np.minimum(top, np.asarray(series["sigma_yy_bottom"], dtype=float))
 
 
+def series_jamming_point(
+    series: Mapping[str, ArrayLike], e_star: float, threshold: float = 1e-5, wall: str = "mobile"
+) -> JammingPoint | None:
+    """:func:`jamming_point` of a series (columns ``strain``, ``phi`` and the wall stresses) on
+    :func:`jamming_load` ``(series, wall)`` / ``e_star``."""
+    e_star = check_range("e_star", e_star, low=0.0)
+    _require_columns(series, ("strain", "phi"))
+    load = jamming_load(series, wall) / e_star
+    return jamming_point(series["strain"], series["phi"], load, threshold)
+
+
 def z_excess_from_series(
-    series: Mapping[str, ArrayLike], e_star: float, threshold: float = 1e-5
+    series: Mapping[str, ArrayLike], e_star: float, threshold: float = 1e-5, wall: str = "mobile"
 ) -> dict[str, Any]:
-    """Coordination numbers against Φ − Φ_J, Φ_J from :func:`jamming_point` on
-    :func:`jamming_load` / e_star (ALGORITHMS.md §7.7–7.8).
+    """Coordination numbers against Φ − Φ_J, Φ_J from :func:`series_jamming_point`.
 
     Parameters
     ----------
     series
-        Columns ``strain``, ``phi``, ``sigma_yy_top``, ``z``, ``z_no_rattlers``, ``z_walls``.
+        Columns ``strain``, ``phi``, ``z``, ``z_no_rattlers``, ``z_walls`` and the wall
+        stresses ``wall`` reads (:func:`jamming_load`).
     e_star
         Plane-strain modulus E* (Pa).
     threshold
         Jamming threshold s_J on ⟨σ_yy⟩/E*.
+    wall
+        ``"mobile"`` (default) or ``"min"``: the reading of :func:`jamming_load`.
 
     Returns
     -------
     dict
         Arrays ``phi_minus_phi_j``, ``phi``, ``z``, ``z_no_rattlers``, ``z_walls`` (every
         output), and floats ``phi_j``, ``strain_j``, ``z_at_jamming``,
-        ``z_no_rattlers_at_jamming``, ``z_walls_at_jamming`` and int ``jamming_index``.
+        ``z_no_rattlers_at_jamming``, ``z_walls_at_jamming``, int ``jamming_index`` and str
+        ``wall``.
 
     Raises
     ------
     ConfigError
-        If a column is missing, ``e_star`` ≤ 0, or the series never jams.
+        If a column is missing, ``e_star`` ≤ 0, ``wall`` is not a reading, or the series never
+        jams.
     """
     e_star = check_range("e_star", e_star, low=0.0)
-    need = ("strain", "phi", "sigma_yy_top", "z", "z_no_rattlers", "z_walls")
-    missing = [k for k in need if k not in series]
-    if missing:
-        raise ConfigError(
-            f"invalid value for `series`: missing columns {missing} (allowed: a series with "
-            f"columns {', '.join(need)})"
-        )
+    _check_jamming_wall(wall)
+    need = ("strain", "phi", "z", "z_no_rattlers", "z_walls")
+    _require_columns(series, need)
     cols = {k: np.asarray(series[k], dtype=float) for k in need}
-    jp = jamming_point(cols["strain"], cols["phi"], jamming_load(series) / e_star, threshold)
+    jp = series_jamming_point(series, e_star, threshold, wall)
     if jp is None:
-        peak = float(np.max(cols["sigma_yy_top"]) / e_star) if cols["phi"].size else 0.0
+        load = jamming_load(series, wall) / e_star
+        peak = float(np.max(load)) if load.size else 0.0
         raise ConfigError(
-            f"invalid value for `series`: never jams (last ⟨σ_yy⟩/E* ≤ threshold {threshold:g}, "
-            f"peak {peak:.3g}) (allowed: a series that ends jammed)"
+            f"invalid value for `series`: never jams (last ⟨σ_yy⟩/E* on wall={wall!r} ≤ "
+            f"threshold {threshold:g}, peak {peak:.3g}) (allowed: a series that ends jammed)"
         )
     i = jp.index
     return {
@@ -478,16 +521,20 @@ def z_excess_from_series(
         "z_at_jamming": float(cols["z"][i]),
         "z_no_rattlers_at_jamming": float(cols["z_no_rattlers"][i]),
         "z_walls_at_jamming": float(cols["z_walls"][i]),
+        "wall": wall,
     }
 
 
-def z_excess(run_or_dir: RunLike, threshold: float | None = None) -> dict[str, Any]:
+def z_excess(
+    run_or_dir: RunLike, threshold: float | None = None, wall: str = "mobile"
+) -> dict[str, Any]:
     """:func:`z_excess_from_series` of a run, with its E* and (default) its configured
     ``analysis.jamming_threshold`` (1e-5 unless changed)."""
+    _check_jamming_wall(wall)
     run = _as_run(run_or_dir)
     if threshold is None:
         threshold = run.config.analysis.jamming_threshold
-    return z_excess_from_series(run.series, run.config.material().E_star, threshold)
+    return z_excess_from_series(run.series, run.config.material().E_star, threshold, wall)
 
 
 # ------------------------------------------------------------------------------ non-affine

@@ -38,7 +38,9 @@ from .simulation import Run, load
 class _Measures:
     """What the report is written from, gathered while drawing the figures."""
 
+    #: Φ_J read on the mobile wall (the default reading), and on min(top, bottom).
     phi_j: dict[tuple[float, float], list[float]]
+    phi_j_min: dict[tuple[float, float], list[float]]
     eps_j: dict[tuple[float, float], list[float]]
     z_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]]
     stress_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]]
@@ -264,6 +266,7 @@ def _figures_and_report(
     fig7, axes7 = plt.subplots(1, 2, figsize=(9, 4))
     rows5, rows6, rows7 = [], [], []
     phi_j: dict[tuple[float, float], list[float]] = {}
+    phi_j_min: dict[tuple[float, float], list[float]] = {}
     eps_j: dict[tuple[float, float], list[float]] = {}
     z_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}
     stress_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -280,6 +283,10 @@ def _figures_and_report(
             if z is not None:
                 phi_j.setdefault((nu, mu), []).append(z["phi_j"])
                 eps_j.setdefault((nu, mu), []).append(z["strain_j"])
+            threshold = run.config.analysis.jamming_threshold
+            jp_min = analysis.series_jamming_point(s, e_star, threshold, wall="min")
+            if jp_min is not None:
+                phi_j_min.setdefault((nu, mu), []).append(jp_min.phi)
             cvs = analysis.cv_series(run)
             na = analysis.non_affine_series(run)
             events.setdefault((nu, mu), []).append(analysis.count_events(na["u_na"]))
@@ -334,7 +341,9 @@ def _figures_and_report(
     _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
     _write_csv(data / "fig7_nonaffine.csv", ["nu", "friction", "seed", "phi", "u_na"], rows7)
 
-    measures = _Measures(phi_j, eps_j, z_curves, stress_curves, cv_decreasing, events, map_note)
+    measures = _Measures(
+        phi_j, phi_j_min, eps_j, z_curves, stress_curves, cv_decreasing, events, map_note
+    )
     report = _report(sc, scale, runs, failed, measures, mu_lo, mu_hi)
     path = out / "report.md"
     path.write_text(report)
@@ -362,31 +371,40 @@ def _map_inset(ax, runs, sc: Scale, mu: float) -> str:
     return f"- Non-affine map (inset of fig7): Φ = {phi:.3f}, ν = {nu}, μ_f = {mu}."
 
 
+def _phi_j_table(sc: Scale, phi_j: dict[tuple[float, float], list[float]]) -> list[str]:
+    """Markdown table of Φ_J (mean ± std over seeds) per ν (rows) and μ_f (columns)."""
+    lines = [
+        "| ν \\ μ_f | " + " | ".join(str(mu) for mu in sc.friction) + " |",
+        "|---|" + "---|" * len(sc.friction),
+    ]
+    for nu in sc.nu:
+        cells = []
+        for mu in sc.friction:
+            v = phi_j.get((nu, mu), [])
+            cells.append(f"{np.mean(v):.4f} ± {np.std(v):.4f}" if v else "—")
+        lines.append(f"| {nu} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def _report(sc, scale, runs, failed, m: _Measures, mu_lo, mu_hi) -> str:
     lines = [f"# grancd reproduce --scale {scale}", ""]
     n_runs = sum(len(v) for v in runs.values())
     lines += [
         f"{n_runs} runs analysed, {len(failed)} failed. Targets: stress pdf at Φ = {sc.phi_pdf}, "
         f"non-affine map at Φ = {sc.phi_map}. Jamming: ⟨σ_yy⟩/E* above s_J = 1e-5 for good, read "
-        "on the smaller plate stress (the load crosses the packing).",
+        "as the paper does on the mobile (top) wall's stress averaged over each output interval; "
+        "Φ_J, Z(Φ − Φ_J) and the verdicts use this reading. The second table reads it on "
+        "min(top, bottom), where the load must have crossed the packing.",
         "",
     ]
     if scale == "smoke":
         lines += ["**Smoke scale: a test of the pipeline on 16 disks, not a physics result.**", ""]
     for r in failed:
         lines.append(f"- failed point {r.values}: {r.error}")
-    lines += [
-        "## Jamming point Φ_J (mean ± std over seeds)",
-        "",
-        "| ν \\ μ_f | " + " | ".join(str(m) for m in sc.friction) + " |",
-        "|---|" + "---|" * len(sc.friction),
-    ]
-    for nu in sc.nu:
-        cells = []
-        for mu in sc.friction:
-            v = m.phi_j.get((nu, mu), [])
-            cells.append(f"{np.mean(v):.4f} ± {np.std(v):.4f}" if v else "—")
-        lines.append(f"| {nu} | " + " | ".join(cells) + " |")
+    lines += ["## Jamming point Φ_J on the mobile wall (mean ± std over seeds)", ""]
+    lines += _phi_j_table(sc, m.phi_j)
+    lines += ["", "Φ_J read on min(top, bottom) plate stress:", ""]
+    lines += _phi_j_table(sc, m.phi_j_min)
     lines += ["", "## The paper's claims", ""]
     verdicts = []
     if len(m.stress_curves) > 1:

@@ -584,17 +584,15 @@ def _read_status(path: pathlib.Path) -> str | None:
 
 
 def _metrics(run: Any) -> dict[str, float | None]:
-    """Φ_J and ε_J (:func:`~grancd.analysis.jamming_point` on the load that crosses the packing,
-    :func:`~grancd.analysis.jamming_load` / E*, at ``analysis.jamming_threshold``), and the
-    final Φ and top-plate σ_yy/E*."""
-    from .analysis import jamming_load, jamming_point
+    """Φ_J and ε_J (:func:`~grancd.analysis.series_jamming_point`: read on the mobile wall, at
+    ``analysis.jamming_threshold``), and the final Φ and top-plate σ_yy/E*."""
+    from .analysis import series_jamming_point
 
     cfg = run.config
     s = run.series
     e_star = cfg.material.E_star
     stress = s["sigma_yy_top"] / e_star
-    load = jamming_load(s) / e_star
-    jp = jamming_point(s["strain"], s["phi"], load, cfg.analysis.jamming_threshold)
+    jp = series_jamming_point(s, e_star, cfg.analysis.jamming_threshold)
     return {
         "phi_J": None if jp is None else jp.phi,
         "eps_J": None if jp is None else jp.strain,
