@@ -4,6 +4,7 @@ frictionless, loaded quasi-statically (θ = 1, dt = 5e-4 s) to Φ = 0.90, for ν
 
 from __future__ import annotations
 
+import h5py
 import numpy as np
 import pytest
 
@@ -78,3 +79,48 @@ def test_jamming_point_does_not_depend_on_compressibility(runs) -> None:
         assert jp is not None
         phi_j[nu] = jp.phi
     assert abs(phi_j[0.495] - phi_j[0.05]) < 0.005, phi_j
+
+
+def quasi_static_outputs(run) -> np.ndarray:
+    """Jammed (σ_yy/E* above 1e-4 on both plates) and nearly at rest: kinetic energy below 10 %
+    of the elastic energy (the affine motion of the packing alone is 4–6 % of it just past
+    jamming)."""
+    s = run.series
+    e_star = run.config.material().E_star
+    jammed = np.minimum(s["sigma_yy_top"], s["sigma_yy_bottom"]) / e_star > 1e-4
+    return jammed & (s["kinetic_energy"] < 0.1 * s["elastic_energy"])
+
+
+def yy_stresses(run, outputs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each output index: Σ_p A_p σ^p_yy, Σ_p A_p σ^LW,p_yy (Love–Weber) and
+    Σ_p |σ^p_yy − σ^LW,p_yy| / Σ_p |σ^p_yy|, from results.h5."""
+    mean, love, per_particle = [], [], []
+    with h5py.File(run.path / "results.h5") as h5:
+        for k in outputs:
+            g = h5[f"output_{k:06d}"]
+            area = g["particle_area"][:]
+            s, lw = g["particle_stress"][:, 1, 1], g["love_weber_stress"][:, 1, 1]
+            mean.append((area * s).sum())
+            love.append((area * lw).sum())
+            per_particle.append(np.abs(s - lw).sum() / np.abs(s).sum())
+    return np.array(mean), np.array(love), np.array(per_particle)
+
+
+def test_love_weber_stress_matches_particle_stress_when_quasi_static(runs) -> None:
+    # The Love–Weber stress of the contact forces equals the mean particle stress up to the
+    # inertia of the last step (test_observe checks that identity), so it must agree on outputs
+    # near rest. Past Φ ≈ 0.81 (ν = 0.495) and 0.85 (ν = 0.05) the packing rings (kinetic energy
+    # 3–6 J/m, ~100 times that of its affine motion): over all jammed outputs the aggregate is
+    # 0.9 % and 1.7 %, not asserted.
+    for nu, run in runs.items():
+        s = run.series
+        quasi_static = quasi_static_outputs(run)
+        assert quasi_static.sum() >= 15, nu  # measured 21 and 39 outputs
+        outputs = s["output"][quasi_static].astype(int)
+        mean, love, per_particle = yy_stresses(run, outputs)
+        # the series column is the per-particle relative difference of each output
+        np.testing.assert_allclose(s["love_weber_error"][quasi_static], per_particle, rtol=1e-12)
+        system = np.abs(love - mean).sum() / np.abs(mean).sum()
+        assert system < 0.01, (nu, system)  # measured 0.06 % and 0.07 %
+        column = (per_particle * np.abs(mean)).sum() / np.abs(mean).sum()
+        assert column < 0.01, (nu, column)  # measured 0.20 % and 0.20 %

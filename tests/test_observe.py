@@ -5,10 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import grancd
 from grancd.observe import (
     coordination,
     force_bearing,
     love_weber_stress,
+    measure,
     neighbour_pairs,
     nodal_contact_forces,
     non_affine_mean,
@@ -189,3 +191,47 @@ def test_non_affine_displacement_of_affine_and_translated_fields() -> None:
     mean, per_node = non_affine_mean(before, affine + t, delta, height)
     np.testing.assert_allclose(per_node, 5e-5 / delta, rtol=1e-9)
     assert mean == pytest.approx(5e-5 / delta, rel=1e-9)
+
+
+# ------------------------------------------------------------------------------ measured state
+
+
+def lumped_masses(system: grancd.ContactSystem, p: int) -> np.ndarray:
+    """Nodal masses of particle ``p``: a third of ρ × the reference area of each triangle."""
+    fields = system.element_fields(p)
+    mass = np.zeros(len(system.meshes[p].nodes))
+    np.add.at(mass, system.meshes[p].triangles, (system.rho * fields["area0"] / 3)[:, None])
+    return mass
+
+
+def test_love_weber_is_the_mean_stress_plus_the_inertial_virial() -> None:
+    # A squeezed frictional assembly (smoke preset, θ = 1: the internal forces of a step are those
+    # of its end state). Every particle balances f_contact = f_int + M a over the last step and
+    # Σ (x − x̄) ⊗ f_int = A σ̄ for linear triangles, so the Love–Weber stress of the contact
+    # forces equals the mean stress plus (1/A) Σ (x − x̄) ⊗ M a (x̄: the boundary-node mean that
+    # love_weber_stress takes): the two agree exactly in static equilibrium, and the measured
+    # difference is the inertia of the step, nothing else.
+    cfg = grancd.Config.preset("smoke").with_overrides({"solver.theta": 1.0, "solver.dt": 5e-4})
+    packing = cfg.make_packing()
+    system = cfg.build_system(packing)
+    system.advance(750)  # σ_yy/E* ≈ 2e-3 on both plates
+    before = [system.velocities(p).reshape(-1, 2) for p in range(system.n_particles)]
+    system.advance(1)
+    state = measure(system, packing.box[1], cfg.rattler_min_contacts)
+    assert min(state.sigma_yy_top, state.sigma_yy_bottom) / cfg.material().E_star > 1e-3
+    assert state.coordination.n_pairs > 10 and state.coordination.n_wall_pairs > 4
+    h = system.last_report()["dt"]
+    scale = np.abs(state.particle_stress).max()
+    for p in range(system.n_particles):
+        x = system.positions(p).reshape(-1, 2)
+        inertia = (
+            lumped_masses(system, p)[:, None]
+            * (system.velocities(p).reshape(-1, 2) - before[p])
+            / h
+        )
+        arm = x - x[system.meshes[p].boundary].mean(axis=0)
+        virial = np.einsum("ki,kj->ij", arm, inertia) / state.particle_areas[p]
+        expected = state.particle_stress[p] + 0.5 * (virial + virial.T)
+        # measured: 1.6e-9 of the largest stress (Newton and NLGS tolerances); without the
+        # inertial virial (up to 7e-3 of it) the difference would be 1.4e-3
+        np.testing.assert_allclose(state.love_weber[p], expected, rtol=0, atol=1e-6 * scale)
