@@ -45,7 +45,7 @@ def main() -> None:
     for name, path in (("reference", args.reference), ("other", args.other)):
         p = pathlib.Path(path)
         s = read_series(p)
-        load = jamming_load(s) / _e_star(p, args.e_star)
+        load = jamming_load(s, wall="min") / _e_star(p, args.e_star)
         jp = jamming_point(s["strain"], s["phi"], load, args.threshold)
         out[name] = {
             "path": str(p),
