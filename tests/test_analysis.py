@@ -5,13 +5,32 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
+from scipy.stats import spearmanr
 
 import grancd
+from claims_data import (
+    NU,
+    RUN_SCATTER,
+    eps_j_family,
+    expected_seed_sd,
+    expected_shuffle_p,
+    expected_spread,
+    offsets,
+    stress_family,
+    u_na,
+)
 from grancd.analysis import (
+    CONTROL_FACTOR,
+    DOES_NOT_HOLD,
+    EVENT_FACTORS,
+    HOLDS,
+    INCONCLUSIVE,
+    K_SEED,
     ClaimVerdict,
     claim_collapse,
     claim_decreasing,
     claim_independent,
+    claim_more_events,
     collapse,
     collapse_bootstrap,
     count_events,
@@ -23,6 +42,7 @@ from grancd.analysis import (
     jamming_sensitivity,
     non_affine_map,
     non_affine_series,
+    paired_difference,
     particle_stress_samples,
     stress_pdf,
     z_excess,
@@ -336,58 +356,258 @@ def test_collapse_bootstrap() -> None:
 
 # ------------------------------------------------------------------------------ claims
 
-
-def test_claim_collapse() -> None:
-    ok = claim_collapse(noisy_groups(sd=0.0), tolerance=0.2, what="σ_yy/E* vs Φ")
-    assert isinstance(ok, ClaimVerdict) and ok.holds
-    assert ok.value == pytest.approx(0.2 / 1.1, rel=1e-12) and ok.threshold == 0.2
-    assert "σ_yy/E* vs Φ collapse" in ok.text and "\n" not in ok.text
-    assert ok.details["x_low"] == 0.0 and ok.details["x_high"] == 1.0
-    bad = claim_collapse(noisy_groups(sd=0.0), tolerance=0.1)
-    assert not bad.holds and "do not collapse" in bad.text
-    with pytest.raises(ConfigError, match="tolerance"):
-        claim_collapse(noisy_groups(), tolerance=-0.1)
+# Linear interpolation of the exponential curves between samples (401 per curve) biases the
+# spreads by at most ~1e-4 decade: the bound the expected numbers are asserted to.
+INTERP = 2e-4
 
 
-def test_claim_independent() -> None:
-    # means 2 and 3, standard errors 1/sqrt(3) each: z = 1 / sqrt(2/3)
-    v = claim_independent({0.05: [1.0, 2.0, 3.0], 0.495: [2.0, 3.0, 4.0]}, what="ε_J")
-    assert v.value == pytest.approx(1 / np.sqrt(2 / 3), rel=1e-12)
-    assert v.holds and v.threshold == 2.0 and v.details["max_difference"] == pytest.approx(1.0)
-    assert not claim_independent({0.05: [1.0, 2.0, 3.0], 0.495: [2.0, 3.0, 4.0]}, k=1.0).holds
-    # group means with explicit standard errors: the worst pair decides
-    means = {0.05: 0.10, 0.34: 0.11, 0.495: 0.14}
-    se = {0.05: 0.01, 0.34: 0.01, 0.495: 0.01}
-    w = claim_independent(means, se)
-    assert w.value == pytest.approx(0.04 / np.hypot(0.01, 0.01), rel=1e-12)
-    assert not w.holds and "depends on" in w.text
-    assert claim_independent({1: 0.5, 2: 0.5}, {1: 0.0, 2: 0.0}).value == 0.0
-    assert claim_independent({1: 0.5, 2: 0.6}, {1: 0.0, 2: 0.0}).value == np.inf
-    with pytest.raises(ConfigError, match="scatter_by_group"):
-        claim_independent({1: 0.5, 2: 0.6})
-    with pytest.raises(ConfigError, match="scatter_by_group"):
-        claim_independent({1: 0.5, 2: 0.6}, {1: 0.1})
+def test_claim_collapse_holds_with_its_numbers() -> None:
+    by_phi, by_eps = stress_family()
+    v = claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True, what="σ", control_what="ε")
+    off = offsets()
+    assert isinstance(v, ClaimVerdict) and v.verdict == HOLDS and v.holds
+    assert v.statistic == pytest.approx(expected_spread(off), abs=INTERP)  # 0.0077
+    assert v.details["seed_sd"] == pytest.approx(expected_seed_sd(off), abs=INTERP)
+    assert v.tolerance == pytest.approx(K_SEED * v.details["seed_sd"], rel=1e-12)
+    assert v.tolerance_rule == f"2 × seed s.d. {v.details['seed_sd']:.3g}"
+    # against ε the groups part by L·(c_3 − c_1)·ε: 10 · 0.4 · mean ε (0.1), plus e_3 − e_1
+    means = RUN_SCATTER.mean(axis=1)
+    assert v.control == pytest.approx(0.4 + means[2] - means[0], abs=INTERP)
+    assert v.control >= CONTROL_FACTOR * v.tolerance
+    assert v.details["shuffle_p"] == pytest.approx(expected_shuffle_p(off), rel=1e-12)
+    assert v.details["shuffle_assignments"] == 36
+    assert v.n_seeds == 3 and v.calibration == "calibrated on 3 seeds"
+    assert "\n" not in v.text and f"spread {v.statistic:.3g} decades" in v.text
+    # deterministic
+    assert claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True) == claim_collapse(
+        by_phi, by_eps, default_tolerance=0.15, log=True
+    )
+
+
+def test_claim_collapse_violated_does_not_hold() -> None:
+    effect = (0.0, 0.15, 0.3)  # a ν effect of 0.3 decade, three times the tolerance
+    by_phi, by_eps = stress_family(effect=effect)
+    v = claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True)
+    assert v.verdict == DOES_NOT_HOLD
+    assert v.statistic == pytest.approx(expected_spread(offsets(effect)), abs=INTERP)
+    assert v.statistic > v.tolerance == pytest.approx(2 * expected_seed_sd(offsets()), abs=1e-3)
+    assert v.reason.startswith(f"spread {v.statistic:.3g} decades > tolerance")
+    # the ν ordering is the same in every seed: the true labels are the most spread of all 36
+    assert v.details["shuffle_p"] == pytest.approx(1 / 36, rel=1e-12)
+
+
+def test_claim_collapse_negative_controls() -> None:
+    # Φ(ε) the same for every ν: the curves collapse as well against ε as against Φ, so the
+    # test cannot tell a collapse from no collapse
+    by_phi, by_eps = stress_family(gain=(0.8, 0.8, 0.8))
+    v = claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True, control_what="ε")
+    assert v.verdict == INCONCLUSIVE and v.statistic <= v.tolerance
+    assert v.control == pytest.approx(v.statistic, abs=INTERP)
+    assert "against ε the curves spread" in v.reason
+    # a consistent ν effect (0, 0.05, 0.1 decade) hidden in a packing scatter of 0.2: within the
+    # tolerance, but the true labels are the most spread of the 36 relabellings within seeds
+    effect, packing = (0.0, 0.05, 0.1), (-0.2, 0.0, 0.2)
+    zero = np.zeros((3, 3))
+    by_phi, by_eps = stress_family(effect, packing, scatter=zero, slope=40.0)
+    w = claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True)
+    assert w.statistic == pytest.approx(0.1, abs=2e-3)  # the steeper curve: 2e-3 interpolation
+    assert w.tolerance == pytest.approx(0.4, abs=2e-3) and w.statistic < w.tolerance
+    assert w.control >= CONTROL_FACTOR * w.tolerance
+    assert w.details["shuffle_p"] == pytest.approx(1 / 36, rel=1e-12)
+    assert w.verdict == DOES_NOT_HOLD and "shuffled labels collapse better" in w.reason
+    # two ν × three seeds: 4 relabellings, p ≥ 1/4 can never reach 0.05
+    by_phi, by_eps = stress_family(n_groups=2)
+    u = claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True)
+    assert u.verdict == INCONCLUSIVE and "only 4 assignments" in u.reason
+    # sampling the relabellings: 10 of them cannot reach 0.05 either
+    t = claim_collapse(*stress_family(), default_tolerance=0.15, log=True, max_shuffles=10)
+    assert t.verdict == INCONCLUSIVE and t.details["shuffle_assignments"] == 10
+
+
+def test_claim_collapse_with_one_seed_is_uncalibrated() -> None:
+    by_phi, by_eps = stress_family(n_seeds=1)
+    v = claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True)
+    assert v.tolerance == 0.15 and np.isnan(v.details["seed_sd"])
+    assert v.tolerance_rule == "declared default 0.15, uncalibrated (1 seed)"
+    assert v.calibration == "uncalibrated (1 seed)" and v.n_seeds == 1
+    # e_g1 = (0, 0.01, −0.021): spread 0.031 within 0.15, but no label shuffle with one seed
+    assert v.statistic == pytest.approx(0.031, abs=INTERP)
+    assert v.verdict == INCONCLUSIVE and v.reason == "label shuffle needs 2 seeds or more"
+    by_phi, by_eps = stress_family(effect=(0.0, 0.1, 0.2), n_seeds=1)
+    w = claim_collapse(by_phi, by_eps, default_tolerance=0.15, log=True)
+    assert w.verdict == DOES_NOT_HOLD and w.statistic == pytest.approx(0.179, abs=INTERP)
+
+
+def test_claim_collapse_relative_and_bad_input() -> None:
+    # relative spread (Z-like): y = c_g (1 + x) per seed, c = 1, 1.1, 1.2, exact on the grid
+    x = np.linspace(0.0, 1.0, 11)
+    curves = {c: {s: (x, c * (1 + x) * (1 + 0.1 * (s - 2))) for s in (1, 2, 3)} for c in NU}
+    flat = {c: {s: (x, 1 + x) for s in (1, 2, 3)} for c in NU}
+    v = claim_collapse(curves, flat, default_tolerance=0.15)
+    means = np.array(NU)
+    assert v.statistic == pytest.approx(np.ptp(means) / means.mean(), rel=1e-12)
+    # seed factors 0.9, 1, 1.1: s.d. 0.1·c over seeds, pooled √(mean c²)·0.1, over the mean c
+    pooled = 0.1 * np.sqrt(np.mean(means**2)) / means.mean()
+    assert v.details["seed_sd"] == pytest.approx(pooled, rel=1e-12)
+    assert v.control == 0.0 and v.verdict == DOES_NOT_HOLD  # 0.98 > 2·0.11
+    # a seed missing from one group is dropped: the comparison is between the same packings
+    partial = {c: dict(fam) for c, fam in curves.items()}
+    del partial[NU[0]][3]
+    assert claim_collapse(partial, flat, default_tolerance=0.15).n_seeds == 2
+    with pytest.raises(ConfigError, match="no seed common"):
+        claim_collapse({1: {1: (x, x + 1)}, 2: {2: (x, x + 1)}}, flat, default_tolerance=0.1)
+    with pytest.raises(ConfigError, match="at least 2 group"):
+        claim_collapse({1: {1: (x, x + 1)}}, flat, default_tolerance=0.1)
+    with pytest.raises(ConfigError, match=r"curves\[0.05\]"):
+        claim_collapse({0.05: [(x, x + 1)], 0.34: {1: (x, x)}}, flat, default_tolerance=0.1)
+    with pytest.raises(ConfigError, match="default_tolerance"):
+        claim_collapse(curves, flat, default_tolerance=-0.1)
+    with pytest.raises(ConfigError, match="factor"):
+        claim_collapse(curves, flat, default_tolerance=0.1, factor=0.5)
+    with pytest.raises(ConfigError, match="alpha"):
+        claim_collapse(curves, flat, default_tolerance=0.1, alpha=1.0)
+
+
+def test_paired_difference() -> None:
+    d = paired_difference({1: 1.0, 2: 2.0, 3: 4.0, 9: 0.0}, {1: 0.5, 2: 1.0, 3: 3.5})
+    # differences 0.5, 1.0, 0.5 over the common seeds 1–3
+    assert d.n == 3 and d.mean == pytest.approx(2 / 3, rel=1e-12)
+    assert d.se == pytest.approx(np.std([0.5, 1.0, 0.5], ddof=1) / np.sqrt(3), rel=1e-12)
+    one = paired_difference({1: 1.0}, {1: 0.25})
+    assert one.mean == 0.75 and np.isnan(one.se)
+
+
+def test_claim_independent_holds_with_its_numbers() -> None:
+    # ν = 0.34 differs from ν = 0.05 by (6, −2, −1)e-4 per seed, ν = 0.495 equals ν = 0.05
+    noise = [[0, 0, 0], [6e-4, -2e-4, -1e-4], [0, 0, 0]]
+    values, control = eps_j_family(noise=noise)
+    v = claim_independent(values, control, default_tolerance=5e-3, what="ε_J")
+    d = np.array([-6e-4, 2e-4, 1e-4])  # 0.05 − 0.34
+    se = np.std(d, ddof=1) / np.sqrt(3)
+    assert v.verdict == HOLDS and v.n_seeds == 3
+    assert v.statistic == pytest.approx(abs(d.mean()), rel=1e-9)
+    assert v.details["difference_se"] == pytest.approx(se, rel=1e-9)
+    assert v.tolerance == pytest.approx(2 * se, rel=1e-9)
+    assert v.tolerance_rule == f"2 × paired s.e. {se:.3g}"
+    assert v.control == pytest.approx(0.02, rel=1e-9)  # the μ_f shift of every (ν, seed)
+    assert "worst pair 0.05 vs 0.34" in v.text
+
+
+def test_claim_independent_violated_does_not_hold() -> None:
+    # a ν effect of 0.003 per step of ν, identical in every packing; the packings scatter ε_J
+    # by ~0.01, so unpaired standard errors would hide it
+    values, control = eps_j_family(shift=(0.0, 0.003, 0.006))
+    v = claim_independent(values, control, default_tolerance=5e-3, resolution=5e-4)
+    assert v.verdict == DOES_NOT_HOLD
+    assert v.statistic == pytest.approx(0.006, rel=1e-9)
+    assert v.tolerance == 5e-4 and "raised to the resolution 0.0005" in v.tolerance_rule
+    unpaired_se = np.hypot(
+        *(np.std(list(values[nu].values()), ddof=1) / np.sqrt(3) for nu in (0.05, 0.495))
+    )
+    assert 0.006 / unpaired_se < K_SEED  # an unpaired test would have called it independent
+
+
+def test_claim_independent_negative_controls() -> None:
+    noise = [[0, 0, 0], [6e-4, -2e-4, -1e-4], [0, 0, 0]]
+    # ε_J barely moves with μ_f either: the test cannot tell independence from dependence
+    values, control = eps_j_family(noise=noise, friction_shift=5e-4)
+    v = claim_independent(values, control, default_tolerance=5e-3)
+    assert v.verdict == INCONCLUSIVE and v.control == pytest.approx(5e-4, rel=1e-9)
+    assert v.control < CONTROL_FACTOR * v.details["widest_tolerance"]
+    # no control condition at all
+    w = claim_independent(values, None, default_tolerance=5e-3)
+    assert w.verdict == INCONCLUSIVE and np.isnan(w.control)
+    # one seed: the declared default, uncalibrated
+    one = {nu: {1: fam[1]} for nu, fam in values.items()}
+    shifted = {nu: {1: fam[1] - 0.02} for nu, fam in values.items()}
+    u = claim_independent(one, shifted, default_tolerance=5e-3)
+    assert u.tolerance == 5e-3 and u.calibration == "uncalibrated (1 seed)"
+    assert u.verdict == HOLDS  # Δ = 0 ≤ 0.005 and the μ_f shift 0.02 ≥ 3 × 0.005
     with pytest.raises(ConfigError, match="values_by_group"):
-        claim_independent({1: [1.0, 2.0]})
+        claim_independent({1: {1: 0.5}}, default_tolerance=0.1)
+    with pytest.raises(ConfigError, match="control_by_group"):
+        claim_independent(values, {9: {9: 0.0}}, default_tolerance=0.1)
+    with pytest.raises(ConfigError, match="resolution"):
+        claim_independent(values, default_tolerance=0.1, resolution=-1.0)
 
 
 def test_claim_decreasing() -> None:
-    x = np.linspace(0.7, 0.95, 60)
-    y = np.where(x < 0.8, 10 * (x - 0.7), 1.0 / x)  # rises up to Φ_J = 0.8, then falls
-    v = claim_decreasing(x, y, beyond=0.8, what="C_v")
-    assert v.holds and v.value == pytest.approx(-1.0) and v.details["negative_slope_fraction"] == 1
-    assert v.details["n_points"] == np.count_nonzero(x > 0.8) and "C_v decreases" in v.text
-    assert not claim_decreasing(x, y, beyond=0.6).holds  # the rise dominates the ranks
-    noisy = 1.0 / x + 0.02 * np.random.default_rng(6).standard_normal(x.size)
-    assert claim_decreasing(x, noisy, beyond=0.8, max_rho=-0.5).holds
-    assert not claim_decreasing(x, -noisy, beyond=0.8).holds
-    assert claim_decreasing(x, np.ones_like(x), beyond=0.8).value == 0.0
+    x = np.linspace(0.7, 0.95, 61)
+    peak = np.where(x < 0.8, 10 * (x - 0.7), 1.0 / x)  # rises up to Φ_J = 0.8, then falls
+    falling = {s: (x, peak * (1 + 0.1 * s)) for s in (1, 2, 3)}
+    v = claim_decreasing(falling, 0.8, what="C_v")
+    n = int(np.count_nonzero(x > 0.8))
+    assert v.verdict == HOLDS and v.statistic == pytest.approx(-1.0, rel=1e-12)
+    assert v.tolerance == 0.0 and v.details["rho_se"] == 0.0 and v.details["n_points"] == n
+    # the shuffled mean of 3 ρ over n points: sd ≈ 1/√(3(n − 1)); its 5 % quantile ≈ −1.645 sd
+    assert v.control == pytest.approx(-1.645 / np.sqrt(3 * (n - 1)), abs=0.02)
+    assert claim_decreasing(falling, 0.8) == claim_decreasing(falling, 0.8)  # seeded shuffles
+    # per-seed noise: ρ̄ and its s.e. as scipy computes them
+    rng = np.random.default_rng(6)
+    noisy = {s: (x, 1.0 / x + 0.02 * rng.standard_normal(x.size)) for s in (1, 2, 3)}
+    rhos = [spearmanr(x[x > 0.8], y[x > 0.8]).statistic for _, y in noisy.values()]
+    w = claim_decreasing(noisy, {1: 0.8, 2: 0.8, 3: 0.8})
+    assert w.statistic == pytest.approx(np.mean(rhos), rel=1e-12)
+    assert w.tolerance == pytest.approx(-2 * np.std(rhos, ddof=1) / np.sqrt(3), rel=1e-12)
+    assert w.verdict == HOLDS
+    # violated: C_v rising beyond Φ_J
+    rising = {s: (x, x * (1 + 0.1 * s)) for s in (1, 2, 3)}
+    u = claim_decreasing(rising, 0.8)
+    assert u.verdict == DOES_NOT_HOLD and u.statistic == pytest.approx(1.0)
+    # two seeds fall, one rises (ρ = 0.33): ρ̄ = −0.56 ± 0.44, neither resolved nor refuted
+    mixed = {1: falling[1], 2: falling[2], 3: (x, 1.0 / x + 0.4 * (x > 0.9))}
+    m = claim_decreasing(mixed, 0.8)
+    m_rho = np.mean([-1.0, -1.0, spearmanr(x[x > 0.8], mixed[3][1][x > 0.8]).statistic])
+    assert m.statistic == pytest.approx(m_rho, rel=1e-12)
+    assert m.tolerance < m.statistic < -m.tolerance and m.verdict == INCONCLUSIVE
+    assert "the decrease is not resolved" in m.reason
+    # negative control: 3 points per seed fall, but a random order falls as often (1 in 6)
+    short = {1: (x[:3], 1.0 / x[:3])}
+    t = claim_decreasing(short, 0.0)
+    assert t.statistic == -1.0 and t.control == -1.0 and t.verdict == INCONCLUSIVE
+    assert t.calibration == "uncalibrated (1 seed)" and t.tolerance == 0.0
     with pytest.raises(ConfigError, match="beyond"):
-        claim_decreasing(x, y, beyond=0.949)
-    with pytest.raises(ConfigError, match="max_rho"):
-        claim_decreasing(x, y, beyond=0.8, max_rho=-1.5)
-    with pytest.raises(ConfigError, match="length"):
-        claim_decreasing(x, y[:-1], beyond=0.8)
+        claim_decreasing(falling, 0.949)
+    with pytest.raises(ConfigError, match="curves"):
+        claim_decreasing({}, 0.8)
+
+
+def test_claim_more_events() -> None:
+    more = {s: u_na([20, 90, 150]) for s in (1, 2, 3)}
+    fewer = {s: u_na([60]) for s in (1, 2, 3)}
+    v = claim_more_events(more, fewer, fewer, fewer)
+    assert v.verdict == HOLDS and v.statistic == 2.0 and v.control == 0.0
+    assert v.tolerance == 0.0 and v.tolerance_rule == "2 × paired s.e. 0"
+    assert [v.details[f"difference_at_{f:g}"] for f in EVENT_FACTORS] == [2.0, 2.0, 2.0]
+    # one seed more in `more`: only common seeds count, with a paired s.e. from seed 3's 3 extra
+    extra = {**more, 3: u_na([20, 90, 150, 170, 185])}
+    w = claim_more_events(extra, fewer, fewer, fewer)
+    assert w.statistic == pytest.approx(8 / 3) and w.tolerance == pytest.approx(
+        2 * np.std([2, 2, 4], ddof=1) / np.sqrt(3)
+    )
+    # violated: as many events for both ν
+    u = claim_more_events(fewer, fewer, fewer, fewer)
+    assert u.verdict == DOES_NOT_HOLD and u.statistic == 0.0
+    # differences 2, 0, −1: Δ = 1/3 ± 0.88, neither resolved nor refuted
+    scattered = {1: more[1], 2: fewer[2], 3: u_na([])}
+    s3 = claim_more_events(scattered, fewer, fewer, fewer)
+    assert s3.statistic == pytest.approx(1 / 3) and s3.verdict == INCONCLUSIVE
+    assert s3.tolerance == pytest.approx(2 * np.std([2, 0, -1], ddof=1) / np.sqrt(3))
+    # negative control: the same difference at μ_f = 0, where the paper sees none
+    t = claim_more_events(more, fewer, more, fewer)
+    assert t.verdict == INCONCLUSIVE and t.control == 2.0
+    # spikes of 5.6 robust σ: events at 3σ and 5σ, none at 8σ — the threshold decides
+    bumps = np.where(np.isin(np.arange(200), [20, 90]), 0.3, 0.0)
+    weak = {s: u_na([60]) + bumps for s in (1, 2, 3)}
+    r = claim_more_events(weak, fewer, fewer, fewer)
+    assert r.verdict == INCONCLUSIVE and "depends on the threshold" in r.reason
+    assert [r.details[f"difference_at_{f:g}"] for f in EVENT_FACTORS] == [2.0, 2.0, 0.0]
+    one = claim_more_events({1: more[1]}, {1: fewer[1]}, {1: fewer[1]}, {1: fewer[1]})
+    assert one.verdict == HOLDS and one.calibration == "uncalibrated (1 seed)"
+    with pytest.raises(ConfigError, match="control_fewer"):
+        claim_more_events(more, fewer, fewer, {})
+    with pytest.raises(ConfigError, match="factors"):
+        claim_more_events(more, fewer, fewer, fewer, factors=())
 
 
 # ------------------------------------------------------------------------------ readers

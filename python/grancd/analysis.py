@@ -674,25 +674,33 @@ def _common_grid(
     return np.linspace(lo, hi, n_grid)
 
 
-def _pointwise_spread(ys: FloatArray, grid: FloatArray, log: bool) -> FloatArray:
-    """Spread across the rows of ``ys`` (n_curves, n_grid) at each grid point."""
+def _spread_units(ys: FloatArray, grid: FloatArray, log: bool) -> tuple[FloatArray, FloatArray]:
+    """``ys`` (…, n_grid) in the units a spread is measured in: (log10 y, 1) if ``log``, else
+    (y, mean y over every curve at each grid point), so that a difference of the first divided
+    by the second is the spread (decades, or relative)."""
     if log:
         if np.any(ys <= 0):
-            j = int(np.flatnonzero(np.any(ys <= 0, axis=0))[0])
+            flat = ys.reshape(-1, ys.shape[-1])
+            j = int(np.flatnonzero(np.any(flat <= 0, axis=0))[0])
             raise ConfigError(
                 f"invalid value for `curves`: y ≤ 0 at x = {grid[j]:g} (allowed: positive y for "
                 "log=True; restrict x_range)"
             )
-        ly = np.log10(ys)
-        return np.asarray(ly.max(axis=0) - ly.min(axis=0), dtype=float)
-    mean = ys.mean(axis=0)
+        return np.log10(ys), np.ones(ys.shape[-1])
+    mean = ys.reshape(-1, ys.shape[-1]).mean(axis=0)
     if np.any(mean <= 0):
         j = int(np.flatnonzero(mean <= 0)[0])
         raise ConfigError(
             f"invalid value for `curves`: mean y = {mean[j]:g} ≤ 0 at x = {grid[j]:g} (allowed: "
             "a positive mean on the common x range; restrict x_range)"
         )
-    return np.asarray((ys.max(axis=0) - ys.min(axis=0)) / mean, dtype=float)
+    return ys, mean
+
+
+def _pointwise_spread(ys: FloatArray, grid: FloatArray, log: bool) -> FloatArray:
+    """Spread across the rows of ``ys`` (n_curves, n_grid) at each grid point."""
+    t, scale = _spread_units(ys, grid, log)
+    return np.asarray((t.max(axis=0) - t.min(axis=0)) / scale, dtype=float)
 
 
 def collapse(
@@ -818,205 +826,775 @@ def _curve_groups(
 
 # ------------------------------------------------------------------------------ claims
 
+HOLDS = "holds"
+DOES_NOT_HOLD = "does not hold"
+INCONCLUSIVE = "inconclusive"
+#: The verdicts a claim can receive.
+VERDICTS = (HOLDS, DOES_NOT_HOLD, INCONCLUSIVE)
+
+#: A calibrated tolerance is K_SEED × the seed-to-seed standard deviation of what the claim
+#: compares (the paper's error bars are that scatter). A first guess: three seed-averaged
+#: curves that differ by seed scatter alone spread by about one seed s.d.
+K_SEED = 2.0
+#: A negative control must miss the claim's tolerance by at least this factor for the claim to
+#: hold: a test its control passes as well cannot tell the claim from its negation.
+CONTROL_FACTOR = 3.0
+#: Significance level of the shuffle controls (group labels within each seed, order of a
+#: series).
+SHUFFLE_ALPHA = 0.05
+#: Largest number of label assignments the label shuffle enumerates; beyond, a seeded sample.
+MAX_SHUFFLES = 4096
+#: Event thresholds (robust standard deviations above the baseline, see :func:`find_events`)
+#: the events claim must agree at; the middle one is the one reported.
+EVENT_FACTORS = (3.0, 5.0, 8.0)
+
 
 @dataclass(frozen=True)
 class ClaimVerdict:
-    """Whether a claim of the paper holds in our data, the number it rests on, and why.
+    """A verdict on one of the paper's claims and the numbers it rests on.
 
-    ``holds`` is ``value <= threshold`` for :func:`claim_collapse` and
-    :func:`claim_independent`, and ``value < threshold`` for :func:`claim_decreasing`."""
+    The rules, shared by every claim: it "does not hold" if its statistic misses the tolerance
+    (for a directional claim, "decreases" or "more": if it lies beyond the tolerance mirrored
+    to the other side of zero), or a shuffle control shows the dependence the claim denies; it
+    "holds" if the statistic is within tolerance and every negative control is available and
+    clearly fails the same test; otherwise it is "inconclusive". With fewer than two seeds the
+    tolerance is a declared default and :attr:`calibration` says "uncalibrated (1 seed)"."""
 
-    holds: bool
-    value: float
-    threshold: float
+    #: One of :data:`VERDICTS`.
+    verdict: str
+    statistic: float
+    tolerance: float
+    #: How the tolerance was obtained, e.g. "2 × seed s.d. 0.012" or "declared default 0.15".
+    tolerance_rule: str
+    #: Seeds the statistic is computed from (those common to every group).
+    n_seeds: int
+    #: The negative-control statistic (nan when unavailable) and the rule it must pass.
+    control: float
+    control_rule: str
+    reason: str
+    #: One line: statistic, tolerance and its rule, controls, reason.
     text: str
     details: dict[str, float] = field(default_factory=dict)
 
+    @property
+    def holds(self) -> bool:
+        return self.verdict == HOLDS
+
+    @property
+    def calibration(self) -> str:
+        if self.n_seeds < 2:
+            return f"uncalibrated ({self.n_seeds} seed)"
+        return f"calibrated on {self.n_seeds} seeds"
+
+
+@dataclass(frozen=True)
+class _Check:
+    """A negative control: passed (True), failed (False) or unavailable (None). A failed check
+    that ``refutes`` shows the effect the claim denies; any other failure leaves the claim
+    untested."""
+
+    passed: bool | None
+    note: str
+    refutes: bool = False
+
+
+def _decide(
+    within: bool, miss_note: str, checks: Sequence[_Check], refuted: bool | None = None
+) -> tuple[str, str]:
+    """The verdict and its reason under the rules of :class:`ClaimVerdict`. ``refuted``
+    (default: ``not within``) is whether the statistic shows the opposite of the claim; a
+    directional claim ("decreases", "more") whose statistic is neither within its tolerance
+    nor refuted is unresolved, hence inconclusive."""
+    if not within:
+        return (DOES_NOT_HOLD if refuted is None or refuted else INCONCLUSIVE), miss_note
+    for c in checks:
+        if c.refutes and c.passed is False:
+            return DOES_NOT_HOLD, c.note
+    for c in checks:
+        if c.passed is not True:
+            return INCONCLUSIVE, c.note
+    return HOLDS, "within tolerance, and every control fails clearly"
+
+
+def _seed_tolerance(
+    seed_sd: float,
+    n_seeds: int,
+    k: float,
+    default: float,
+    resolution: float = 0.0,
+    scatter: str = "seed s.d.",
+) -> tuple[float, str]:
+    """k × ``seed_sd`` (at least ``resolution``) with two seeds or more, else ``default``;
+    ``scatter`` names what ``seed_sd`` is in the rule's text."""
+    if n_seeds < 2:
+        tol, rule = default, f"declared default {default:.3g}, uncalibrated (1 seed)"
+    else:
+        tol, rule = k * seed_sd, f"{k:g} × {scatter} {seed_sd:.3g}"
+    if resolution > tol:
+        return resolution, f"{rule}, raised to the resolution {resolution:.3g}"
+    return tol, rule
+
+
+def _seeds(n: int) -> str:
+    return f"{n} seed" if n == 1 else f"{n} seeds"
+
+
+def _times(value: float, tolerance: float) -> float:
+    """``value`` in units of ``tolerance`` (inf for a positive value against zero)."""
+    if tolerance > 0:
+        return value / tolerance
+    return 0.0 if value == 0 else float("inf")
+
+
+def _seed_families(name: str, families: Any) -> tuple[list[Any], list[Any], list[list[Any]]]:
+    """Group labels, the seeds present in every group (the first group's order) and the values
+    ``families[g][s]`` of a mapping group → seed → value. Only common seeds are kept: the same
+    seed is the same initial packing in every group, so a seed missing from one group would
+    bias the comparison by its packing."""
+    if not isinstance(families, Mapping) or len(families) < 2:
+        shown = len(families) if isinstance(families, Mapping) else type(families).__name__
+        raise ConfigError(
+            f"invalid value for `{name}`: {shown!r} (allowed: a mapping of at least 2 group "
+            "labels to mappings seed → value)"
+        )
+    for label, family in families.items():
+        if not isinstance(family, Mapping) or not family:
+            raise ConfigError(
+                f"invalid value for `{name}[{label!r}]`: {family!r} (allowed: a non-empty "
+                "mapping seed → value)"
+            )
+    first = next(iter(families.values()))
+    seeds = [s for s in first if all(s in f for f in families.values())]
+    if not seeds:
+        shown = {label: list(f) for label, f in families.items()}
+        raise ConfigError(
+            f"invalid value for `{name}`: no seed common to every group (seeds: {shown}) "
+            "(allowed: groups sharing at least one seed)"
+        )
+    labels = list(families)
+    return labels, seeds, [[families[g][s] for s in seeds] for g in labels]
+
+
+@dataclass(frozen=True)
+class _Family:
+    """Curves group → seed on their common grid, in spread units (see :func:`_spread_units`)."""
+
+    labels: list[Any]
+    seeds: list[Any]
+    grid: FloatArray
+    #: (groups, seeds, grid): log10 y, or y.
+    values: FloatArray
+    #: (grid,): 1, or the mean y over every curve.
+    scale: FloatArray
+
+    def spread_of(self, values: FloatArray) -> float:
+        """Grid mean of the range over groups of the seed-averaged ``values``, scaled."""
+        means = values.mean(axis=1)
+        return float(((means.max(axis=0) - means.min(axis=0)) / self.scale).mean())
+
+    @property
+    def spread(self) -> float:
+        return self.spread_of(self.values)
+
+    @property
+    def seed_sd(self) -> float:
+        """Grid mean of the pooled within-group standard deviation over seeds, scaled (nan
+        with one seed)."""
+        n_groups, n_seeds, _ = self.values.shape
+        if n_seeds < 2:
+            return float("nan")
+        resid = self.values - self.values.mean(axis=1, keepdims=True)
+        var = (resid**2).sum(axis=(0, 1)) / (n_groups * (n_seeds - 1))
+        return float((np.sqrt(var) / self.scale).mean())
+
+
+def _family(
+    name: str, families: Any, log: bool, n_grid: int, x_range: tuple[float, float] | None
+) -> _Family:
+    labels, seeds, raw = _seed_families(name, families)
+    curves = [
+        [_curve(f"{name}[{g!r}][{s!r}]", c) for s, c in zip(seeds, row, strict=True)]
+        for g, row in zip(labels, raw, strict=True)
+    ]
+    grid = _common_grid([c for row in curves for c in row], n_grid, x_range)
+    ys = np.array([[np.interp(grid, x, y) for x, y in row] for row in curves])
+    values, scale = _spread_units(ys, grid, log)
+    return _Family(labels, seeds, grid, values, scale)
+
+
+def _label_assignments(
+    n_groups: int, n_seeds: int, max_shuffles: int, seed: int
+) -> tuple[NDArray[np.intp], int]:
+    """Index arrays (assignments, groups, seeds) that relabel the groups within each seed, the
+    first the identity, and the number of distinct assignments. Seed 0 keeps its labels: a
+    relabelling common to every seed leaves the spread unchanged."""
+    import itertools
+    import math
+
+    n_total = math.factorial(n_groups) ** (n_seeds - 1)
+    base = np.arange(n_groups)
+    if n_total <= max_shuffles:
+        perms = list(itertools.permutations(range(n_groups)))
+        rows = [
+            np.column_stack([base, *(perms[i] for i in combo)])
+            for combo in itertools.product(range(len(perms)), repeat=n_seeds - 1)
+        ]
+    else:
+        rng = np.random.default_rng(seed)
+        rows = [np.tile(base[:, None], (1, n_seeds))]
+        for _ in range(max_shuffles - 1):
+            rows.append(
+                np.column_stack([base, *(rng.permutation(n_groups) for _ in range(n_seeds - 1))])
+            )
+    return np.array(rows, dtype=np.intp), n_total
+
+
+def _label_shuffle(fam: _Family, alpha: float, max_shuffles: int, seed: int) -> tuple[_Check, dict]:
+    """The shuffle control: relabel the groups within each seed (the same packing under each
+    label) and count how often the shuffled labels spread at least as much as the true ones.
+    If the labels did not matter, the true spread would be a typical one; a fraction below
+    ``alpha`` says the curves depend on the label."""
+    n_groups, n_seeds, _ = fam.values.shape
+    if n_seeds < 2:
+        note = "label shuffle needs 2 seeds or more"
+        return _Check(None, note, refutes=True), {}
+    index, n_total = _label_assignments(n_groups, n_seeds, max_shuffles, seed)
+    if 1.0 / len(index) > alpha:
+        note = (
+            f"label shuffle has only {len(index)} assignments ({n_total} distinct for "
+            f"{n_groups} groups × {_seeds(n_seeds)}): its smallest p, 1/{len(index)}, cannot "
+            f"reach {alpha:g}"
+        )
+        return _Check(None, note, refutes=True), {"shuffle_assignments": float(len(index))}
+    cols = np.arange(n_seeds)[None, :]
+    spreads = np.array([fam.spread_of(fam.values[idx, cols]) for idx in index])
+    actual = spreads[0]
+    p = float(np.mean(spreads >= actual - 1e-12 * max(abs(actual), 1.0)))
+    details = {
+        "shuffle_p": p,
+        "shuffle_median_spread": float(np.median(spreads)),
+        "shuffle_assignments": float(len(index)),
+    }
+    if p < alpha:
+        note = (
+            f"shuffled labels collapse better (p = {p:.3f} < {alpha:g}): the curves depend on "
+            "the label"
+        )
+        return _Check(False, note, refutes=True), details
+    return _Check(True, f"label shuffle p = {p:.3f} ≥ {alpha:g}", refutes=True), details
+
 
 def claim_collapse(
-    curves_by_group: Mapping[Any, Sequence[Curve]],
-    tolerance: float,
+    curves: Mapping[Any, Mapping[Any, Curve]],
+    control: Mapping[Any, Mapping[Any, Curve]],
     *,
-    what: str = "curves",
+    default_tolerance: float,
+    k: float = K_SEED,
+    factor: float = CONTROL_FACTOR,
+    alpha: float = SHUFFLE_ALPHA,
     log: bool = False,
     n_grid: int = 100,
     x_range: tuple[float, float] | None = None,
-    n_boot: int = 200,
+    control_x_range: tuple[float, float] | None = None,
+    what: str = "curves",
+    control_what: str = "the control variable",
+    max_shuffles: int = MAX_SHUFFLES,
     seed: int = 0,
 ) -> ClaimVerdict:
-    """Claim "the curves of all groups collapse": the spread (:func:`collapse_bootstrap`) of the
-    seed-averaged curves is at most ``tolerance``.
+    """Claim "the curves of every group collapse onto one" (e.g. ⟨σ_yy⟩/E* against Φ for
+    every ν), tested against seed scatter and two negative controls.
+
+    The statistic is the spread of the seed-averaged curves (as :func:`collapse`: relative, or
+    decades if ``log``); the tolerance is ``k`` × the seed s.d. of a curve (pooled within
+    groups, in the same units), or ``default_tolerance`` with one seed. Controls:
+
+    - the same curves against the control variable (e.g. ε instead of Φ) must spread at least
+      ``factor`` × the tolerance — otherwise the test cannot tell a collapse from no collapse
+      and the verdict is "inconclusive";
+    - group labels shuffled within each seed must not collapse better: if fewer than ``alpha``
+      of the assignments spread as much as the true labels, the curves depend on the label
+      and the claim "does not hold". Needs enough seeds for 1/assignments ≤ ``alpha``
+      (3 groups × 3 seeds: 36), else "inconclusive".
 
     Parameters
     ----------
-    curves_by_group
-        Group label → one curve per seed (a group with a single seed is allowed).
-    tolerance
-        Largest spread accepted as a collapse (relative, or decades if ``log``).
-    what
-        Name of the curves in the verdict's text, e.g. ``"σ_yy/E* vs Φ"``.
+    curves, control
+        Group label (e.g. ν) → seed → curve ``(x, y)``, against the collapse variable and the
+        control variable. The same seed is the same packing in every group; only seeds common
+        to every group are used.
+    default_tolerance
+        Tolerance with a single seed (declared; the verdict is then uncalibrated).
+    k, factor, alpha
+        The rule's constants (:data:`K_SEED`, :data:`CONTROL_FACTOR`, :data:`SHUFFLE_ALPHA`).
+    log, n_grid
+        As in :func:`collapse`.
+    x_range, control_x_range
+        Optional restriction of the common x range of ``curves`` and of ``control``.
+    what, control_what
+        Names of the curves and of the control variable in the verdict's text.
+    max_shuffles, seed
+        Assignments beyond ``max_shuffles`` are sampled with this seed (numpy PCG64).
 
     Returns
     -------
     ClaimVerdict
-        ``value`` = spread; ``details`` holds ``ci_low``, ``ci_high``, ``x_low``, ``x_high``.
+        ``statistic`` = spread, ``control`` = spread against the control variable; ``details``
+        holds ``seed_sd``, ``x_low``, ``x_high`` and, when available, ``shuffle_p``,
+        ``shuffle_median_spread`` and ``shuffle_assignments``.
     """
-    tolerance = check_range("tolerance", tolerance, low=0.0, low_inclusive=True)
-    spread, lo, hi = collapse_bootstrap(
-        curves_by_group, n_boot=n_boot, seed=seed, log=log, n_grid=n_grid, x_range=x_range
+    default_tolerance = check_range(
+        "default_tolerance", default_tolerance, low=0.0, low_inclusive=True
     )
-    groups = _curve_groups(curves_by_group)
-    grid = _common_grid([c for cs in groups.values() for c in cs], n_grid, x_range)
-    holds = spread <= tolerance
+    k = check_range("k", k, low=0.0)
+    factor = check_range("factor", factor, low=1.0, low_inclusive=True)
+    alpha = check_range("alpha", alpha, low=0.0, high=1.0)
+    n_grid = check_int("n_grid", n_grid, low=2)
+    max_shuffles = check_int("max_shuffles", max_shuffles, low=2)
+    seed = check_int("seed", seed, low=0)
+    fam = _family("curves", curves, log, n_grid, x_range)
+    ctrl = _family("control", control, log, n_grid, control_x_range)
+    n_seeds = len(fam.seeds)
+    spread, seed_sd = fam.spread, fam.seed_sd
+    tol, rule = _seed_tolerance(seed_sd, n_seeds, k, default_tolerance)
+    c_times = _times(ctrl.spread, tol)
+    against = _Check(
+        c_times >= factor,
+        f"against {control_what} the curves spread {c_times:.2f}× the tolerance (needs ≥ "
+        f"{factor:g}×): the test does not tell a collapse from no collapse",
+    )
+    shuffle, shuffle_details = _label_shuffle(fam, alpha, max_shuffles, seed)
     unit = " decades" if log else ""
-    text = (
-        f"{what} {'collapse' if holds else 'do not collapse'} over {len(groups)} groups: "
-        f"spread {spread:.3g}{unit} (95% CI {lo:.3g}–{hi:.3g}) "
-        f"{'≤' if holds else '>'} {tolerance:.3g} on x ∈ [{grid[0]:.4g}, {grid[-1]:.4g}]"
+    verdict, reason = _decide(
+        spread <= tol,
+        f"spread {spread:.3g}{unit} > tolerance {tol:.3g}{unit}",
+        (shuffle, against),
     )
-    details = {"ci_low": lo, "ci_high": hi, "x_low": float(grid[0]), "x_high": float(grid[-1])}
-    return ClaimVerdict(bool(holds), spread, tolerance, text, details)
+    p = shuffle_details.get("shuffle_p")
+    shuffled = f"p = {p:.3f} (needs ≥ {alpha:g})" if p is not None else "unavailable"
+    text = (
+        f"{what}: spread {spread:.3g}{unit} over {len(fam.labels)} groups × {_seeds(n_seeds)} on "
+        f"x ∈ [{fam.grid[0]:.4g}, {fam.grid[-1]:.4g}], tolerance {tol:.3g} ({rule}); controls: "
+        f"against {control_what} {ctrl.spread:.3g}{unit} = {c_times:.2f}× tolerance (needs ≥ "
+        f"{factor:g}×), label shuffle {shuffled}; {reason}"
+    )
+    details = {"seed_sd": seed_sd, "x_low": float(fam.grid[0]), "x_high": float(fam.grid[-1])}
+    details.update(shuffle_details)
+    return ClaimVerdict(
+        verdict,
+        spread,
+        tol,
+        rule,
+        n_seeds,
+        ctrl.spread,
+        f"spread against {control_what} ≥ {factor:g} × tolerance; label shuffle p ≥ {alpha:g}",
+        reason,
+        text,
+        details,
+    )
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """Mean of a[s] − b[s] over the seeds in both, and its standard error from the paired
+    differences (nan with one seed)."""
+
+    mean: float
+    se: float
+    n: int
+
+
+def paired_difference(
+    a: Mapping[Any, float], b: Mapping[Any, float], *, name: str = "values"
+) -> PairedDifference:
+    """:class:`PairedDifference` of two mappings seed → value. The same seed is the same
+    packing in both, so the packing's share of the scatter cancels in a[s] − b[s]."""
+    labels, _, (va, vb) = _seed_families(name, {"a": a, "b": b})
+    d = _vector(f"{name}.a − {name}.b", np.asarray(va, dtype=float) - np.asarray(vb, dtype=float))
+    se = float(d.std(ddof=1) / np.sqrt(d.size)) if d.size > 1 else float("nan")
+    return PairedDifference(float(d.mean()), se, int(d.size))
 
 
 def claim_independent(
-    values_by_group: Mapping[Any, ArrayLike | float],
-    scatter_by_group: Mapping[Any, float] | None = None,
-    k: float = 2.0,
+    values_by_group: Mapping[Any, Mapping[Any, float]],
+    control_by_group: Mapping[Any, Mapping[Any, float]] | None = None,
     *,
+    default_tolerance: float,
+    k: float = K_SEED,
+    factor: float = CONTROL_FACTOR,
+    resolution: float = 0.0,
     what: str = "value",
+    control_what: str = "the control condition",
 ) -> ClaimVerdict:
-    """Claim "the value does not depend on the group" (e.g. ε_J independent of ν): for every
-    pair of groups, |m_a − m_b| ≤ k·√(se_a² + se_b²).
+    """Claim "the value does not depend on the group" (e.g. ε_J independent of ν), from paired
+    per-seed differences.
+
+    For every pair of groups (a, b), the differences d_s = v[a][s] − v[b][s] over the common
+    seeds give a mean d̄ and its standard error; the pair passes if |d̄| ≤ tolerance =
+    max(``k`` × s.e., ``resolution``) (``default_tolerance`` with one seed). The statistic is
+    |d̄| of the pair furthest out in tolerance units.
+
+    Control: the same value under ``control_by_group`` (same groups and seeds, a condition the
+    value is expected to depend on, e.g. ε_J at another μ_f) must differ from it, paired per
+    (group, seed), by at least ``factor`` × the widest pair tolerance; otherwise (or without a
+    control) the verdict is "inconclusive".
 
     Parameters
     ----------
-    values_by_group
-        Group label → per-seed values (or a single group mean). m_g is their mean.
-    scatter_by_group
-        Group label → standard error of m_g. Default: std(ddof=1)/√n of that group's values
-        (needs at least two values per group).
-    k
-        Number of combined standard errors a difference may reach (> 0).
-    what
-        Name of the value in the verdict's text.
+    values_by_group, control_by_group
+        Group label → seed → value.
+    default_tolerance
+        Tolerance on |d̄| with a single seed (declared; the verdict is then uncalibrated).
+    k, factor
+        The rule's constants (:data:`K_SEED`, :data:`CONTROL_FACTOR`).
+    resolution
+        Smallest difference the measurement resolves (e.g. the strain between two outputs):
+        the tolerance is never below it.
+    what, control_what
+        Names in the verdict's text.
 
     Returns
     -------
     ClaimVerdict
-        ``value`` = max over pairs of |m_a − m_b| / √(se_a² + se_b²) (``inf`` if a difference
-        meets zero scatter), ``threshold`` = k; ``details`` holds ``max_difference`` and
-        ``combined_se`` of that pair.
+        ``statistic`` = |d̄| and ``tolerance`` of the worst pair, ``control`` = |mean paired
+        shift| under the control condition; ``details`` holds ``mean_difference``,
+        ``difference_se``, ``widest_tolerance`` and ``control_se``.
     """
+    default_tolerance = check_range(
+        "default_tolerance", default_tolerance, low=0.0, low_inclusive=True
+    )
     k = check_range("k", k, low=0.0)
-    if not isinstance(values_by_group, Mapping) or len(values_by_group) < 2:
-        raise ConfigError(
-            f"invalid value for `values_by_group`: {values_by_group!r} (allowed: a mapping of at "
-            "least 2 group labels to values)"
-        )
-    means: dict[Any, float] = {}
-    errors: dict[Any, float] = {}
-    for label, raw in values_by_group.items():
-        v = _vector(f"values_by_group[{label!r}]", np.atleast_1d(np.asarray(raw, dtype=float)))
-        means[label] = float(v.mean())
-        if scatter_by_group is not None:
-            if label not in scatter_by_group:
-                raise ConfigError(
-                    f"invalid value for `scatter_by_group`: no entry for group {label!r} "
-                    f"(allowed: a standard error for each of {list(values_by_group)})"
-                )
-            errors[label] = check_range(
-                f"scatter_by_group[{label!r}]",
-                scatter_by_group[label],
-                low=0.0,
-                low_inclusive=True,
-            )
-        elif v.size < 2:
-            raise ConfigError(
-                f"invalid value for `values_by_group[{label!r}]`: {v.size} value (allowed: at "
-                "least 2 per-seed values, or pass scatter_by_group)"
-            )
-        else:
-            errors[label] = float(v.std(ddof=1) / np.sqrt(v.size))
-    labels = list(means)
-    worst, diff_w, se_w = 0.0, 0.0, 0.0
+    factor = check_range("factor", factor, low=1.0, low_inclusive=True)
+    resolution = check_range("resolution", resolution, low=0.0, low_inclusive=True)
+    labels, seeds, _ = _seed_families("values_by_group", values_by_group)
+    common = {g: {s: values_by_group[g][s] for s in seeds} for g in labels}
+    worst: tuple[float, Any, Any, PairedDifference, float, str] | None = None
+    widest = 0.0
     for i, a in enumerate(labels):
         for b in labels[i + 1 :]:
-            diff = abs(means[a] - means[b])
-            se = float(np.hypot(errors[a], errors[b]))
-            z = diff / se if se > 0 else (0.0 if diff == 0 else float("inf"))
-            if z >= worst:
-                worst, diff_w, se_w = z, diff, se
-    holds = worst <= k
-    shown = ", ".join(f"{lab}: {means[lab]:.4g}±{errors[lab]:.2g}" for lab in labels)
+            d = paired_difference(common[a], common[b], name=f"values_by_group[{a!r}, {b!r}]")
+            tol, rule = _seed_tolerance(
+                d.se, d.n, k, default_tolerance, resolution, scatter="paired s.e."
+            )
+            widest = max(widest, tol)
+            out = _times(abs(d.mean), tol)
+            if worst is None or out > worst[0]:
+                worst = (out, a, b, d, tol, rule)
+    assert worst is not None  # at least two groups
+    _, a, b, d, tol, rule = worst
+    control, control_check, control_se = _independence_control(
+        common, control_by_group, factor * widest, control_what
+    )
+    verdict, reason = _decide(
+        abs(d.mean) <= tol, f"|Δ| {abs(d.mean):.3g} > tolerance {tol:.3g}", (control_check,)
+    )
+    se = f" ± {d.se:.2g} (paired s.e.)" if d.n > 1 else ""
+    shown = "unavailable" if np.isnan(control) else f"|Δ| = {control:.3g}"
     text = (
-        f"{what} {'independent of' if holds else 'depends on'} the group: largest difference "
-        f"{diff_w:.3g} = {worst:.2f} combined s.e. {'≤' if holds else '>'} {k:g} ({shown})"
+        f"{what}: worst pair {a} vs {b}: Δ = {d.mean:.3g}{se} over {_seeds(d.n)}, tolerance "
+        f"{tol:.3g} ({rule}); control ({control_what}): {shown} (needs ≥ {factor:g} × "
+        f"{widest:.3g}); {reason}"
     )
+    details = {
+        "mean_difference": d.mean,
+        "difference_se": d.se,
+        "widest_tolerance": widest,
+        "control_se": control_se,
+    }
     return ClaimVerdict(
-        bool(holds), worst, k, text, {"max_difference": diff_w, "combined_se": se_w}
+        verdict,
+        abs(d.mean),
+        tol,
+        rule,
+        len(seeds),
+        control,
+        f"|paired shift under {control_what}| ≥ {factor:g} × widest pair tolerance",
+        reason,
+        text,
+        details,
     )
+
+
+def _independence_control(
+    values: Mapping[Any, Mapping[Any, float]],
+    control: Mapping[Any, Mapping[Any, float]] | None,
+    needed: float,
+    control_what: str,
+) -> tuple[float, _Check, float]:
+    """|mean paired shift| from ``values`` to ``control`` over every (group, seed) in both,
+    its check against ``needed`` and its standard error."""
+    if control is None:
+        return float("nan"), _Check(None, f"no control ({control_what}) to test against"), np.nan
+    if not isinstance(control, Mapping):
+        raise ConfigError(
+            f"invalid value for `control_by_group`: {type(control).__name__} (allowed: a "
+            "mapping group → seed → value)"
+        )
+    shifts = [
+        float(control[g][s]) - float(v)
+        for g, family in values.items()
+        if isinstance(control.get(g), Mapping)
+        for s, v in family.items()
+        if s in control[g]
+    ]
+    if not shifts:
+        raise ConfigError(
+            "invalid value for `control_by_group`: no (group, seed) in common with "
+            "values_by_group (allowed: the same groups and seeds under the control condition)"
+        )
+    c = _vector("control_by_group", shifts)
+    shift = abs(float(c.mean()))
+    se = float(c.std(ddof=1) / np.sqrt(c.size)) if c.size > 1 else float("nan")
+    ok = shift >= needed
+    note = f"control ({control_what}) |Δ| = {shift:.3g} {'≥' if ok else '<'} {needed:.3g}" + (
+        "" if ok else ": the test does not tell independence from dependence"
+    )
+    return shift, _Check(ok, note), se
+
+
+def _rank_correlations(rx: FloatArray, ry: FloatArray) -> FloatArray:
+    """Pearson correlation of the rank vector ``rx`` (n,) with each row of ``ry`` (m, n):
+    Spearman's ρ when both are ranks (0 for a constant row)."""
+    cx = rx - rx.mean()
+    cy = ry - ry.mean(axis=-1, keepdims=True)
+    den = np.sqrt((cx**2).sum() * (cy**2).sum(axis=-1))
+    num = (cy * cx).sum(axis=-1)
+    return np.divide(num, den, out=np.zeros_like(num), where=den > 0)
 
 
 def claim_decreasing(
-    x: ArrayLike,
-    y: ArrayLike,
-    beyond: float,
-    max_rho: float = 0.0,
+    curves: Mapping[Any, Curve],
+    beyond: float | Mapping[Any, float],
     *,
+    default_tolerance: float = 0.0,
+    k: float = K_SEED,
+    alpha: float = SHUFFLE_ALPHA,
+    n_shuffle: int = 999,
+    seed: int = 0,
     what: str = "y",
 ) -> ClaimVerdict:
-    """Claim "y decreases with x beyond ``beyond``" (e.g. C_v beyond Φ_J): the Spearman
-    rank correlation of (x, y) over x > ``beyond`` is below ``max_rho``.
+    """Claim "y decreases with x beyond ``beyond``" (e.g. C_v beyond Φ_J), over seeds.
+
+    Each seed's Spearman ρ of (x, y) over x > its ``beyond``; the statistic is their mean ρ̄,
+    which must lie below the tolerance −``k`` × its standard error (seed scatter), or below
+    ``default_tolerance`` with one seed. Control: the same series with y shuffled over the x
+    points (``n_shuffle`` times, seeded) — ρ̄ must be below the ``alpha`` quantile of the
+    shuffled ρ̄, else a random order decreases as much and the verdict is "inconclusive".
 
     Parameters
     ----------
-    x, y
-        1D arrays of the same length.
+    curves
+        Seed → curve ``(x, y)``.
     beyond
-        Only points with x > ``beyond`` count (at least 3 must).
-    max_rho
-        The claim holds if ρ < ``max_rho``, in (−1, 1]; 0 asks only for a negative trend,
-        e.g. −0.5 for a clear one.
+        Only points with x > ``beyond`` count (at least 3 per seed); one value, or seed →
+        value (e.g. each seed's Φ_J + 0.01).
+    default_tolerance
+        Upper bound on ρ̄ with a single seed (declared: 0, any downward trend).
+    k, alpha
+        The rule's constants (:data:`K_SEED`, :data:`SHUFFLE_ALPHA`).
+    n_shuffle, seed
+        Shuffles of the control and the seed of their generator (numpy PCG64).
     what
         Name of the curve in the verdict's text.
 
     Returns
     -------
     ClaimVerdict
-        ``value`` = Spearman ρ; ``details`` holds ``negative_slope_fraction`` (fraction of
-        consecutive increments, in x order, with y decreasing) and ``n_points``.
+        ``statistic`` = ρ̄, ``control`` = the ``alpha`` quantile of the shuffled ρ̄;
+        ``details`` holds ``rho_se``, ``n_points`` (fewest points of a seed) and
+        ``negative_slope_fraction`` (of consecutive steps, pooled over seeds).
     """
-    from scipy.stats import spearmanr
+    from scipy.stats import rankdata
 
-    xs = _vector("x", x)
-    ys = _vector("y", y)
-    if xs.shape != ys.shape:
+    default_tolerance = check_range("default_tolerance", default_tolerance, low=-1.0, high=1.0)
+    k = check_range("k", k, low=0.0)
+    alpha = check_range("alpha", alpha, low=0.0, high=1.0)
+    n_shuffle = check_int("n_shuffle", n_shuffle, low=1)
+    seed = check_int("seed", seed, low=0)
+    if not isinstance(curves, Mapping) or not curves:
         raise ConfigError(
-            f"invalid value for `y`: length {ys.size} (allowed: the length of x, {xs.size})"
+            f"invalid value for `curves`: {curves!r} (allowed: a non-empty mapping seed → (x, y))"
         )
-    beyond = check_range("beyond", beyond)
-    max_rho = check_range("max_rho", max_rho, low=-1.0, high=1.0, high_inclusive=True)
-    keep = xs > beyond
-    n = int(np.count_nonzero(keep))
-    if n < 3:
-        raise ConfigError(
-            f"invalid value for `beyond`: {beyond:g} leaves {n} points (allowed: at least 3 "
-            f"points with x > beyond; x spans [{xs.min():.4g}, {xs.max():.4g}])"
-        )
-    xk, yk = xs[keep], ys[keep]
-    order = np.argsort(xk, kind="stable")
-    xk, yk = xk[order], yk[order]
-    if np.all(yk == yk[0]) or np.all(xk == xk[0]):
-        rho = 0.0
+    rng = np.random.default_rng(seed)
+    rhos, shuffled, counts, downs = [], np.zeros(n_shuffle), [], []
+    for s, curve in curves.items():
+        x, y = _curve(f"curves[{s!r}]", curve)
+        cut = beyond[s] if isinstance(beyond, Mapping) else beyond
+        cut = check_range(f"beyond[{s!r}]" if isinstance(beyond, Mapping) else "beyond", cut)
+        keep = x > cut
+        n = int(np.count_nonzero(keep))
+        if n < 3:
+            raise ConfigError(
+                f"invalid value for `beyond`: {cut:g} leaves {n} points of seed {s!r} (allowed: "
+                f"at least 3 points with x > beyond; x spans [{x[0]:.4g}, {x[-1]:.4g}])"
+            )
+        rx, ry = rankdata(x[keep]), rankdata(y[keep])
+        rhos.append(float(_rank_correlations(rx, ry[None, :])[0]))
+        shuffled += _rank_correlations(rx, rng.permuted(np.tile(ry, (n_shuffle, 1)), axis=1))
+        counts.append(n)
+        downs.append(np.diff(y[keep]) < 0)
+    rho = float(np.mean(rhos))
+    points = f"{min(counts)}" if min(counts) == max(counts) else f"{min(counts)}–{max(counts)}"
+    n_seeds = len(rhos)
+    se = float(np.std(rhos, ddof=1) / np.sqrt(n_seeds)) if n_seeds > 1 else float("nan")
+    if n_seeds > 1:
+        tol, rule = 0.0 - k * se, f"−{k:g} × s.e. {se:.3g} of ρ̄ over seeds"
     else:
-        rho = float(spearmanr(xk, yk).statistic)
-    frac = float(np.mean(np.diff(yk) < 0))
-    holds = rho < max_rho
+        tol = default_tolerance
+        rule = f"declared default {default_tolerance:g}, uncalibrated (1 seed)"
+    q = float(np.quantile(shuffled / n_seeds, alpha))
+    shuffle = _Check(
+        rho < q,
+        f"a shuffled order reaches ρ̄ ≤ {q:.3f} in {alpha:g} of cases"
+        + ("" if rho < q else ": the trend is not distinguishable from a random order"),
+    )
+    # the mirrored bound: ρ̄ that far above zero shows y not decreasing
+    mirror = 0.0 - tol
+    refuted = rho >= mirror
+    miss = (
+        f"ρ̄ = {rho:.3f} ≥ {mirror:.3g}: {what} does not decrease"
+        if refuted
+        else f"ρ̄ = {rho:.3f} is not below {tol:.3g}: the decrease is not resolved"
+    )
+    verdict, reason = _decide(rho < tol, miss, (shuffle,), refuted)
     text = (
-        f"{what} {'decreases' if holds else 'does not decrease'} beyond {beyond:.4g}: Spearman "
-        f"ρ = {rho:.3f} {'<' if holds else '≥'} {max_rho:g} over {n} points "
-        f"({frac:.0%} of steps down)"
+        f"{what}: Spearman ρ̄ = {rho:.3f} over {_seeds(n_seeds)} ({points} points each), "
+        f"needs < {tol:.3g} ({rule}), ≥ {mirror:.3g} refutes; control: shuffled order, "
+        f"{alpha:g} quantile {q:.3f} (ρ̄ must be below); {reason}"
+    )
+    frac = float(np.mean(np.concatenate(downs)))
+    return ClaimVerdict(
+        verdict,
+        rho,
+        tol,
+        rule,
+        n_seeds,
+        q,
+        f"ρ̄ below the {alpha:g} quantile of shuffled orders",
+        reason,
+        text,
+        {"rho_se": se, "n_points": float(min(counts)), "negative_slope_fraction": frac},
+    )
+
+
+def claim_more_events(
+    more: Mapping[Any, ArrayLike],
+    fewer: Mapping[Any, ArrayLike],
+    control_more: Mapping[Any, ArrayLike],
+    control_fewer: Mapping[Any, ArrayLike],
+    *,
+    factors: Sequence[float] = EVENT_FACTORS,
+    window: int | None = None,
+    default_tolerance: float = 0.0,
+    k: float = K_SEED,
+    factor: float = CONTROL_FACTOR,
+    what: str = "events",
+    control_what: str = "the control condition",
+) -> ClaimVerdict:
+    """Claim "``more`` has more non-affine events than ``fewer``" (e.g. ν = 0.05 against
+    ν = 0.495 at μ_f = 0.8), from paired per-seed differences of event counts.
+
+    At each detection threshold f of ``factors`` (:func:`count_events` with ``factor=f``):
+    d̄ = mean over seeds of count(more) − count(fewer) must exceed the tolerance ``k`` × its
+    paired standard error (``default_tolerance`` with one seed); control: the same difference
+    under the control condition (e.g. μ_f = 0, where the paper sees no ν effect) must be at
+    most 1/``factor`` of d̄ in size. The claim holds (does not hold) only if it does so at
+    every threshold; a threshold-dependent answer is "inconclusive".
+
+    Parameters
+    ----------
+    more, fewer, control_more, control_fewer
+        Seed → ⟨u_na⟩/vδt series (:func:`non_affine_series`).
+    factors
+        Detection thresholds in robust standard deviations; the middle one is reported.
+    window
+        Running-median window of :func:`find_events` (``None``: constant baseline).
+    default_tolerance
+        Tolerance on d̄ with a single seed (declared: 0, at least one more event).
+    k, factor
+        The rule's constants (:data:`K_SEED`, :data:`CONTROL_FACTOR`).
+    what, control_what
+        Names in the verdict's text.
+
+    Returns
+    -------
+    ClaimVerdict
+        At the middle threshold: ``statistic`` = d̄, ``control`` = |d̄| under the control;
+        ``details`` holds ``difference_at_<f>`` and ``control_at_<f>`` for every f.
+    """
+    default_tolerance = check_range(
+        "default_tolerance", default_tolerance, low=0.0, low_inclusive=True
+    )
+    k = check_range("k", k, low=0.0)
+    factor = check_range("factor", factor, low=1.0, low_inclusive=True)
+    fs = [check_range("factors", f, low=0.0) for f in factors]
+    if not fs:
+        raise ConfigError("invalid value for `factors`: [] (allowed: at least one threshold)")
+    series = {
+        "more": more,
+        "fewer": fewer,
+        "control_more": control_more,
+        "control_fewer": control_fewer,
+    }
+
+    def counts(name: str, f: float) -> dict[Any, float]:
+        m = series[name]
+        if not isinstance(m, Mapping) or not m:
+            raise ConfigError(
+                f"invalid value for `{name}`: {m!r} (allowed: a non-empty mapping seed → series)"
+            )
+        return {s: float(count_events(u, f, window)) for s, u in m.items()}
+
+    per_f = []
+    details: dict[str, float] = {}
+    for f in fs:
+        d = paired_difference(counts("more", f), counts("fewer", f), name="more, fewer")
+        c = paired_difference(
+            counts("control_more", f), counts("control_fewer", f), name="control_more, fewer"
+        )
+        tol, rule = _seed_tolerance(d.se, d.n, k, default_tolerance, scatter="paired s.e.")
+        ok = d.mean > 0 and abs(c.mean) * factor <= d.mean
+        check = _Check(
+            ok,
+            f"control ({control_what}) Δ = {c.mean:.3g}"
+            + ("" if ok else f", not ≤ 1/{factor:g} of Δ = {d.mean:.3g}"),
+        )
+        # the mirrored bound: Δ that far below zero (or a precise Δ = 0) refutes the claim
+        refuted = d.mean <= 0.0 - tol
+        miss = (
+            f"Δ = {d.mean:.3g} ≤ {0.0 - tol:.3g}: no more events"
+            if refuted
+            else f"Δ = {d.mean:.3g} is not above {tol:.3g}: the excess is not resolved"
+        )
+        verdict, reason = _decide(d.mean > tol, miss, (check,), refuted)
+        per_f.append((f, d, c, tol, rule, verdict, reason))
+        details[f"difference_at_{f:g}"] = d.mean
+        details[f"control_at_{f:g}"] = c.mean
+    f, d, c, tol, rule, _, reason = per_f[len(per_f) // 2]
+    verdicts = {v for *_, v, _ in per_f}
+    if len(verdicts) == 1:
+        verdict = verdicts.pop()
+    else:
+        verdict = INCONCLUSIVE
+        reason = "the verdict depends on the threshold: " + ", ".join(
+            f"{g:g}σ {v}" for g, *_, v, _ in per_f
+        )
+    se = f" ± {d.se:.2g} (paired s.e.)" if d.n > 1 else ""
+    others = ", ".join(f"{g:g}σ: {e.mean:.3g}" for g, e, *_ in per_f if g != f)
+    text = (
+        f"{what}: Δ = {d.mean:.3g}{se} events per run over {_seeds(d.n)} at {f:g}σ "
+        f"({others or 'one threshold'}), needs > {tol:.3g} ({rule}), ≤ {0.0 - tol:.3g} "
+        f"refutes; control ({control_what}): "
+        f"Δ = {c.mean:.3g} (needs |Δ| ≤ Δ/{factor:g}); {reason}"
     )
     return ClaimVerdict(
-        bool(holds), rho, max_rho, text, {"negative_slope_fraction": frac, "n_points": float(n)}
+        verdict,
+        d.mean,
+        tol,
+        rule,
+        d.n,
+        abs(c.mean),
+        f"|Δ under {control_what}| ≤ Δ/{factor:g} at every threshold",
+        reason,
+        text,
+        details,
     )
