@@ -1,12 +1,25 @@
 """``grancd reproduce`` end to end: the smoke scale in the default suite (the pipeline: sweep,
-analyses, figures, tidy data, report), the quick scale as a slow test."""
+analyses, figures, tidy data, report), the quick scale as a slow test; the report's claim lines
+on synthetic measures with known answers."""
 
 from __future__ import annotations
 
 import csv
+import re
 
+import numpy as np
 import pytest
 
+from claims_data import (
+    NU,
+    eps_j_family,
+    expected_seed_sd,
+    expected_spread,
+    offsets,
+    stress_family,
+    u_na,
+)
+from grancd import analysis, reproduce
 from grancd.cli import main
 
 FIGURES = [
@@ -42,7 +55,38 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     # every (ν, μ_f) of the smoke grid jammed and has its Φ_J in the table
     table = [line for line in report.splitlines() if line.startswith("| 0.")]
     assert len(table) == 2 and "—" not in "".join(table)
-    assert "holds" in report
+    claims = claim_lines(report)
+    assert list(claims) == [
+        "σ_yy/E* against Φ collapses over ν at μ_f = 0.0",
+        "Z is a function of Φ − Φ_J alone at μ_f = 0.0",
+        "ε_J independent of ν at μ_f = 0.0",
+        "ε_J independent of ν at μ_f = 0.8",
+        "C_v decreases beyond Φ_J + 0.01",
+        "More non-affine events for compressible particles at μ_f = 0.8",
+    ]
+    # one seed: every verdict uncalibrated, against the declared defaults; no label shuffle,
+    # so no collapse can hold
+    for verdict, calibration, _ in claims.values():
+        assert verdict in analysis.VERDICTS and calibration == "uncalibrated (1 seed)"
+    stress = claims["σ_yy/E* against Φ collapses over ν at μ_f = 0.0"]
+    assert stress[0] != analysis.HOLDS and "tolerance 0.15 (declared default 0.15" in stress[2]
+    # the ε_J lines' numbers are those of the sweep's summary (same seed, same packing), and
+    # the verdict follows from them: |Δ| against the default 0.005, the μ_f shift against 3×
+    with open(out / "summary.csv") as f:
+        eps_j = {
+            (float(r["material.nu"]), float(r["contact.friction"])): float(r["eps_J"])
+            for r in csv.DictReader(f)
+        }
+    for mu, far in ((0.0, 0.8), (0.8, 0.0)):
+        verdict, _, text = claims[f"ε_J independent of ν at μ_f = {mu}"]
+        delta = eps_j[(0.05, mu)] - eps_j[(0.495, mu)]
+        shift = abs(np.mean([eps_j[(nu, far)] - eps_j[(nu, mu)] for nu in (0.05, 0.495)]))
+        assert f"Δ = {delta:.3g} over 1 seed, tolerance 0.005" in text
+        assert f"control (μ_f = {far}): |Δ| = {shift:.3g} (needs ≥ 3 × 0.005)" in text
+        if abs(delta) > 0.005:
+            assert verdict == analysis.DOES_NOT_HOLD
+        else:
+            assert verdict == (analysis.HOLDS if shift >= 0.015 else analysis.INCONCLUSIVE)
     # a second call reuses the finished points
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
     with open(out / "summary.csv") as f:
@@ -59,3 +103,98 @@ def test_reproduce_quick(tmp_path) -> None:
     out = tmp_path / "reproduce"
     assert main(["reproduce", "--scale", "quick", "--out", str(out)]) == 0
     check_outputs(out, 12)
+
+
+def claim_lines(report: str) -> dict[str, tuple[str, str, str]]:
+    """Claim → (verdict, calibration, numbers) of the report's claim lines."""
+    pattern = re.compile(r"^- (.+?): \*\*(.+?)\*\*, (.+?) — (.+)$")
+    return {m[1]: (m[2], m[3], m[4]) for line in report.splitlines() if (m := pattern.match(line))}
+
+
+def synthetic_measures() -> reproduce._Measures:
+    """Three ν × three seeds at μ_f = 0 and 0.8: the stress collapses against Φ and not against
+    ε; Z carries a ν effect of 20 % per step of ν, seeds scatter it by 1 %; ε_J is the same for
+    every ν and moves by 0.02 with μ_f; C_v falls beyond Φ_J; ν = 0.05 has two more events than
+    ν = 0.495 at μ_f = 0.8 and as many at μ_f = 0."""
+    stress, stress_eps = stress_family()
+    x = np.linspace(0.0, 0.1, 21)
+    z = {
+        nu: {s: (x, (4 + 20 * x) * (1 + 0.2 * g) * (1 + 0.01 * (s - 2))) for s in (1, 2, 3)}
+        for g, nu in enumerate(NU)
+    }
+    values, control = eps_j_family()
+    eps_j = {(nu, 0.0): values[nu] for nu in NU} | {(nu, 0.8): control[nu] for nu in NU}
+    phi = np.linspace(0.8, 0.95, 31)
+    keys = [(nu, mu) for nu in NU for mu in (0.0, 0.8)]
+    u = {k: {s: u_na([60]) for s in (1, 2, 3)} for k in keys}
+    u[(0.05, 0.8)] = {s: u_na([20, 60, 150]) for s in (1, 2, 3)}
+    return reproduce._Measures(
+        phi_j={},
+        eps_j=eps_j,
+        strain_step=5e-4,
+        z_curves=z,
+        z_control=z,
+        stress_curves=stress,
+        stress_control=stress_eps,
+        cv_curves={k: {s: (phi, 1.0 / phi + 0.01 * s) for s in (1, 2, 3)} for k in keys},
+        cv_beyond={k: {s: 0.81 for s in (1, 2, 3)} for k in keys},
+        u_na=u,
+        map_note="- Non-affine map: none (synthetic).",
+    )
+
+
+def test_report_claim_lines_on_synthetic_measures() -> None:
+    sc = reproduce.Scale("smoke", {}, NU, (0.0, 0.8), (1, 2, 3), 0.86, 0.91)
+    report = reproduce._report(sc, "synthetic", {}, [], synthetic_measures(), 0.0, 0.8)
+    claims = claim_lines(report)
+    assert reproduce.RULES in report
+    verdict, calibration, text = claims["σ_yy/E* against Φ collapses over ν at μ_f = 0.0"]
+    assert (verdict, calibration) == (analysis.HOLDS, "calibrated on 3 seeds")
+    off = offsets()
+    spread, sd = expected_spread(off), expected_seed_sd(off)
+    numbers = re.search(
+        r"spread ([\d.]+) decades .* tolerance ([\d.]+) \(2 × seed s.d. ([\d.]+)\)", text
+    )
+    assert numbers is not None
+    assert float(numbers[1]) == pytest.approx(spread, rel=0.02)  # printed to 3 digits
+    assert float(numbers[2]) == pytest.approx(2 * sd, rel=0.01)
+    assert float(numbers[3]) == pytest.approx(sd, rel=0.01)
+    assert "label shuffle p = 0.861" in text  # 31 of the 36 relabellings spread as much
+    # Z: means 1, 1.2, 1.4 of the same curve: relative spread 0.4/1.2; seed s.d. 1 % of each,
+    # pooled √(mean of 1, 1.2², 1.4²) · 0.01 / 1.2 = 0.0101
+    verdict, _, text = claims["Z is a function of Φ − Φ_J alone at μ_f = 0.0"]
+    assert verdict == analysis.DOES_NOT_HOLD
+    assert "spread 0.333 over 3 groups × 3 seeds" in text
+    assert "tolerance 0.0202 (2 × seed s.d. 0.0101)" in text
+    for mu, other in ((0.0, 0.8), (0.8, 0.0)):
+        verdict, _, text = claims[f"ε_J independent of ν at μ_f = {mu}"]
+        assert verdict == analysis.HOLDS
+        assert "Δ = 0 ± 0 (paired s.e.) over 3 seeds, tolerance 0.0005" in text
+        assert f"control (μ_f = {other}): |Δ| = 0.02 (needs ≥ 3 × 0.0005)" in text
+    verdict, _, text = claims["C_v decreases beyond Φ_J + 0.01"]
+    assert verdict == analysis.HOLDS
+    assert text.startswith("6 holds, 0 does not hold, 0 inconclusive of 6 (ν, μ_f)")
+    assert "Spearman ρ̄ = -1.000 over 3 seeds (28 points each)" in text
+    verdict, _, text = claims["More non-affine events for compressible particles at μ_f = 0.8"]
+    assert verdict == analysis.HOLDS
+    assert "Δ = 2 ± 0 (paired s.e.) events per run over 3 seeds at 5σ (3σ: 2, 8σ: 2)" in text
+    assert "control (μ_f = 0.0): Δ = 0" in text
+
+
+def test_report_says_why_a_claim_is_not_tested() -> None:
+    m = synthetic_measures()
+    # Z curves of each ν on x ranges that do not overlap
+    apart = {
+        nu: {s: (x + 10 * g, y) for s, (x, y) in fam.items()}
+        for g, (nu, fam) in enumerate(m.z_curves.items())
+    }
+    sc = reproduce.Scale("smoke", {}, NU, (0.0, 0.8), (1, 2, 3), 0.86, 0.91)
+    broken = reproduce._Measures(**{**m.__dict__, "z_curves": apart})
+    report = reproduce._report(sc, "s", {}, [], broken, 0.0, 0.8)
+    lines = [ln for ln in report.splitlines() if ln.startswith("- Z is")]
+    assert len(lines) == 1
+    assert lines[0].startswith(
+        "- Z is a function of Φ − Φ_J alone at μ_f = 0.0: **not tested** — invalid value for "
+        "`curves`: their x ranges"
+    )
+    assert "do not overlap" in lines[0]

@@ -23,6 +23,7 @@ from __future__ import annotations
 import csv
 import os
 import pathlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,17 +34,37 @@ from .config import Config
 from .errors import ConfigError
 from .simulation import Run, load
 
+#: (ν, μ_f) → seed → a value or a curve: the same seed is the same packing at every (ν, μ_f).
+BySeed = dict[tuple[float, float], dict[int, Any]]
+#: ν → seed → curve (x, y), at μ_f = min.
+Family = dict[float, dict[int, tuple[np.ndarray, np.ndarray]]]
+
+#: Tolerances with a single seed, where there is no scatter to calibrate from (declared; such
+#: verdicts say "uncalibrated (1 seed)"): the spread of log10 ⟨σ_yy⟩/E*, the relative spread
+#: of Z, and |Δε_J| between two ν.
+STRESS_DEFAULT_TOLERANCE = 0.15
+Z_DEFAULT_TOLERANCE = 0.15
+EPS_J_DEFAULT_TOLERANCE = 0.005
+
 
 @dataclass(frozen=True)
 class _Measures:
     """What the report is written from, gathered while drawing the figures."""
 
     phi_j: dict[tuple[float, float], list[float]]
-    eps_j: dict[tuple[float, float], list[float]]
-    z_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]]
-    stress_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]]
-    cv_decreasing: list[tuple[tuple[float, float], Any]]
-    events: dict[tuple[float, float], list[int]]
+    #: (ν, μ_f) → seed → ε_J, and the median strain between outputs (ε_J's resolution).
+    eps_j: BySeed
+    strain_step: float
+    #: The jammed branch at μ_f = min against the collapse variable and against the control.
+    z_curves: Family
+    z_control: Family
+    stress_curves: Family
+    stress_control: Family
+    #: (ν, μ_f) → seed → (Φ, C_v) and → Φ_J + 0.01, where the decrease is tested from.
+    cv_curves: BySeed
+    cv_beyond: BySeed
+    #: (ν, μ_f) → seed → ⟨u_na⟩/vδt series.
+    u_na: BySeed
     map_note: str
 
 
@@ -264,26 +285,31 @@ def _figures_and_report(
     fig7, axes7 = plt.subplots(1, 2, figsize=(9, 4))
     rows5, rows6, rows7 = [], [], []
     phi_j: dict[tuple[float, float], list[float]] = {}
-    eps_j: dict[tuple[float, float], list[float]] = {}
-    z_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}
-    stress_curves: dict[float, list[tuple[np.ndarray, np.ndarray]]] = {}
-    cv_decreasing = []
-    events: dict[tuple[float, float], list[int]] = {}
+    eps_j: BySeed = {}
+    strain_steps = []
+    z_curves: Family = {}
+    z_control: Family = {}
+    stress_curves: Family = {}
+    stress_control: Family = {}
+    cv_curves: BySeed = {}
+    cv_beyond: BySeed = {}
+    u_na: BySeed = {}
     for (nu, mu), group in sorted(runs.items()):
         for run in group:
             s = run.series
             e_star = run.config.material().E_star
+            seed = run.config.packing.seed
             try:
                 z = analysis.z_excess(run)
             except ConfigError:
                 z = None
             if z is not None:
                 phi_j.setdefault((nu, mu), []).append(z["phi_j"])
-                eps_j.setdefault((nu, mu), []).append(z["strain_j"])
+                eps_j.setdefault((nu, mu), {})[seed] = z["strain_j"]
+            strain_steps.append(float(np.median(np.diff(s["strain"]))))
             cvs = analysis.cv_series(run)
             na = analysis.non_affine_series(run)
-            events.setdefault((nu, mu), []).append(analysis.count_events(na["u_na"]))
-            seed = run.config.packing.seed
+            u_na.setdefault((nu, mu), {})[seed] = na["u_na"]
             rows5 += [
                 [nu, mu, seed, p, a, b]
                 for p, a, b in zip(cvs["phi"], cvs["cv_paper"], cvs["cv_std"], strict=True)
@@ -305,19 +331,16 @@ def _figures_and_report(
                 y = s["sigma_yy_top"] / e_star
                 # the jammed branch only: before Φ_J the plate stress is impact noise
                 keep = (np.arange(len(y)) >= z["jamming_index"]) & (y > 0) if z else y > 0
-                stress_curves.setdefault(nu, []).append((s["phi"][keep], y[keep]))
+                stress_curves.setdefault(nu, {})[seed] = (s["phi"][keep], y[keep])
+                stress_control.setdefault(nu, {})[seed] = (s["strain"][keep], y[keep])
                 if z is not None:
                     after = z["phi_minus_phi_j"] >= 0
-                    z_curves.setdefault(nu, []).append((z["phi_minus_phi_j"][after], z["z"][after]))
+                    z_curves.setdefault(nu, {})[seed] = (z["phi_minus_phi_j"][after], z["z"][after])
+                    excess_strain = s["strain"][after] - z["strain_j"]
+                    z_control.setdefault(nu, {})[seed] = (excess_strain, z["z"][after])
             if z is not None and cvs["phi"].size:
-                cv_decreasing.append(
-                    (
-                        (nu, mu),
-                        analysis.claim_decreasing(
-                            cvs["phi"], cvs["cv_paper"], beyond=z["phi_j"] + 0.01
-                        ),
-                    )
-                )
+                cv_curves.setdefault((nu, mu), {})[seed] = (cvs["phi"], cvs["cv_paper"])
+                cv_beyond.setdefault((nu, mu), {})[seed] = z["phi_j"] + 0.01
     ax5.set_xlabel("Φ")
     ax5.set_ylabel("C_v (variance/mean², paper's Eq. 4)")
     save(fig5, "fig5_cv.png")
@@ -334,7 +357,19 @@ def _figures_and_report(
     _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
     _write_csv(data / "fig7_nonaffine.csv", ["nu", "friction", "seed", "phi", "u_na"], rows7)
 
-    measures = _Measures(phi_j, eps_j, z_curves, stress_curves, cv_decreasing, events, map_note)
+    measures = _Measures(
+        phi_j,
+        eps_j,
+        float(np.median(strain_steps)) if strain_steps else 0.0,
+        z_curves,
+        z_control,
+        stress_curves,
+        stress_control,
+        cv_curves,
+        cv_beyond,
+        u_na,
+        map_note,
+    )
     report = _report(sc, scale, runs, failed, measures, mu_lo, mu_hi)
     path = out / "report.md"
     path.write_text(report)
@@ -362,6 +397,131 @@ def _map_inset(ax, runs, sc: Scale, mu: float) -> str:
     return f"- Non-affine map (inset of fig7): Φ = {phi:.3f}, ν = {nu}, μ_f = {mu}."
 
 
+RULES = (
+    f"Each verdict is **{analysis.HOLDS}**, **{analysis.DOES_NOT_HOLD}** or "
+    f"**{analysis.INCONCLUSIVE}**. Tolerance: k = {analysis.K_SEED:g} × the seed-to-seed "
+    "scatter (the s.d. of a curve over seeds; the paired s.e. of a difference, same seed = same "
+    "packing); with one seed a declared default, and the verdict says uncalibrated (1 seed). A "
+    "claim holds only if it meets its tolerance and every negative control fails clearly: "
+    f"against ε the curves spread ≥ {analysis.CONTROL_FACTOR:g} × the tolerance, ν labels "
+    f"shuffled within each seed do not collapse better (p ≥ {analysis.SHUFFLE_ALPHA:g}), ε_J "
+    f"moves with μ_f by ≥ {analysis.CONTROL_FACTOR:g} × the tolerance, C_v falls faster than "
+    f"in a shuffled order, the ν effect on events at the lowest μ_f is ≤ 1/"
+    f"{analysis.CONTROL_FACTOR:g} of the one tested, at every event threshold "
+    f"({', '.join(f'{f:g}σ' for f in analysis.EVENT_FACTORS)}). A claim missing its tolerance "
+    "(C_v and events: beyond it on the other side of zero), or whose shuffled labels collapse "
+    "better, does not hold; anything else is inconclusive."
+)
+
+
+def claim_line(claim: str, v: analysis.ClaimVerdict | str) -> str:
+    """The report's line of one claim: verdict, calibration, then the verdict's numbers (or
+    why the claim could not be tested)."""
+    if isinstance(v, str):
+        return f"- {claim}: **not tested** — {v}"
+    return f"- {claim}: **{v.verdict}**, {v.calibration} — {v.text}"
+
+
+def _attempt(
+    claim: Callable[..., analysis.ClaimVerdict], *args: Any, **kwargs: Any
+) -> analysis.ClaimVerdict | str:
+    """``claim(*args, **kwargs)``, or the reason the data cannot be tested (e.g. curves that
+    do not overlap)."""
+    try:
+        return claim(*args, **kwargs)
+    except ConfigError as err:
+        return str(err)
+
+
+def _every(verdicts: dict[Any, analysis.ClaimVerdict], name: str) -> analysis.ClaimVerdict:
+    """One verdict for a claim made for every (ν, μ_f): it does not hold if it fails for one,
+    holds if it holds for all; its numbers are those of the first least favourable case."""
+    rank = {analysis.DOES_NOT_HOLD: 0, analysis.INCONCLUSIVE: 1, analysis.HOLDS: 2}
+    key, worst = min(verdicts.items(), key=lambda kv: rank[kv[1].verdict])
+    counts = ", ".join(
+        f"{sum(v.verdict == label for v in verdicts.values())} {label}"
+        for label in analysis.VERDICTS
+    )
+    return analysis.ClaimVerdict(
+        worst.verdict,
+        worst.statistic,
+        worst.tolerance,
+        worst.tolerance_rule,
+        min(v.n_seeds for v in verdicts.values()),
+        worst.control,
+        worst.control_rule,
+        worst.reason,
+        f"{counts} of {len(verdicts)} {name}; least favourable {key}: {worst.text}",
+        worst.details,
+    )
+
+
+def claim_verdicts(
+    sc: Scale, m: _Measures, mu_lo: float, mu_hi: float
+) -> list[tuple[str, analysis.ClaimVerdict | str]]:
+    """The paper's claims with their verdicts (or why one could not be tested), in report
+    order."""
+    out: list[tuple[str, analysis.ClaimVerdict | str]] = []
+    if len(m.stress_curves) > 1:
+        v = _attempt(
+            analysis.claim_collapse,
+            m.stress_curves,
+            m.stress_control,
+            default_tolerance=STRESS_DEFAULT_TOLERANCE,
+            log=True,
+            what="log10 σ_yy/E* vs Φ",
+            control_what="ε",
+        )
+        out.append((f"σ_yy/E* against Φ collapses over ν at μ_f = {mu_lo}", v))
+    if len(m.z_curves) > 1:
+        v = _attempt(
+            analysis.claim_collapse,
+            m.z_curves,
+            m.z_control,
+            default_tolerance=Z_DEFAULT_TOLERANCE,
+            what="Z vs Φ − Φ_J",
+            control_what="ε − ε_J",
+        )
+        out.append((f"Z is a function of Φ − Φ_J alone at μ_f = {mu_lo}", v))
+    for mu in sc.friction:
+        groups = {nu: m.eps_j[(nu, mu)] for nu in sc.nu if (nu, mu) in m.eps_j}
+        if len(groups) < 2:
+            continue
+        # the control: the friction farthest from mu, where ε_J should differ
+        far = max(sc.friction, key=lambda f: abs(f - mu))
+        shifted = {nu: m.eps_j[(nu, far)] for nu in groups if (nu, far) in m.eps_j}
+        v = _attempt(
+            analysis.claim_independent,
+            groups,
+            shifted if far != mu and shifted else None,
+            default_tolerance=EPS_J_DEFAULT_TOLERANCE,
+            resolution=m.strain_step,
+            what="ε_J",
+            control_what=f"μ_f = {far}",
+        )
+        out.append((f"ε_J independent of ν at μ_f = {mu}", v))
+    if m.cv_curves:
+        per_point = {}
+        for (nu, mu), curves in sorted(m.cv_curves.items()):
+            w = _attempt(analysis.claim_decreasing, curves, m.cv_beyond[(nu, mu)], what="C_v")
+            if isinstance(w, str):
+                out.append((f"C_v decreases beyond Φ_J + 0.01 at ν = {nu}, μ_f = {mu}", w))
+            else:
+                per_point[f"ν = {nu}, μ_f = {mu}"] = w
+        if per_point:
+            out.append(("C_v decreases beyond Φ_J + 0.01", _every(per_point, "(ν, μ_f)")))
+    keys = [(min(sc.nu), mu_hi), (max(sc.nu), mu_hi), (min(sc.nu), mu_lo), (max(sc.nu), mu_lo)]
+    if mu_hi != mu_lo and all(k in m.u_na for k in keys):
+        v = _attempt(
+            analysis.claim_more_events,
+            *(m.u_na[k] for k in keys),
+            what=f"ν = {min(sc.nu)} minus ν = {max(sc.nu)}",
+            control_what=f"μ_f = {mu_lo}",
+        )
+        out.append((f"More non-affine events for compressible particles at μ_f = {mu_hi}", v))
+    return out
+
+
 def _report(sc, scale, runs, failed, m: _Measures, mu_lo, mu_hi) -> str:
     lines = [f"# grancd reproduce --scale {scale}", ""]
     n_runs = sum(len(v) for v in runs.values())
@@ -387,48 +547,9 @@ def _report(sc, scale, runs, failed, m: _Measures, mu_lo, mu_hi) -> str:
             v = m.phi_j.get((nu, mu), [])
             cells.append(f"{np.mean(v):.4f} ± {np.std(v):.4f}" if v else "—")
         lines.append(f"| {nu} | " + " | ".join(cells) + " |")
-    lines += ["", "## The paper's claims", ""]
-    verdicts = []
-    if len(m.stress_curves) > 1:
-        v = analysis.claim_collapse(
-            m.stress_curves, tolerance=0.15, log=True, what="log10 σ_yy/E* vs Φ (μ_f = 0)"
-        )
-        verdicts.append(("σ_yy/E* against Φ collapses for μ_f = 0 (spread ≤ 0.15 decade)", v))
-    if len(m.z_curves) > 1:
-        v = analysis.claim_collapse(m.z_curves, tolerance=0.15, what="Z vs Φ − Φ_J (μ_f = 0)")
-        verdicts.append(
-            ("Z is a function of Φ − Φ_J alone for μ_f = 0 (relative spread ≤ 0.15)", v)
-        )
-    for mu in sc.friction:
-        groups = {nu: m.eps_j[(nu, mu)] for nu in sc.nu if (nu, mu) in m.eps_j}
-        if len(groups) > 1 and all(len(g) > 1 for g in groups.values()):
-            v = analysis.claim_independent(groups)
-            verdicts.append((f"ε_J independent of ν at μ_f = {mu}", v))
-        elif len(groups) > 1:
-            spread = max(np.mean(g) for g in groups.values()) - min(
-                np.mean(g) for g in groups.values()
-            )
-            lines.append(
-                f"- ε_J independent of ν at μ_f = {mu}: not testable with one seed "
-                f"(spread of ε_J over ν: {spread:.4f})"
-            )
-    if m.cv_decreasing:
-        holds = sum(v.holds for _, v in m.cv_decreasing)
-        lines.append(
-            f"- C_v decreasing beyond Φ_J: holds for {holds} of {len(m.cv_decreasing)} runs "
-            "(Spearman ρ < 0 over Φ > Φ_J + 0.01; curves in data/fig5_cv.csv)"
-        )
-    ev = {k: float(np.mean(v)) for k, v in m.events.items()}
-    comp = ev.get((min(sc.nu), mu_hi))
-    incomp = ev.get((max(sc.nu), mu_hi))
-    if comp is not None and incomp is not None:
-        lines.append(
-            f"- More non-affine events for compressible particles at μ_f = {mu_hi}: "
-            f"{'holds' if comp > incomp else 'does not hold'} (events per run: "
-            f"ν={min(sc.nu)}: {comp:.1f}, ν={max(sc.nu)}: {incomp:.1f})"
-        )
-    for claim, v in verdicts:
-        lines.append(f"- {claim}: **{'holds' if v.holds else 'does not hold'}** — {v.text}")
+    lines += ["", "## The paper's claims", "", RULES, ""]
+    for claim, v in claim_verdicts(sc, m, mu_lo, mu_hi):
+        lines.append(claim_line(claim, v))
     lines.append(m.map_note)
     lines += ["", "Figures: `figures/`; the data behind every curve: `data/`.", ""]
     return "\n".join(lines)
