@@ -2,8 +2,9 @@
 
 Runs the paper's grid (ν ∈ {0.05, 0.34, 0.495} × μ_f ∈ {0, 0.2, 0.4, 0.8} × seeds) at a chosen
 scale as a sweep, then draws the figures that mirror the paper's Figs. 2–7 with a tidy CSV behind
-every curve, and writes ``report.md`` with Φ_J per (ν, μ_f), the collapse measures and a verdict
-on each of the paper's claims with the number behind it.
+every curve, and writes ``report.md`` with Φ_J per (ν, μ_f) and one line per claim of the paper:
+statistic, tolerance and its rule, negative controls and verdict (:func:`claim_verdicts`, the
+rules in :data:`RULES`).
 
 Scales (``--scale``):
 
