@@ -11,6 +11,8 @@ its value and the allowed range.
 
 from __future__ import annotations
 
+import itertools
+import math
 import os
 import pathlib
 from collections.abc import Mapping, Sequence
@@ -913,7 +915,7 @@ def _decide(
     for c in checks:
         if c.passed is not True:
             return INCONCLUSIVE, c.note
-    return HOLDS, "within tolerance, and every control fails clearly"
+    return HOLDS, "meets its tolerance, and every control fails clearly"
 
 
 def _seed_tolerance(
@@ -1028,9 +1030,6 @@ def _label_assignments(
     """Index arrays (assignments, groups, seeds) that relabel the groups within each seed, the
     first the identity, and the number of distinct assignments. Seed 0 keeps its labels: a
     relabelling common to every seed leaves the spread unchanged."""
-    import itertools
-    import math
-
     n_total = math.factorial(n_groups) ** (n_seeds - 1)
     base = np.arange(n_groups)
     if n_total <= max_shuffles:
@@ -1049,7 +1048,9 @@ def _label_assignments(
     return np.array(rows, dtype=np.intp), n_total
 
 
-def _label_shuffle(fam: _Family, alpha: float, max_shuffles: int, seed: int) -> tuple[_Check, dict]:
+def _label_shuffle(
+    fam: _Family, alpha: float, max_shuffles: int, seed: int
+) -> tuple[_Check, dict[str, float]]:
     """The shuffle control: relabel the groups within each seed (the same packing under each
     label) and count how often the shuffled labels spread at least as much as the true ones.
     If the labels did not matter, the true spread would be a typical one; a fraction below
