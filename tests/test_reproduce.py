@@ -82,7 +82,8 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         delta = eps_j[(0.05, mu)] - eps_j[(0.495, mu)]
         shift = abs(np.mean([eps_j[(nu, far)] - eps_j[(nu, mu)] for nu in (0.05, 0.495)]))
         assert f"Δ = {delta:.3g} over 1 seed, tolerance 0.005" in text
-        assert f"control (μ_f = {far}): |Δ| = {shift:.3g} (needs ≥ 3 × 0.005)" in text
+        needs = "needs ≥ 3 × the widest pair tolerance 0.005"
+        assert f"control (μ_f = {far}): |Δ| = {shift:.3g} ({needs})" in text
         if abs(delta) > 0.005:
             assert verdict == analysis.DOES_NOT_HOLD
         else:
@@ -170,7 +171,10 @@ def test_report_claim_lines_on_synthetic_measures() -> None:
         verdict, _, text = claims[f"ε_J independent of ν at μ_f = {mu}"]
         assert verdict == analysis.HOLDS
         assert "Δ = 0 ± 0 (paired s.e.) over 3 seeds, tolerance 0.0005" in text
-        assert f"control (μ_f = {other}): |Δ| = 0.02 (needs ≥ 3 × 0.0005)" in text
+        assert (
+            f"control (μ_f = {other}): |Δ| = 0.02 (needs ≥ 3 × the widest pair tolerance 0.0005)"
+            in text
+        )
     verdict, _, text = claims["C_v decreases beyond Φ_J + 0.01"]
     assert verdict == analysis.HOLDS
     assert text.startswith("6 holds, 0 does not hold, 0 inconclusive of 6 (ν, μ_f)")

@@ -1292,8 +1292,8 @@ def claim_independent(
     shown = "unavailable" if np.isnan(control) else f"|Δ| = {control:.3g}"
     text = (
         f"{what}: worst pair {a} vs {b}: Δ = {d.mean:.3g}{se} over {_seeds(d.n)}, tolerance "
-        f"{tol:.3g} ({rule}); control ({control_what}): {shown} (needs ≥ {factor:g} × "
-        f"{widest:.3g}); {reason}"
+        f"{tol:.3g} ({rule}); control ({control_what}): {shown} (needs ≥ {factor:g} × the "
+        f"widest pair tolerance {widest:.3g}); {reason}"
     )
     details = {
         "mean_difference": d.mean,
