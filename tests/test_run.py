@@ -69,6 +69,29 @@ def test_run_directory_contract(smoke_run) -> None:
     assert "finished: phi" in log
 
 
+def _energy_balance_error(series) -> tuple[np.ndarray, np.ndarray]:
+    """Per output: wall work in, and what the state columns and dissipations do not account for
+    (the energies are state columns; the budget's terms are sums over the interval)."""
+    from grancd.simulation import ENERGY_COLUMNS
+
+    dissipated = sum(series[k] for k in ENERGY_COLUMNS if k.endswith("_dissipation"))
+    stored = np.diff(series["kinetic_energy"]) + np.diff(series["elastic_energy"])
+    work = (series["wall_work"] + series["external_work"])[1:]
+    return work, work - stored - dissipated[1:]
+
+
+def test_energy_budget_closes_at_every_output(smoke_run) -> None:
+    s = grancd.load(smoke_run).series
+    work, error = _energy_balance_error(s)
+    loaded = work > 1e-3 * work.max()
+    assert loaded.sum() >= 10
+    # the first law from independent pieces: energies of the end states against the sums of
+    # wall work and dissipations over each interval (measured ~1e-9 of the wall work)
+    assert np.all(np.abs(error[loaded]) <= 0.01 * work[loaded])
+    assert np.all(s["friction_dissipation"] >= 0.0)
+    assert np.all(np.abs(s["energy_residual"]) <= 1e-6 * max(work.max(), 1e-30))
+
+
 def test_results_frames_and_figures(smoke_run) -> None:
     run = grancd.load(smoke_run)
     n = run.config.packing.n

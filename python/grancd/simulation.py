@@ -39,7 +39,25 @@ from .packing import Packing
 #: wall stresses are the wall impulses over the output interval divided by its duration;
 #: ``newton_iterations`` and ``nlgs_sweeps`` are sums and ``max_penetration`` the maximum over
 #: the interval's steps (1: those of the output's last step, which landed the output exactly).
-SERIES_FORMAT = 2
+#: 3: ``max_penetration`` is measured on the end-of-step geometry, re-detected (2: linearised
+#: on the step's detection geometry); new columns ``new_penetration`` (the deepest increase in
+#: one step), ``rejected_steps``, ``unguarded_steps`` and the energy budget of the interval
+#: (``wall_work`` … ``energy_residual``, J/m; see :data:`ENERGY_COLUMNS`).
+SERIES_FORMAT = 3
+
+#: Energy budget columns of series.csv: sums over the output interval (J per metre of
+#: thickness): wall_work + external_work = ΔE_kin + ΔE_el + the four dissipations + the
+#: residual (what Newton left unsolved), with ΔE the change of ``kinetic_energy`` and
+#: ``elastic_energy`` since the previous output.
+ENERGY_COLUMNS = [
+    "wall_work",
+    "external_work",
+    "friction_dissipation",
+    "normal_dissipation",
+    "impact_dissipation",
+    "numerical_dissipation",
+    "energy_residual",
+]
 
 SERIES_COLUMNS = [
     "output",
@@ -61,11 +79,15 @@ SERIES_COLUMNS = [
     "newton_iterations",
     "nlgs_sweeps",
     "max_penetration",
+    "new_penetration",
+    "rejected_steps",
+    "unguarded_steps",
     "kinetic_energy",
     "elastic_energy",
     "stress_balance",
     "love_weber_error",
     "non_affine",
+    *ENERGY_COLUMNS,
 ]
 
 CHECKPOINT = "checkpoint/state.npz"
@@ -399,12 +421,22 @@ class Simulation:
             interval["newton_iterations"] if interval else 0,
             interval["nlgs_sweeps"] if interval else 0,
             interval["max_penetration"] if interval else 0.0,
+            interval["new_penetration"] if interval else 0.0,
+            interval["rejections"] if interval else 0,
+            interval["unguarded"] if interval else 0,
             state.kinetic_energy,
             state.elastic_energy,
             state.stress_balance,
             lw,
             na,
+            *_energy_row(interval),
         ]
+        if interval and interval["unguarded"]:
+            self._log(
+                f"warning: at output {output}, {interval['unguarded']} step(s) at the smallest "
+                f"step size still pushed a node {interval['new_penetration']:.3e} m deeper "
+                "than solver.penetration_guard allows"
+            )
         with open(self.out / "series.csv", "a") as f:
             f.write(_format_row(row))
         self._append_results(output, state, na, na_nodes if maps else None, now, maps)
@@ -501,6 +533,22 @@ def resume(path: str | os.PathLike[str], progress: bool = False) -> Run:
     path = pathlib.Path(path)
     cfg = Config.from_toml(path / "config.toml")
     return Simulation(cfg, path).resume(progress)
+
+
+def _energy_row(interval: dict[str, Any] | None) -> list[float]:
+    """The interval's energy budget in :data:`ENERGY_COLUMNS` order (zeros at output 0)."""
+    if not interval:
+        return [0.0] * len(ENERGY_COLUMNS)
+    e = interval["energy"]
+    return [
+        e["wall_work"],
+        e["external_work"],
+        e["friction_dissipation"],
+        e["normal_dissipation"],
+        e["impact_dissipation"],
+        e["numerical_dissipation"],
+        e["residual"],
+    ]
 
 
 def _all_positions(system: ContactSystem) -> NDArray[np.float64]:

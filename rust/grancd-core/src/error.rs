@@ -55,6 +55,22 @@ pub enum GrancdError {
         speed: f64,
         limit: f64,
     },
+    /// A contact's local compliance W_nn is not positive (or not finite): the particles'
+    /// boundary compliance is not positive definite at this state. The step is rejected and cut.
+    CompliancePoorlyConditioned {
+        step: Option<u64>,
+        contact: String,
+        w_nn: f64,
+    },
+    /// The step pushed a boundary node deeper into what it touches than the penetration guard
+    /// allows (measured on the end-of-step geometry); the step is rejected and cut.
+    PenetrationCreated {
+        step: Option<u64>,
+        /// Where: candidate particle, node and antagonist, in words.
+        contact: String,
+        depth: f64,
+        limit: f64,
+    },
 }
 
 pub type Result<T> = std::result::Result<T, GrancdError>;
@@ -88,7 +104,9 @@ impl GrancdError {
             | GrancdError::FactorisationFailed { step, .. }
             | GrancdError::NewtonNotConverged { step, .. }
             | GrancdError::ContactNotConverged { step, .. }
-            | GrancdError::VelocityBlowUp { step, .. } => {
+            | GrancdError::VelocityBlowUp { step, .. }
+            | GrancdError::PenetrationCreated { step, .. }
+            | GrancdError::CompliancePoorlyConditioned { step, .. } => {
                 step.get_or_insert(at);
             }
             GrancdError::InvalidParameter { .. } | GrancdError::InvalidInput(_) => {}
@@ -185,6 +203,26 @@ impl fmt::Display for GrancdError {
                 f,
                 "free velocity of particle {particle} reached {speed:.3e} m/s{} (limit {limit:.3e} m/s): \
                  an impact the time step cannot resolve",
+                at(step)
+            ),
+            GrancdError::CompliancePoorlyConditioned {
+                step,
+                contact,
+                w_nn,
+            } => write!(
+                f,
+                "{contact}: local compliance W_nn = {w_nn:e}{} (boundary compliance not positive \
+                 definite)",
+                at(step)
+            ),
+            GrancdError::PenetrationCreated {
+                step,
+                contact,
+                depth,
+                limit,
+            } => write!(
+                f,
+                "the step pushed {contact} {depth:.3e} m deeper{} (penetration guard {limit:.3e} m)",
                 at(step)
             ),
         }

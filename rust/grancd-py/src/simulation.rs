@@ -7,7 +7,7 @@ use std::sync::Arc;
 use grancd_core::contact::{Antagonist, ContactKey, Wall};
 use grancd_core::fem::{Body, ElementKind, MassKind, Mesh, Topology};
 use grancd_core::integrator::{
-    self, ParticleState, RefreshState, SimulationParams, SimulationState, StepReport,
+    self, EnergyBalance, ParticleState, RefreshState, SimulationParams, SimulationState, StepReport,
 };
 use grancd_core::material::NeoHookean;
 use grancd_core::solver::{ContactLaw, ConvergenceNorm, LocalStatus, NlgsVariant, SweepDirection};
@@ -65,6 +65,7 @@ pub const PARAM_KEYS: &[&str] = &[
     "dt_regrow_after",
     "dt_regrow_factor",
     "max_velocity_ratio",
+    "penetration_guard",
     "gravity",
     "nlgs_tol",
     "nlgs_max_sweeps",
@@ -120,6 +121,7 @@ fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SimulationParams, GrancdErr
             "dt_regrow_after" => p.dt_regrow_after = as_u64(n, &v)?,
             "dt_regrow_factor" => p.dt_regrow_factor = as_f64(n, &v)?,
             "max_velocity_ratio" => p.max_velocity_ratio = as_f64(n, &v)?,
+            "penetration_guard" => p.penetration_guard = as_f64(n, &v)?,
             "gravity" => {
                 p.gravity = v
                     .extract::<[f64; 2]>()
@@ -193,6 +195,21 @@ fn status_code(s: LocalStatus) -> i8 {
     }
 }
 
+/// The energy budget as a dict (J per metre of thickness), with its residual.
+fn energy_dict<'py>(py: Python<'py>, e: &EnergyBalance) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("wall_work", e.wall_work)?;
+    d.set_item("external_work", e.external_work)?;
+    d.set_item("kinetic_change", e.kinetic_change)?;
+    d.set_item("elastic_change", e.elastic_change)?;
+    d.set_item("friction_dissipation", e.friction_dissipation)?;
+    d.set_item("normal_dissipation", e.normal_dissipation)?;
+    d.set_item("impact_dissipation", e.impact_dissipation)?;
+    d.set_item("numerical_dissipation", e.numerical_dissipation)?;
+    d.set_item("residual", e.residual())?;
+    Ok(d)
+}
+
 fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("step", r.step)?;
@@ -226,6 +243,9 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     d.set_item("contacts", r.contacts)?;
     d.set_item("active_contacts", r.active_contacts)?;
     d.set_item("max_penetration", r.max_penetration)?;
+    d.set_item("new_penetration", r.new_penetration)?;
+    d.set_item("unguarded", r.unguarded)?;
+    d.set_item("energy", energy_dict(py, &r.energy)?)?;
     d.set_item("time_detection", r.time_detection)?;
     d.set_item("time_bulk", r.time_bulk)?;
     d.set_item("time_factorisation", r.time_factorisation)?;
@@ -809,6 +829,9 @@ impl Simulation {
         d.set_item("nlgs_sweeps", t.nlgs_sweeps)?;
         d.set_item("refactorisations", t.refactorisations)?;
         d.set_item("max_penetration", t.max_penetration)?;
+        d.set_item("new_penetration", t.new_penetration)?;
+        d.set_item("unguarded", t.unguarded)?;
+        d.set_item("energy", energy_dict(py, &t.energy)?)?;
         let nw = self.inner.walls().len();
         let mut impulse = vec![0.0; 2 * nw];
         let mut normal = vec![0.0; nw];
@@ -844,6 +867,8 @@ impl Simulation {
             ("nlgs_sweeps", t.nlgs_sweeps as f64),
             ("nlgs_solves", t.nlgs_solves as f64),
             ("max_penetration", t.max_penetration),
+            ("new_penetration", t.new_penetration),
+            ("unguarded", t.unguarded as f64),
             ("time_detection", t.time_detection),
             ("time_bulk", t.time_bulk),
             ("time_factorisation", t.time_factorisation),
@@ -897,6 +922,7 @@ pub fn solver_param_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     d.set_item("dt_regrow_after", p.dt_regrow_after)?;
     d.set_item("dt_regrow_factor", p.dt_regrow_factor)?;
     d.set_item("max_velocity_ratio", p.max_velocity_ratio)?;
+    d.set_item("penetration_guard", p.penetration_guard)?;
     d.set_item("gravity", (p.gravity[0], p.gravity[1]))?;
     d.set_item("nlgs_tol", p.nlgs.tol)?;
     d.set_item("nlgs_max_sweeps", p.nlgs.max_sweeps)?;

@@ -31,6 +31,21 @@ const MAX_MASS_SHIFTS: usize = 20;
 /// Relative difference of step sizes below which an iteration matrix is reused.
 const FACTOR_STEP_TOLERANCE: f64 = 1e-9;
 
+/// Energy terms of one θ-step of one body, from v_n to v (with v_m = (v_n + v)/2), before the
+/// step is accepted. With M(v − v_n) = h f_θ + r + ρ (r the contact impulse, ρ what Newton left),
+/// `kinetic_change = h f_extᵀ v_m − internal_work + rᵀ v_m + ρᵀ v_m` holds exactly, and
+/// `internal_work − ΔW` is the scheme's own dissipation (for θ = ½ the error of the trapezoidal
+/// rule on ∫ f_int·dq, of third order in the step).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepEnergy {
+    /// ½ vᵀMv − ½ v_nᵀMv_n.
+    pub kinetic_change: f64,
+    /// h f_int,θᵀ v_m, f_int,θ = (1 − θ) f_int(q_n) + θ f_int(q(v)).
+    pub internal_work: f64,
+    /// h f_extᵀ v_m.
+    pub external_work: f64,
+}
+
 /// Parameters of the θ-step and its Newton iteration.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ThetaParams {
@@ -215,6 +230,8 @@ pub struct BodyStepper {
     scratch: Vec<f64>,
     /// Workspace of single right-hand-side solves, sized once for this factor.
     solve_stack: SolveWorkspace,
+    /// Scratch of the step energy: M (v − v_n).
+    energy_scratch: Vec<f64>,
     steps: u64,
 }
 
@@ -245,6 +262,7 @@ impl BodyStepper {
             cache_f_int: vec![0.0; n],
             scratch: vec![0.0; n],
             solve_stack,
+            energy_scratch: Vec::new(),
             steps: 0,
         };
         s.update_force_n()?;
@@ -568,6 +586,34 @@ impl BodyStepper {
                 Err(e) => return Err(e),
             }
         }
+    }
+
+    /// Energy terms of a step ending at velocity `v` (see [`StepEnergy`]), from the forces of the
+    /// last residual evaluation at `v` (evaluated again if that was elsewhere).
+    pub fn step_energy(&mut self, v: &[f64], p: &ThetaParams) -> Result<StepEnergy> {
+        let n = self.body.n_dofs();
+        if self.cache_params != Some((p.h, p.theta)) || self.cache_v.as_slice() != v {
+            let mut r = vec![0.0; n];
+            self.residual(v, p, &mut r)?;
+        }
+        let v_n = self.body.v();
+        let mut dv = std::mem::take(&mut self.scratch);
+        for ((d, a), b) in dv.iter_mut().zip(v).zip(v_n) {
+            *d = a - b;
+        }
+        self.energy_scratch.resize(n, 0.0);
+        self.body.mass_times(&dv, &mut self.energy_scratch);
+        self.scratch = dv;
+        let mut e = StepEnergy::default();
+        for i in 0..n {
+            let v_m = 0.5 * (v[i] + v_n[i]);
+            let f_int_n = self.external_force[i] - self.force_n[i];
+            let f_int_theta = (1.0 - p.theta) * f_int_n + p.theta * self.cache_f_int[i];
+            e.kinetic_change += self.energy_scratch[i] * v_m;
+            e.internal_work += p.h * f_int_theta * v_m;
+            e.external_work += p.h * self.external_force[i] * v_m;
+        }
+        Ok(e)
     }
 
     /// End the step with velocity v: q_{n+1} = q(v), v_{n+1} = v, and store f(q_{n+1}) (reusing the

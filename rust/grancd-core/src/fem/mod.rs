@@ -15,7 +15,7 @@ pub mod newton;
 
 pub use body::{Body, BodyOptions, ElementKind, MassKind, Topology};
 pub use cholesky::{CholeskyFactor, FactorVariant, SymbolicFactor};
-pub use dynamics::{BodyStepper, ResidualNorms, ThetaParams, ThetaReport};
+pub use dynamics::{BodyStepper, ResidualNorms, StepEnergy, ThetaParams, ThetaReport};
 pub use element::{Matrix6, ReferenceTriangle};
 pub use mesh::Mesh;
 pub use newton::{solve_static, StaticParams, StaticReport};

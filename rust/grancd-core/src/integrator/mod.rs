@@ -19,7 +19,9 @@ mod step;
 
 pub use params::SimulationParams;
 pub use particle::RefreshState;
-pub use report::{IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce};
+pub use report::{
+    EnergyBalance, IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce,
+};
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
@@ -43,7 +45,11 @@ pub struct Simulation {
     /// test is relative to max(h‖f_int‖, ‖M Δv‖, 1e-3·h·E·ℓ), so that a body at rest, whose
     /// forces are round-off, is converged.
     force_scale: f64,
+    /// Largest penetration increase a step may create (m; 0 = no guard).
+    penetration_limit: f64,
     detector: Detector,
+    /// Detection of the end-of-step geometry (penetration measure), apart from the step's own.
+    end_detector: Detector,
     solver: NlgsSolver,
     warm: WarmStart,
     /// Contacts, impulses and statuses of the last accepted step.
@@ -96,6 +102,7 @@ impl Simulation {
             .map(|b| b.material().youngs_modulus())
             .fold(0.0, f64::max);
         let force_scale = stiffest * shortest;
+        let penetration_limit = params.penetration_guard * shortest;
         let mut particles = bodies
             .into_iter()
             .map(Particle::new)
@@ -116,7 +123,9 @@ impl Simulation {
             friction,
             alert_distance,
             force_scale,
+            penetration_limit,
             detector: Detector::new(),
+            end_detector: Detector::new(),
             warm: WarmStart::new(),
             contacts: Vec::new(),
             impulses: Vec::new(),
@@ -191,6 +200,7 @@ impl Simulation {
             .ok_or_else(|| GrancdError::InvalidInput(format!("no particle {p}")))?;
         part.stepper.set_state(q, v).map_err(|e| e.in_particle(p))?;
         part.forget_deformation_reference();
+        self.scratch.previous_end_valid = false;
         Ok(())
     }
 
@@ -231,6 +241,7 @@ impl Simulation {
             .get_mut(w)
             .ok_or_else(|| GrancdError::InvalidInput(format!("no wall {w}")))?;
         wall.point = point;
+        self.scratch.previous_end_valid = false;
         Ok(())
     }
 
@@ -413,6 +424,7 @@ impl Simulation {
         }
         self.warm.set_entries(state.warm_start.iter().copied());
         self.walls = state.walls.clone();
+        self.scratch.previous_end_valid = false;
         self.time = state.time;
         self.step = state.step;
         self.h = state.dt;
@@ -473,6 +485,8 @@ fn is_recoverable(e: &GrancdError) -> bool {
             | GrancdError::NewtonNotConverged { .. }
             | GrancdError::ContactNotConverged { .. }
             | GrancdError::VelocityBlowUp { .. }
+            | GrancdError::PenetrationCreated { .. }
+            | GrancdError::CompliancePoorlyConditioned { .. }
     )
 }
 

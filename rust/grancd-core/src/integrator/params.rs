@@ -39,6 +39,12 @@ pub struct SimulationParams {
     pub alert_distance: f64,
     /// Detect both directions of every particle pair.
     pub symmetric_detection: bool,
+    /// A step that pushes a boundary node deeper (measured on the end-of-step geometry,
+    /// re-detected) by more than this fraction of the shortest boundary segment is rejected and
+    /// cut; at the smallest step it is accepted and counted in `StepReport::unguarded`. 0 turns
+    /// the guard off. Existing penetration only decays under the gap law, so the guard is on
+    /// what a step adds, never on the depth itself (that would stall the run).
+    pub penetration_guard: f64,
     /// Step-size control: smallest step as a fraction of `dt`, and regrowth. With
     /// `dt_regrow_after = 0` a rejected step is completed in halved sub-steps
     /// within its own interval of `dt` and the next step starts at `dt` again, so that
@@ -79,6 +85,7 @@ impl Default for SimulationParams {
             gap_scale: 1.0,
             alert_distance: 0.0,
             symmetric_detection: false,
+            penetration_guard: 0.005,
             dt_min_factor: 1.0 / 16.0,
             dt_regrow_after: 20,
             dt_regrow_factor: 1.5,
@@ -187,6 +194,12 @@ impl SimulationParams {
             "solver.alert_distance",
             self.alert_distance,
             ">= 0 (m; 0 = a quarter of the shortest boundary segment)",
+        )?;
+        check(
+            self.penetration_guard.is_finite() && (0.0..1.0).contains(&self.penetration_guard),
+            "solver.penetration_guard",
+            self.penetration_guard,
+            "0 <= penetration_guard < 1 (fraction of the shortest boundary segment; 0 = off)",
         )?;
         check(
             self.dt_min_factor > 0.0 && self.dt_min_factor <= 1.0,

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, Matrix2};
 
 use crate::error::{GrancdError, Result};
-use crate::fem::{Body, BodyStepper, ResidualNorms, ThetaParams};
+use crate::fem::{Body, BodyStepper, ResidualNorms, StepEnergy, ThetaParams};
 use crate::numeric::{above, max_abs, max_abs_difference};
 
 /// Where a particle's iteration matrix was assembled: positions, (h, θ), and the step.
@@ -49,6 +49,13 @@ pub(super) struct Particle {
     q: Vec<f64>,
     /// Boundary velocity (2 n_b): of v_free during the contact solve, of v at acceptance.
     pub boundary_velocity: Vec<f64>,
+    /// Boundary velocity of v_n at acceptance (the contacts' velocity jump over the step).
+    pub boundary_velocity_start: Vec<f64>,
+    /// Elastic energy at the accepted state (`None` after the state was set from outside).
+    elastic_energy: Option<f64>,
+    /// Energy terms of the last accepted step, and its elastic energy change.
+    pub energy: StepEnergy,
+    pub elastic_change: f64,
     /// Boundary impulse vector R_p = Σ_α H_αpᵀ P_α of the current contact solution.
     pub boundary_impulse: Vec<f64>,
     /// Detection configuration q_n + (1 − θ) h v_n, as boundary points.
@@ -84,6 +91,10 @@ impl Particle {
             r_contact: vec![0.0; n],
             q: vec![0.0; n],
             boundary_velocity: vec![0.0; 2 * nb],
+            boundary_velocity_start: vec![0.0; 2 * nb],
+            elastic_energy: None,
+            energy: StepEnergy::default(),
+            elastic_change: 0.0,
             boundary_impulse: vec![0.0; 2 * nb],
             boundary_points: vec![[0.0; 2]; nb],
             measures: UpdateMeasures::default(),
@@ -98,6 +109,7 @@ impl Particle {
 
     /// Forget the refresh history (a checkpoint is being restored).
     pub fn reset_refresh(&mut self) {
+        self.elastic_energy = None;
         self.f_at_refresh.clear();
         self.refresh_state = None;
         self.compliance_valid = false;
@@ -106,20 +118,18 @@ impl Particle {
     /// The state was set from outside: the deformation reference no longer applies, so a
     /// touching particle is refreshed at its next step.
     pub fn forget_deformation_reference(&mut self) {
+        self.elastic_energy = None;
         self.f_at_refresh.clear();
     }
 
     /// Boundary points of the detection configuration q_n + (1 − θ) h v_n.
     pub fn prepare_detection(&mut self, tp: &ThetaParams) {
         self.stepper.detection_configuration_into(tp, &mut self.q);
-        let q = &self.q;
-        for (pt, &n) in self
-            .boundary_points
-            .iter_mut()
-            .zip(self.stepper.body().boundary())
-        {
-            *pt = [q[2 * n], q[2 * n + 1]];
-        }
+        gather_points(
+            self.stepper.body().boundary(),
+            &self.q,
+            &mut self.boundary_points,
+        );
     }
 
     /// Start the Newton loop at the predictor v⁰ = v_n: R(v⁰).
@@ -244,15 +254,39 @@ impl Particle {
         max_abs(&self.r_contact)
     }
 
+    /// Boundary points of the accepted state q_n.
+    pub fn place_boundary_at_start(&mut self) {
+        let body = self.stepper.body();
+        gather_points(body.boundary(), body.q(), &mut self.boundary_points);
+    }
+
+    /// Boundary points of q(v) at the current iterate (the end-of-step geometry).
+    pub fn place_boundary_at_iterate(&mut self, tp: &ThetaParams) {
+        self.stepper.positions_for(&self.v, tp, &mut self.q);
+        gather_points(
+            self.stepper.body().boundary(),
+            &self.q,
+            &mut self.boundary_points,
+        );
+    }
+
     /// End the step at the current iterate; the boundary velocity is left in
     /// `boundary_velocity` (for the end-of-step penetration).
     pub fn accept(&mut self, tp: &ThetaParams) -> Result<()> {
-        gather_boundary(
-            self.stepper.body().boundary(),
-            &self.v,
-            &mut self.boundary_velocity,
-        );
-        self.stepper.accept_step(&self.v, tp)
+        let body = self.stepper.body();
+        let w_start = match self.elastic_energy {
+            Some(w) => w,
+            None => body.elastic_energy(body.q())?,
+        };
+        gather_boundary(body.boundary(), body.v(), &mut self.boundary_velocity_start);
+        gather_boundary(body.boundary(), &self.v, &mut self.boundary_velocity);
+        self.energy = self.stepper.step_energy(&self.v, tp)?;
+        self.stepper.accept_step(&self.v, tp)?;
+        let body = self.stepper.body();
+        let w_end = body.elastic_energy(body.q())?;
+        self.elastic_change = w_end - w_start;
+        self.elastic_energy = Some(w_end);
+        Ok(())
     }
 }
 
@@ -260,6 +294,13 @@ impl Particle {
 impl AsRef<[[f64; 2]]> for Particle {
     fn as_ref(&self) -> &[[f64; 2]] {
         &self.boundary_points
+    }
+}
+
+/// Boundary points of a nodal position vector (2 n).
+fn gather_points(boundary: &[usize], q: &[f64], out: &mut [[f64; 2]]) {
+    for (pt, &n) in out.iter_mut().zip(boundary) {
+        *pt = [q[2 * n], q[2 * n + 1]];
     }
 }
 

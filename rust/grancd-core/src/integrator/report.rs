@@ -54,8 +54,14 @@ pub struct StepReport {
     pub contacts: usize,
     /// Contacts with P_n > 0.
     pub active_contacts: usize,
-    /// Largest end-of-step penetration −(g + θ h U_n), m (0 if none).
+    /// Deepest penetration on the end-of-step geometry, re-detected with the step's detection
+    /// rules, m (0 if none).
     pub max_penetration: f64,
+    /// Deepest increase of a node's penetration over the end of the previous step, m.
+    pub new_penetration: f64,
+    /// 1 if this step exceeded the penetration guard at the smallest step and was accepted.
+    pub unguarded: u32,
+    pub energy: EnergyBalance,
     pub wall_forces: Vec<WallForce>,
     /// Wall-clock seconds per stage.
     pub time_detection: f64,
@@ -65,6 +71,56 @@ pub struct StepReport {
     pub time_nlgs: f64,
     pub time_update: f64,
     pub time_total: f64,
+}
+
+/// Energy budget of a step (J per metre of thickness), summed over particles and contacts. With
+/// v_m = (v_n + v_{n+1})/2 and the contact velocities U = H v on the step's frozen frames:
+/// `wall_work + external_work = kinetic_change + elastic_change + friction_dissipation +
+/// normal_dissipation + impact_dissipation + numerical_dissipation` up to the Newton residual
+/// (ρᵀ v_m), because every term is computed from its own definition:
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EnergyBalance {
+    /// Work of the walls on the particles: Σ over wall contacts of the impulse · wall velocity.
+    pub wall_work: f64,
+    /// h f_extᵀ v_m (gravity, nodal loads).
+    pub external_work: f64,
+    pub kinetic_change: f64,
+    pub elastic_change: f64,
+    /// −Σ P_t U_t(v_{n+1}): μ P_n |U_t| at sliding contacts, 0 at sticking ones.
+    pub friction_dissipation: f64,
+    /// −Σ P_n U_n(v_{n+1}) = Σ P_n e: the gap law's work, negative where it pushes a penetrated
+    /// node back out (energy put in).
+    pub normal_dissipation: f64,
+    /// ½ Σ P·(U(v_{n+1}) − U(v_n)): what the velocity jumps of the step take (a perfectly
+    /// inelastic impact loses ½ m ΔU² here).
+    pub impact_dissipation: f64,
+    /// Σ_p h f_int,θᵀ v_m − ΔW_p: the θ-scheme's own dissipation (for θ = ½ the trapezoidal
+    /// rule's error, third order in the step; positive for θ > ½).
+    pub numerical_dissipation: f64,
+}
+
+impl EnergyBalance {
+    pub fn add(&mut self, o: &EnergyBalance) {
+        self.wall_work += o.wall_work;
+        self.external_work += o.external_work;
+        self.kinetic_change += o.kinetic_change;
+        self.elastic_change += o.elastic_change;
+        self.friction_dissipation += o.friction_dissipation;
+        self.normal_dissipation += o.normal_dissipation;
+        self.impact_dissipation += o.impact_dissipation;
+        self.numerical_dissipation += o.numerical_dissipation;
+    }
+
+    /// Work in minus energy stored and dissipated: the Newton residual's share, ≈ 0.
+    pub fn residual(&self) -> f64 {
+        self.wall_work + self.external_work
+            - self.kinetic_change
+            - self.elastic_change
+            - self.friction_dissipation
+            - self.normal_dissipation
+            - self.impact_dissipation
+            - self.numerical_dissipation
+    }
 }
 
 /// Totals over all accepted steps since the simulation was created.
@@ -79,6 +135,8 @@ pub struct RunCounters {
     pub nlgs_sweeps: u64,
     pub nlgs_solves: u64,
     pub max_penetration: f64,
+    pub new_penetration: f64,
+    pub unguarded: u64,
     pub time_detection: f64,
     pub time_bulk: f64,
     pub time_factorisation: f64,
@@ -97,7 +155,9 @@ impl RunCounters {
         self.shifted_factorisations += r.shifted_factorisations as u64;
         self.nlgs_sweeps += r.nlgs_sweeps;
         self.nlgs_solves += r.nlgs_solves as u64;
-        self.max_penetration = self.max_penetration.max(r.max_penetration);
+        self.max_penetration = crate::numeric::nan_max(self.max_penetration, r.max_penetration);
+        self.new_penetration = crate::numeric::nan_max(self.new_penetration, r.new_penetration);
+        self.unguarded += r.unguarded as u64;
         self.time_detection += r.time_detection;
         self.time_bulk += r.time_bulk;
         self.time_factorisation += r.time_factorisation;
@@ -120,8 +180,11 @@ pub struct IntervalCounters {
     pub newton_iterations: u64,
     pub nlgs_sweeps: u64,
     pub refactorisations: u64,
-    /// Largest end-of-step penetration of any step (m).
+    /// Largest end-of-step penetration of any step, and largest increase in one step (m).
     pub max_penetration: f64,
+    pub new_penetration: f64,
+    pub unguarded: u64,
+    pub energy: EnergyBalance,
     /// Impulse of the particles on each wall (N·s per metre of thickness): vector and normal.
     pub wall_impulse: Vec<[f64; 2]>,
     pub wall_normal_impulse: Vec<f64>,
@@ -136,6 +199,9 @@ impl IntervalCounters {
         self.nlgs_sweeps += r.nlgs_sweeps;
         self.refactorisations += r.refactorisations as u64;
         self.max_penetration = crate::numeric::nan_max(self.max_penetration, r.max_penetration);
+        self.new_penetration = crate::numeric::nan_max(self.new_penetration, r.new_penetration);
+        self.unguarded += r.unguarded as u64;
+        self.energy.add(&r.energy);
         let n = r.wall_forces.len();
         self.wall_impulse.resize(n, [0.0; 2]);
         self.wall_normal_impulse.resize(n, 0.0);

@@ -10,12 +10,12 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::particle::{Particle, RefreshPolicy};
-use super::{NewtonIteration, Simulation, SimulationParams, StepReport, WallForce};
+use super::{EnergyBalance, NewtonIteration, Simulation, SimulationParams, StepReport, WallForce};
 use crate::contact::{Antagonist, Contact, DetectionParams, Wall};
 use crate::error::{GrancdError, Result};
 use crate::fem::ThetaParams;
 use crate::numeric::{max_abs, nan_max};
-use crate::solver::ContactProblem;
+use crate::solver::{describe_contact, ContactProblem};
 
 /// Buffers of the step that are not per particle, reused from step to step.
 #[derive(Debug, Default)]
@@ -25,6 +25,13 @@ pub(super) struct StepScratch {
     impulses: Vec<[f64; 2]>,
     free_velocity: Vec<[f64; 2]>,
     compliance_changed: Vec<bool>,
+    /// Contacts re-detected on the end-of-step geometry (both directions of every pair), of this
+    /// step and of the previous one: the penetration measure and what the step added to it.
+    end_contacts: Vec<Contact>,
+    previous_end_contacts: Vec<Contact>,
+    /// `previous_end_contacts` describe the current accepted state (false after the state was
+    /// set from outside: they are then re-detected, so that a restored run measures the same).
+    pub(super) previous_end_valid: bool,
 }
 
 /// Newton stopping rule of one step: the scaled residual and velocity tests, and the
@@ -159,6 +166,8 @@ impl Simulation {
                 refactorisations: report.refactorisations - refreshes,
             });
             if newton.converged(change, residual) {
+                self.reject_fallbacks()?;
+                self.measure_penetration(&tp, &mut report)?;
                 self.accept(&tp, &mut report)?;
                 report.time_total = t_start.elapsed().as_secs_f64();
                 return Ok(report);
@@ -385,16 +394,8 @@ impl Simulation {
             step,
             |_, part, _| part.accept(tp),
         )?;
+        report.energy = self.energy_balance();
         let s = &mut self.scratch;
-        // End-of-step gaps g + θ h U_n on the frozen geometry: the largest penetration.
-        let mut max_penetration = 0.0f64;
-        for c in &s.contacts {
-            let ant: &[f64] = c
-                .antagonist_particle()
-                .map_or(&[], |q| &self.particles[q].boundary_velocity);
-            let u = c.local_velocity(&self.particles[c.candidate].boundary_velocity, ant);
-            max_penetration = nan_max(max_penetration, -(c.gap + tp.theta * tp.h * u[1]));
-        }
         self.warm.store(&s.contacts, &s.impulses)?;
         let mut wall_forces = vec![WallForce::default(); self.walls.len()];
         for (c, p) in s.contacts.iter().zip(&s.impulses) {
@@ -411,9 +412,11 @@ impl Simulation {
         for w in &mut self.walls {
             w.advance(tp.h);
         }
+        let s = &mut self.scratch;
+        std::mem::swap(&mut s.end_contacts, &mut s.previous_end_contacts);
+        s.previous_end_valid = true;
         self.statuses = self.solver.statuses();
         report.active_contacts = s.impulses.iter().filter(|p| p[1] > 0.0).count();
-        report.max_penetration = max_penetration;
         report.wall_forces = wall_forces;
         std::mem::swap(&mut self.contacts, &mut s.contacts);
         std::mem::swap(&mut self.impulses, &mut s.impulses);
@@ -423,6 +426,148 @@ impl Simulation {
         report.time_update = t0.elapsed().as_secs_f64();
         Ok(())
     }
+}
+
+impl Simulation {
+    /// Penetration on the geometry at t_{n+1} = q(v) of the converged iterate, re-detected with
+    /// the step's rules (the step's own gaps are those of the detection configuration, and
+    /// their linearised end values miss what the frozen geometry does not see, such as a node
+    /// sliding onto the next segment): the deepest one, and the deepest increase over the same
+    /// node's penetration at t_n (what this step created), which the guard bounds.
+    fn measure_penetration(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
+        let t0 = Instant::now();
+        let rules = DetectionParams {
+            alert_distance: self.alert_distance,
+            friction: self.friction,
+            symmetric: self.params.symmetric_detection,
+        };
+        let s = &mut self.scratch;
+        if !s.previous_end_valid {
+            self.particles
+                .par_iter_mut()
+                .for_each(|part| part.place_boundary_at_start());
+            self.end_detector.detect_into(
+                &self.particles,
+                &self.walls,
+                &rules,
+                &mut s.previous_end_contacts,
+            )?;
+            s.previous_end_valid = true;
+        }
+        self.particles
+            .par_iter_mut()
+            .for_each(|part| part.place_boundary_at_iterate(tp));
+        s.walls.clone_from(&self.walls);
+        for w in s.walls.iter_mut() {
+            w.advance(tp.h);
+        }
+        self.end_detector
+            .detect_into(&self.particles, &s.walls, &rules, &mut s.end_contacts)?;
+        let m = penetration_measures(&s.end_contacts, &s.previous_end_contacts);
+        report.max_penetration = m.deepest;
+        report.new_penetration = m.created;
+        report.time_update += t0.elapsed().as_secs_f64();
+        let limit = self.penetration_limit;
+        if limit > 0.0 && !(m.created <= limit) {
+            let h_min = self.params.dt * self.params.dt_min_factor;
+            if tp.h > h_min * (1.0 + 1e-12) {
+                let c = &s.end_contacts[m.worst_created];
+                return Err(GrancdError::PenetrationCreated {
+                    step: Some(self.step + 1),
+                    contact: describe_contact(c),
+                    depth: m.created,
+                    limit,
+                });
+            }
+            report.unguarded += 1;
+        }
+        Ok(())
+    }
+}
+
+impl Simulation {
+    /// A converged contact solution whose last update of some contact found no consistent
+    /// branch of the local law (it kept a projected fixed point instead) is not a solution of
+    /// the law: the step is rejected and cut.
+    fn reject_fallbacks(&self) -> Result<()> {
+        match self.solver.first_fallback() {
+            Some(i) => Err(GrancdError::ContactNotConverged {
+                step: Some(self.step + 1),
+                sweeps: 0,
+                residual: f64::NAN,
+                contact: Some(format!(
+                    "{} (its local solve fell back to a projection)",
+                    describe_contact(&self.scratch.contacts[i])
+                )),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Energy budget of the step just accepted (see [`EnergyBalance`]).
+    fn energy_balance(&self) -> EnergyBalance {
+        let mut e = EnergyBalance::default();
+        for part in &self.particles {
+            e.kinetic_change += part.energy.kinetic_change;
+            e.elastic_change += part.elastic_change;
+            e.external_work += part.energy.external_work;
+            e.numerical_dissipation += part.energy.internal_work - part.elastic_change;
+        }
+        let s = &self.scratch;
+        for (c, p) in s.contacts.iter().zip(&s.impulses) {
+            let cand = &self.particles[c.candidate];
+            let ant = c.antagonist_particle().map(|q| &self.particles[q]);
+            let ant_end: &[f64] = ant.map_or(&[], |a| &a.boundary_velocity);
+            let ant_start: &[f64] = ant.map_or(&[], |a| &a.boundary_velocity_start);
+            let u_end = c.local_velocity(&cand.boundary_velocity, ant_end);
+            let u_start = c.local_velocity(&cand.boundary_velocity_start, ant_start);
+            e.friction_dissipation -= p[0] * u_end[0];
+            e.normal_dissipation -= p[1] * u_end[1];
+            e.impact_dissipation +=
+                0.5 * (p[0] * (u_end[0] - u_start[0]) + p[1] * (u_end[1] - u_start[1]));
+            if let Antagonist::Wall { wall_velocity, .. } = c.antagonist {
+                let g = c.global_impulse(*p);
+                e.wall_work += g[0] * wall_velocity[0] + g[1] * wall_velocity[1];
+            }
+        }
+        e
+    }
+}
+
+/// Penetration of an end-of-step geometry: deepest, deepest increase, and where.
+struct PenetrationMeasures {
+    deepest: f64,
+    created: f64,
+    worst_created: usize,
+}
+
+/// Deepest penetration of `now` and deepest increase over `before` (contacts matched by key;
+/// both lists sorted by key, as the detector returns them). NaN gaps propagate.
+fn penetration_measures(now: &[Contact], before: &[Contact]) -> PenetrationMeasures {
+    let mut m = PenetrationMeasures {
+        deepest: 0.0,
+        created: 0.0,
+        worst_created: 0,
+    };
+    let mut j = 0;
+    for (i, c) in now.iter().enumerate() {
+        let depth = -c.gap;
+        m.deepest = nan_max(m.deepest, depth);
+        let key = c.key();
+        while j < before.len() && before[j].key() < key {
+            j += 1;
+        }
+        let earlier = match before.get(j) {
+            Some(b) if b.key() == key => (-b.gap).max(0.0),
+            _ => 0.0,
+        };
+        let increase = depth - earlier;
+        if !(increase <= m.created) {
+            m.worst_created = i;
+        }
+        m.created = nan_max(m.created, increase);
+    }
+    m
 }
 
 #[cfg(test)]
@@ -450,6 +595,48 @@ mod tests {
         assert!(!c.converged(7.9e-3, 3.0e-6));
         assert!(!c.converged(6.5e-5, 3.0e-8)); // contracting fast, but not yet within 1.67e-6
         assert!(c.converged(1.5e-6, 3.0e-8));
+    }
+
+    fn node_contact(candidate: usize, node: usize, antagonist: usize, gap: f64) -> Contact {
+        Contact {
+            candidate,
+            node,
+            antagonist: Antagonist::Particle {
+                particle: antagonist,
+                seg_start: 0,
+                seg_end: 1,
+                xi: 0.5,
+            },
+            normal: [0.0, 1.0],
+            tangent: [1.0, 0.0],
+            gap,
+            friction: 0.0,
+        }
+    }
+
+    #[test]
+    fn penetration_created_is_measured_per_node() {
+        let before = [
+            node_contact(1, 3, 0, -2e-6),
+            node_contact(1, 4, 0, 1e-6),
+            node_contact(2, 0, 1, -5e-6),
+        ];
+        let now = [
+            node_contact(1, 3, 0, -3e-6),   // 1e-6 deeper than before
+            node_contact(1, 4, 0, -0.5e-6), // from open to 0.5e-6 deep
+            node_contact(1, 5, 0, -1.5e-6), // new contact, 1.5e-6 deep: the worst increase
+            node_contact(2, 0, 1, -4e-6),   // deepest, but less deep than before
+        ];
+        let m = penetration_measures(&now, &before);
+        assert_eq!(m.deepest, 4e-6);
+        assert!((m.created - 1.5e-6).abs() < 1e-18, "{}", m.created);
+        assert_eq!(m.worst_created, 2);
+        // nothing touching: no penetration
+        let m = penetration_measures(&[], &before);
+        assert_eq!((m.deepest, m.created), (0.0, 0.0));
+        // a NaN gap is never hidden
+        let m = penetration_measures(&[node_contact(1, 3, 0, f64::NAN)], &before);
+        assert!(m.deepest.is_nan() && m.created.is_nan());
     }
 
     #[test]

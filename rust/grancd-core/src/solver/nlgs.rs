@@ -813,6 +813,17 @@ impl NlgsSolver {
     }
 
     /// Status of the last local solve of every contact, in the problem's contact order.
+    /// A contact (problem order) whose final local status is a fallback, if any.
+    pub fn first_fallback(&self) -> Option<usize> {
+        self.prep
+            .data
+            .iter()
+            .zip(&self.status)
+            .filter(|(_, st)| **st == LocalStatus::Fallback)
+            .map(|(d, _)| d.index)
+            .min()
+    }
+
     pub fn statuses(&self) -> Vec<LocalStatus> {
         let mut s = vec![LocalStatus::Open; self.prep.data.len()];
         for (d, st) in self.prep.data.iter().zip(&self.status) {
@@ -855,11 +866,11 @@ pub(crate) fn check_diagonal(problem: &ContactProblem, data: &[ContactData]) -> 
     for d in data {
         let finite = d.w.iter().all(|x| x.is_finite());
         if !finite || d.w[(1, 1)] <= 0.0 {
-            return Err(GrancdError::InvalidInput(format!(
-                "{}: local compliance W_nn = {:e} (boundary compliance not positive definite?)",
-                describe_contact(&problem.contacts[d.index]),
-                d.w[(1, 1)]
-            )));
+            return Err(GrancdError::CompliancePoorlyConditioned {
+                step: None,
+                contact: describe_contact(&problem.contacts[d.index]),
+                w_nn: d.w[(1, 1)],
+            });
         }
     }
     Ok(())
