@@ -14,7 +14,7 @@ use super::{EnergyBalance, NewtonIteration, Simulation, SimulationParams, StepRe
 use crate::contact::{Antagonist, Contact, DetectionParams, Wall};
 use crate::error::{GrancdError, Result};
 use crate::fem::ThetaParams;
-use crate::numeric::{max_abs, nan_max};
+use crate::numeric::{above, max_abs, nan_max};
 use crate::solver::{describe_contact, ContactProblem};
 
 /// Buffers of the step that are not per particle, reused from step to step.
@@ -468,7 +468,7 @@ impl Simulation {
         report.new_penetration = m.created;
         report.time_update += t0.elapsed().as_secs_f64();
         let limit = self.penetration_limit;
-        if limit > 0.0 && !(m.created <= limit) {
+        if limit > 0.0 && above(m.created, limit) {
             let h_min = self.params.dt * self.params.dt_min_factor;
             if tp.h > h_min * (1.0 + 1e-12) {
                 let c = &s.end_contacts[m.worst_created];
@@ -562,7 +562,7 @@ fn penetration_measures(now: &[Contact], before: &[Contact]) -> PenetrationMeasu
             _ => 0.0,
         };
         let increase = depth - earlier;
-        if !(increase <= m.created) {
+        if above(increase, m.created) {
             m.worst_created = i;
         }
         m.created = nan_max(m.created, increase);
