@@ -61,7 +61,8 @@ def test_run_directory_contract(smoke_run) -> None:
         s["strain"], -np.log(1 - s["wall_displacement"] / cfg.resolved_box()[1]), rtol=1e-12
     )
     assert np.all(np.diff(s["phi"]) > -1e-3)
-    assert s["max_penetration"].max() < 0.01 * 2 * np.pi * 0.01 / cfg.mesh.n_boundary
+    # every step's end geometry, re-detected: no node deeper than 1 % of the shortest segment
+    assert s["max_penetration"].max() < 0.01 * _shortest_segment(smoke_run)
     text = (smoke_run / "config.toml").read_text()
     assert "grancd_version" in text and "config_hash" in text and "threads" in text
     assert grancd.Config.from_toml(smoke_run / "config.toml") == cfg
@@ -90,6 +91,37 @@ def test_energy_budget_closes_at_every_output(smoke_run) -> None:
     assert np.all(np.abs(error[loaded]) <= 0.01 * work[loaded])
     assert np.all(s["friction_dissipation"] >= 0.0)
     assert np.all(np.abs(s["energy_residual"]) <= 1e-6 * max(work.max(), 1e-30))
+
+
+def _shortest_segment(run_dir) -> float:
+    """Shortest boundary segment of a run's meshed particles (m)."""
+    data = np.load(run_dir / "packing.npz")
+    n_b = grancd.load(run_dir).config.mesh.n_boundary
+    return float(2.0 * data["radii"].min() * np.sin(np.pi / n_b))
+
+
+@pytest.mark.slow
+def test_quick_preset_balances_energy_and_keeps_contacts_shallow(tmp_path) -> None:
+    """The quick preset (50 disks to Φ = 0.90): after jamming every output's energy budget closes
+    to 1 % of its wall work (measured 1e-9), and no step leaves a node deeper than 1 % of the
+    shortest boundary segment on the re-detected end-of-step geometry."""
+    out = tmp_path / "quick"
+    done = subprocess.run(
+        [*CLI, "run", "--preset", "quick", "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=3600,
+    )
+    assert done.returncode == 0, done.stderr
+    run = grancd.load(out)
+    s = run.series
+    work, error = _energy_balance_error(s)
+    e_star = run.config.material.E / (1 - run.config.material.nu**2)
+    jammed = s["sigma_yy_top"][1:] > 1e-4 * e_star
+    assert jammed.sum() >= 50
+    assert np.all(np.abs(error[jammed]) <= 0.01 * work[jammed])
+    assert s["max_penetration"].max() < 0.01 * _shortest_segment(out)
+    assert s["unguarded_steps"].sum() == 0
 
 
 def test_results_frames_and_figures(smoke_run) -> None:
