@@ -955,6 +955,10 @@ fn boundary_impulses_and_corrections() {
     // statuses in problem order: open contacts carry no impulse, sliding ones sit on the cone
     let st = solver.statuses();
     assert_eq!(st.len(), m);
+    assert_eq!(
+        solver.first_fallback(),
+        st.iter().position(|x| *x == LocalStatus::Fallback)
+    );
     for a in 0..m {
         let mu = s.contacts[a].friction;
         match st[a] {
@@ -1227,4 +1231,23 @@ fn invalid_input_is_an_error_not_a_panic() {
         .solve(&ContactProblem::new(&[], &s.g, &[], s.h), &mut empty)
         .unwrap();
     assert!(rep.converged && rep.sweeps == 0 && rep.law_residual == 0.0);
+}
+
+/// A local compliance W_nn ≤ 0 comes from a state whose boundary compliance is not positive
+/// definite, not from bad input: a solver error that the integrator retries with a smaller step.
+#[test]
+fn non_positive_local_compliance_is_a_solver_error() {
+    let mut s = synthetic(31, 4, 16, 6, 0.3, 0.6);
+    for g in &mut s.g {
+        *g = -g.clone();
+    }
+    let mut solver = NlgsSolver::new(NlgsParams::plain()).unwrap();
+    let mut p = vec![[0.0, 0.0]; s.contacts.len()];
+    let err = solver.solve(&s.problem(), &mut p).unwrap_err();
+    assert!(
+        matches!(err, GrancdError::CompliancePoorlyConditioned { w_nn, .. } if w_nn < 0.0),
+        "{err}"
+    );
+    assert!(!err.is_input_error());
+    assert!(err.to_string().contains("candidate particle"), "{err}");
 }
