@@ -1,23 +1,10 @@
 //! Contact dynamics of meshed disks between rigid walls.
 
 use grancd_core::contact::{box_walls, Wall};
-use grancd_core::fem::{Body, BodyOptions, Mesh};
 use grancd_core::integrator::{Simulation, SimulationParams};
-use grancd_core::material::NeoHookean;
 
-fn disk_body(radius: f64, n_boundary: usize, centre: [f64; 2], nu: f64) -> Body {
-    let mesh = Mesh::polar_disk(radius, n_boundary)
-        .unwrap()
-        .transformed(1.0, 0.0, centre)
-        .unwrap();
-    Body::new(
-        mesh,
-        NeoHookean::new(0.45e6, nu).unwrap(),
-        1180.0,
-        BodyOptions::default(),
-    )
-    .unwrap()
-}
+mod common;
+use common::disk_body;
 
 /// Johnson's plane-strain Hertz law for a disk between rigid plates: Δ/D as a function of
 /// P/(E* R), inverted by bisection.

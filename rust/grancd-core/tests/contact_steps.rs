@@ -4,23 +4,10 @@
 //! penetration it creates, which the penetration guard bounds.
 
 use grancd_core::contact::box_walls;
-use grancd_core::fem::{Body, BodyOptions, Mesh};
 use grancd_core::integrator::{EnergyBalance, Simulation, SimulationParams};
-use grancd_core::material::NeoHookean;
 
-fn disk_body(radius: f64, n_boundary: usize, centre: [f64; 2]) -> Body {
-    let mesh = Mesh::polar_disk(radius, n_boundary)
-        .unwrap()
-        .transformed(1.0, 0.0, centre)
-        .unwrap();
-    Body::new(
-        mesh,
-        NeoHookean::new(0.45e6, 0.34).unwrap(),
-        1180.0,
-        BodyOptions::default(),
-    )
-    .unwrap()
-}
+mod common;
+use common::disk_body;
 
 /// Two disks side by side between the side walls of the box, and a smaller one in the groove
 /// between them, 0.1 mm clear of its neighbours and 0.5 mm below the top wall, which comes down
@@ -41,9 +28,9 @@ fn squeezed_disks_with(mu: f64, params: SimulationParams) -> Simulation {
     let c = 1e-6;
     let top_y = r + c + ((1.8 * r + 1e-4).powi(2) - (r + c).powi(2)).sqrt();
     let bodies = vec![
-        disk_body(r, 24, [r + c, r + c]),
-        disk_body(r, 24, [3.0 * r + 3.0 * c, r + c]),
-        disk_body(0.8 * r, 24, [2.0 * r + 2.0 * c, top_y]),
+        disk_body(r, 24, [r + c, r + c], 0.34),
+        disk_body(r, 24, [3.0 * r + 3.0 * c, r + c], 0.34),
+        disk_body(0.8 * r, 24, [2.0 * r + 2.0 * c, top_y], 0.34),
     ];
     let walls = box_walls(4.0 * r + 4.0 * c, top_y + 0.8 * r + 5e-4, [0.0, -0.02]).unwrap();
     Simulation::new(bodies, walls, mu, params).unwrap()
@@ -108,7 +95,7 @@ fn backward_euler_dissipates_numerically() {
 #[test]
 fn an_inelastic_impact_takes_kinetic_energy() {
     let r = 0.005;
-    let mut body = disk_body(r, 24, [0.02, 0.02]);
+    let mut body = disk_body(r, 24, [0.02, 0.02], 0.34);
     let v: Vec<f64> = (0..body.n_dofs())
         .map(|i| if i % 2 == 0 { 1.0 } else { 0.0 })
         .collect();

@@ -8,9 +8,10 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use grancd_core::contact::box_walls;
-use grancd_core::fem::{Body, BodyOptions, Mesh};
 use grancd_core::integrator::{Simulation, SimulationParams};
-use grancd_core::material::NeoHookean;
+
+mod common;
+use common::disk_body;
 
 struct Counting;
 
@@ -33,26 +34,12 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn disk(radius: f64, centre: [f64; 2]) -> Body {
-    let mesh = Mesh::polar_disk(radius, 24)
-        .unwrap()
-        .transformed(1.0, 0.0, centre)
-        .unwrap();
-    Body::new(
-        mesh,
-        NeoHookean::new(0.45e6, 0.34).unwrap(),
-        1180.0,
-        BodyOptions::default(),
-    )
-    .unwrap()
-}
-
 fn three_disks(params: SimulationParams) -> Simulation {
     let r = 0.005;
     let bodies = vec![
-        disk(r, [0.012, r + 1e-6]),
-        disk(r, [0.023, r + 1e-6]),
-        disk(0.8 * r, [0.0175, 2.2 * r]),
+        disk_body(r, 24, [0.012, r + 1e-6], 0.34),
+        disk_body(r, 24, [0.023, r + 1e-6], 0.34),
+        disk_body(0.8 * r, 24, [0.0175, 2.2 * r], 0.34),
     ];
     let walls = box_walls(0.035, 0.021, [0.0, -0.05]).unwrap();
     Simulation::new(bodies, walls, 0.3, params).unwrap()

@@ -1,7 +1,24 @@
-//! Test meshes and helpers shared by the `fem_*` integration tests.
+//! Test meshes and helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use grancd_core::fem::Mesh;
+use grancd_core::fem::{Body, BodyOptions, Mesh};
+use grancd_core::material::NeoHookean;
+
+/// A meshed neo-Hookean disk (E = 0.45 MPa, ρ = 1180 kg/m³, the paper's particles) of `radius`
+/// with `n_boundary` boundary nodes, centred at `centre`.
+pub fn disk_body(radius: f64, n_boundary: usize, centre: [f64; 2], nu: f64) -> Body {
+    let mesh = Mesh::polar_disk(radius, n_boundary)
+        .unwrap()
+        .transformed(1.0, 0.0, centre)
+        .unwrap();
+    Body::new(
+        mesh,
+        NeoHookean::new(0.45e6, nu).unwrap(),
+        1180.0,
+        BodyOptions::default(),
+    )
+    .unwrap()
+}
 
 /// Deterministic pseudo-random numbers in [-1, 1] (xorshift64*), so test meshes are reproducible.
 pub struct Rng(u64);
