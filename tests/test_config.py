@@ -15,7 +15,7 @@ from grancd.config import PRESETS, SECTIONS, Config, _dump_tables
 from grancd.config import _toml as tomllib
 from grancd.errors import ConfigError
 from grancd.mesh import default_triangles
-from grancd.packing import PAPER_ASPECT
+from grancd.packing import PAPER_ASPECT, mesh_area_factor
 
 PARTICLES = [[0.05, 0.05, 0.04], [0.15, 0.05, 0.04], [0.1, 0.1 + 0.2, 0.03]]
 
@@ -60,10 +60,12 @@ def test_paper_preset_values_and_packing() -> None:
     # 32 steps per output (ALGORITHMS.md §5.2)
     assert cfg.output.every / (cfg.loading.wall_speed * cfg.solver.dt) == pytest.approx(32, 1e-4)
     assert cfg.analysis.jamming_threshold == 1e-5 and cfg.rattler_min_contacts == 2
-    p = cfg.make_packing()  # 400 disks, about 0.5 s
+    p = cfg.make_packing()  # 400 disks, about 1 s
     assert p.n == 400 and p.box == (0.42, 0.51)
-    assert p.phi == pytest.approx(0.81, rel=1e-12)
-    # DESIGN.md §2: d_min = sqrt(4 Φ0 W L / (1.5 π N)) = 0.0192 m (the sample's minimum bound)
+    # Φ0 is the meshes' (64-gons, 0.16 % less area than the circles)
+    assert p.mesh_phi(64, 400) == pytest.approx(0.81, rel=1e-12)
+    assert p.phi == pytest.approx(0.81 / mesh_area_factor(64, 400), rel=1e-12)
+    # d_min = sqrt(4 Φ0 W L / (1.5 π N)) = 0.0192 m (the sample's minimum bound)
     assert math.sqrt(4 * 0.81 * 0.42 * 0.51 / (1.5 * math.pi * 400)) == pytest.approx(0.0192, 1e-2)
     assert p.d_min == pytest.approx(0.0192, rel=0.02)
     assert p.d_max == pytest.approx(1.5 * p.d_min, rel=1e-12)
@@ -81,7 +83,7 @@ def test_quick_preset_generates_a_small_packing_in_a_derived_box() -> None:
     assert k == pytest.approx(round(k), rel=1e-12) and round(k) >= 1
     p = cfg.make_packing()
     assert p.n == cfg.packing.n
-    assert p.phi == pytest.approx(cfg.packing.phi0, rel=1e-12)
+    assert p.mesh_phi(cfg.mesh.n_boundary) == pytest.approx(cfg.packing.phi0, rel=1e-12)
     assert p.box == cfg.resolved_box()  # exactly the box the generator derives
     assert p.box[0] / p.box[1] == pytest.approx(PAPER_ASPECT, rel=1e-12)
     assert p.d_min == 0.02 and p.d_max == pytest.approx(0.03, rel=1e-12)
@@ -94,7 +96,7 @@ def test_smoke_preset_is_tiny_and_generates() -> None:
     assert cfg.packing.phi0 == pytest.approx(0.70, abs=0.02) and cfg.loading.stop_phi == 0.80
     p = cfg.make_packing()
     assert p.n == cfg.packing.n and p.box == cfg.resolved_box()
-    assert p.phi == pytest.approx(cfg.packing.phi0, rel=1e-12)
+    assert p.mesh_phi(cfg.mesh.n_boundary) == pytest.approx(cfg.packing.phi0, rel=1e-12)
 
 
 def test_material_walls_and_meshes_from_config() -> None:
@@ -282,6 +284,7 @@ def test_unreachable_phi0_is_reported_by_make_packing() -> None:
     with pytest.raises(ConfigError, match=r"`packing.phi0`: 0.88 cannot be reached") as err:
         cfg.make_packing(max_time=20.0)
     assert err.value.best_phi < 0.88
+    assert "packing fraction reached (of the meshes)" in str(err.value)
 
 
 # ------------------------------------------------------------------------------ invalid input
@@ -323,6 +326,10 @@ BAD = [
     ({"packing.d_max": 0.01}, "packing.d_max", "0.01"),
     ({"packing.seed": -1}, "packing.seed", "-1"),
     ({"packing.d_min": -0.01}, "packing.d_min", "-0.01"),
+    ({"packing.overlap_tol": -1e-6}, "packing.overlap_tol", "-1e-06"),
+    ({"packing.overlap_tol": float("nan")}, "packing.overlap_tol", "nan"),
+    ({"packing.overlap_tol": 0.5}, "packing.overlap_tol", "0.5"),
+    ({"packing.overlap_tol": "1e-6"}, "packing.overlap_tol", "'1e-6'"),
     ({"box.width": 0.0}, "box.width", "0.0"),
     ({"box.height": -1}, "box.height", "-1"),
     ({"mesh.n_boundary": 4}, "mesh.n_boundary", "4"),
@@ -404,6 +411,23 @@ def test_invalid_particles_name_the_indices(rows: list, what: str, where: str) -
     assert "`packing.particles" in msg and what in msg and where in msg, msg
 
 
+def test_touching_particles_are_cleaned_within_packing_overlap_tol() -> None:
+    """Disks 0 and 1 overlap by 2e-7 of their radius (a packing saved to printed precision):
+    accepted and cleaned with the default packing.overlap_tol = 1e-6, refused with 1e-8."""
+    rows = [[0.05, 0.05, 0.04], [0.13 - 0.04 * 2e-7, 0.05, 0.04], [0.1, 0.3, 0.03]]
+    cfg = explicit_config().replace("packing.particles", rows)
+    assert cfg.packing.overlap_tol == 1e-6
+    p = cfg.make_packing()
+    assert p.cleaning is not None and p.cleaning.n_pairs == 1 and p.min_gap() >= 0
+    assert p.cleaning.max_pair_overlap == pytest.approx(2e-7, rel=1e-6)
+    assert Config.loads(cfg.dumps()) == cfg and "overlap_tol = 1e-06\n" in cfg.dumps()
+    with pytest.raises(ConfigError) as err:
+        cfg.replace("packing.overlap_tol", 1e-8)
+    msg = str(err.value)
+    assert "`packing.particles`: overlapping particle pairs (0, 1)" in msg, msg
+    assert "overlap_tol = 1e-08" in msg, msg
+
+
 def test_particles_checked_against_the_box_in_files() -> None:
     text = explicit_config().dumps()
     assert "width = 0.2\n" in text and Config.loads(text) == explicit_config()
@@ -415,5 +439,6 @@ def test_stop_wall_displacement_below_the_derived_height() -> None:
     cfg = Config.preset("quick")
     h = cfg.resolved_box()[1]
     assert cfg.replace("loading.stop_wall_displacement", 0.99 * h).loading.stop_phi == 0.9
-    with pytest.raises(ConfigError, match=r"stop_wall_displacement`: .* < 0\.2006.*derived box"):
+    # the box of the meshes at Φ0 (before: of the disks, 0.2006 m high)
+    with pytest.raises(ConfigError, match=r"stop_wall_displacement`: .* < 0\.1990.*derived box"):
         cfg.replace("loading.stop_wall_displacement", 1.01 * h)

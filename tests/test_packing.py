@@ -1,6 +1,7 @@
-"""Initial packings (grancd.packing): exact Φ0, no overlaps, the by-area-uniform size distribution
-(DESIGN.md §2 "Geometry", ALGORITHMS.md §0 correction 1), determinism, the jamming error for
-small boxes (DESIGN.md §2 "Small boxes jam early") and input errors."""
+"""Initial packings (grancd.packing): exact Φ0 (of the disks, or of their meshes, which every
+preset starts from), no overlaps, the by-area-uniform size distribution, determinism, the jamming
+error for small boxes, packings from other codes (touching to printed precision, cleaned) and
+input errors."""
 
 from __future__ import annotations
 
@@ -11,11 +12,15 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from grancd.config import PRESETS, Config
 from grancd.errors import ConfigError
+from grancd.observe import measure
 from grancd.packing import (
+    MAX_OVERLAP_TOL,
     PAPER_ASPECT,
     PAPER_BOX,
     Packing,
+    mesh_area_factor,
     sample_diameters,
     size_distribution_cdf,
 )
@@ -200,17 +205,97 @@ def test_from_particles_round_trip() -> None:
     p = Packing.generate(n=30, phi0=0.75, box=PAPER_BOX, seed=1)
     q = Packing.from_particles(p.to_array(), p.box)
     np.testing.assert_array_equal(q.to_array(), p.to_array())
-    assert q.seed is None and q.phi == pytest.approx(0.75, rel=1e-12)
-    # touching disks and a disk touching a wall are accepted
+    assert q.seed is None and q.phi == pytest.approx(0.75, rel=1e-12) and q.cleaning is None
+    # touching disks are accepted as they are
+    t = Packing.from_particles([[1.5, 1.0, 0.5], [2.5, 1.0, 0.5]], (4.0, 2.0))
+    assert t.min_gap() == 0.0 and t.cleaning is None
+    assert t.phi == pytest.approx(2 * math.pi / 32, rel=1e-15)
+    # disks touching a wall are moved strictly inside by shrinking them by 1e-9 r
     t = Packing.from_particles([[1.0, 1.0, 1.0], [3.0, 1.0, 1.0]], (4.0, 2.0))
-    assert t.min_gap() == 0.0
-    assert t.phi == pytest.approx(2 * math.pi / 8, rel=1e-15)
+    assert t.cleaning is not None and t.cleaning.n_walls == 2 and t.cleaning.n_pairs == 0
+    np.testing.assert_allclose(t.radii, 1.0 - 1e-9, rtol=1e-15)
+    assert 0.0 < t.min_gap() < 3e-9
 
 
 def test_from_particles_overlap_names_indices() -> None:
     parts = [[1.0, 1.0, 0.5], [3.0, 1.0, 0.5], [2.0, 1.0, 0.6]]
     with pytest.raises(ConfigError, match=r"overlapping particle pairs \(0, 2\), \(1, 2\)"):
         Packing.from_particles(parts, (4.0, 2.0))
+
+
+def touching_rows(pair_overlap: float, wall_gap: float) -> tuple[np.ndarray, tuple[float, float]]:
+    """Four disks as another code saves them: 0-1-2 in a row along y = H/2, disk 0 crossing the
+    left wall by ``-wall_gap`` m, neighbours overlapping by ``pair_overlap`` of the smaller
+    radius, disk 2 touching the right wall exactly; disk 3 free."""
+    r = np.array([0.005, 0.006, 0.0055, 0.004])
+    x0 = r[0] + wall_gap
+    x1 = x0 + r[0] + r[1] - pair_overlap * min(r[0], r[1])
+    x2 = x1 + r[1] + r[2] - pair_overlap * min(r[1], r[2])
+    box = (x2 + r[2], 0.04)
+    rows = np.column_stack([[x0, x1, x2, 0.02], [0.02, 0.02, 0.02, 0.034], r])
+    return rows, box
+
+
+def test_packing_touching_to_printed_precision_is_cleaned() -> None:
+    """A wall gap of -1.2e-10 m and pair overlaps of 2e-7 r (a packing saved by another code)
+    are accepted; the cleaned packing has no overlap, every disk strictly inside the box and
+    every mesh node inside it, and changes no radius by more than 1e-6 r and no centre."""
+    rows, box = touching_rows(2e-7, -1.2e-10)
+    before = Packing(centers=rows[:, :2], radii=rows[:, 2], box=box)
+    assert len(before.overlaps()) == 2 and before.outside(1e-15).tolist() == [0]
+    p = Packing.from_particles(rows, box)
+    c = p.cleaning
+    assert c is not None
+    assert (c.n_pairs, c.n_walls, c.n_shrunk) == (2, 2, 3)
+    assert c.max_pair_overlap == pytest.approx(2e-7, rel=1e-6)
+    assert c.max_wall_overlap == pytest.approx(1.2e-10, rel=1e-5)
+    assert c.max_wall_overlap_rel == pytest.approx(1.2e-10 / 0.005, rel=1e-5)
+    assert brute_force_min_gap(p) >= 0.0 and p.min_gap() >= 0.0
+    assert p.overlaps().shape == (0, 2) and p.outside().size == 0
+    x, y, r = p.centers[:, 0], p.centers[:, 1], p.radii
+    assert np.all(x - r > 0) and np.all(x + r < box[0])
+    assert np.all(y - r > 0) and np.all(y + r < box[1])
+    np.testing.assert_array_equal(p.centers, rows[:, :2])
+    shrink = (rows[:, 2] - r) / rows[:, 2]
+    assert np.all(shrink[:3] > 0) and shrink[3] == 0.0
+    assert shrink.max() <= 1e-6 and shrink.max() == pytest.approx(c.max_shrink, rel=1e-12)
+    # shrinking each disk of a pair by half the overlap (+ 1e-9 r) is the whole change
+    assert shrink.max() == pytest.approx(1e-7 + 1e-9, rel=1e-4)
+    nodes = np.concatenate([m.nodes for m in p.meshes(72, seed=0)])
+    assert nodes[:, 0].min() > 0 and nodes[:, 0].max() < box[0]
+    assert nodes[:, 1].min() > 0 and nodes[:, 1].max() < box[1]
+    line = c.describe()
+    assert "2 overlapping pairs" in line and "2 disks crossing or touching a wall" in line
+    assert "radii of 3 disks shrunk" in line and "centres unchanged" in line
+
+
+def test_overlaps_beyond_the_tolerance_are_refused() -> None:
+    rows, box = touching_rows(1e-4, 0.0)
+    with pytest.raises(ConfigError, match=r"overlapping particle pairs \(0, 1\), \(1, 2\)") as e:
+        Packing.from_particles(rows, box)
+    assert "overlap_tol = 1e-06" in str(e.value)
+    # within a tolerance raised to 1e-3 they are cleaned
+    p = Packing.from_particles(rows, box, overlap_tol=1e-3)
+    assert p.cleaning is not None and p.cleaning.max_pair_overlap == pytest.approx(1e-4, rel=1e-6)
+    assert p.min_gap() >= 0.0
+    rows, box = touching_rows(0.0, -1e-4 * 0.005)  # disk 0 crosses the left wall by 1e-4 r
+    with pytest.raises(ConfigError, match=r"particle\(s\) 0 not inside the box"):
+        Packing.from_particles(rows, box)
+    # overlap_tol = 0: nothing may overlap, not even by 2e-7 r
+    rows, box = touching_rows(2e-7, 0.0)
+    box = (box[0] * (1 + 1e-12), box[1])  # disk 2 clear of the right wall's rounding
+    with pytest.raises(ConfigError, match=r"overlapping particle pairs \(0, 1\), \(1, 2\)"):
+        Packing.from_particles(rows, box, overlap_tol=0.0)
+
+
+@pytest.mark.parametrize("tol", [-1e-6, float("nan"), float("inf"), 2 * MAX_OVERLAP_TOL])
+def test_overlap_tol_is_validated(tol: float) -> None:
+    rows, box = touching_rows(2e-7, 0.0)
+    with pytest.raises(ConfigError) as info:
+        Packing.from_particles(rows, box, overlap_tol=tol)
+    msg = str(info.value)
+    assert f"`overlap_tol`: {tol!r}" in msg, msg
+    assert "allowed: 0 <= overlap_tol and overlap_tol <= 0.01" in msg, msg
 
 
 def test_from_particles_outside_names_index() -> None:
@@ -243,3 +328,54 @@ def test_min_gap_against_brute_force_on_user_packing() -> None:
     p = Packing(centers=c, radii=np.full(40, 0.01), box=(1.0, 1.0))
     assert p.min_gap() == pytest.approx(brute_force_min_gap(p), rel=1e-12)
     assert p.centers.flags.writeable is False
+
+
+# ------------------------------------------------------------------------------ Φ0 of the meshes
+
+
+@pytest.mark.parametrize("n_boundary", [12, 20, 64])
+def test_mesh_area_factor_is_the_inscribed_polygon(n_boundary: int) -> None:
+    """The meshes' boundary nodes are on the circle: a mesh covers (n_b / 2π) sin(2π / n_b) of
+    its disk, about 1 − (2π / n_b)² / 6."""
+    polygon = n_boundary / (2 * math.pi) * math.sin(2 * math.pi / n_boundary)
+    assert mesh_area_factor(n_boundary) == pytest.approx(polygon, rel=1e-13)
+    assert mesh_area_factor(n_boundary) == pytest.approx(
+        1 - (2 * math.pi / n_boundary) ** 2 / 6, abs=(2 * math.pi / n_boundary) ** 4 / 100
+    )
+
+
+@pytest.mark.parametrize("mode", ["box", "derived_box"])
+def test_generate_for_meshes_hits_phi0_with_the_meshes(mode: str) -> None:
+    kwargs: dict[str, object] = (
+        {"box": (0.3, 0.3)} if mode == "box" else {"d_min": 0.02, "aspect": 1.25}
+    )
+    p = Packing.generate(n=40, phi0=0.72, seed=2, n_boundary=16, **kwargs)  # type: ignore[arg-type]
+    factor = mesh_area_factor(16)
+    assert p.mesh_phi(16) == pytest.approx(0.72, rel=1e-12)
+    area = sum(m.area() for m in p.meshes(16))
+    assert area / (p.box[0] * p.box[1]) == pytest.approx(0.72, rel=1e-12)
+    assert p.phi == pytest.approx(0.72 / factor, rel=1e-12)  # the disks are denser: 0.7388
+    check_valid(p)
+    with pytest.raises(ConfigError, match="n_triangles=30 without `n_boundary`"):
+        Packing.generate(n=40, phi0=0.75, n_triangles=30, **kwargs)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("name", list(PRESETS))
+def test_every_preset_starts_at_its_phi0(name: str) -> None:
+    """Φ at t = 0 as the run measures it (the deformed particle areas of the native system over
+    the box, the first ``phi`` of series.csv) is the preset's Φ0, not Φ0 times the meshes' area
+    factor (0.709 for the quick preset's 0.72 before); the mesh nodes are on or inside the
+    circles, so the generated gaps (>= ~1e-4 r) stay open. The paper preset takes ~1.5 s."""
+    cfg = Config.preset(name)
+    p = cfg.make_packing()
+    system = cfg.build_system(p)
+    state = measure(system, p.box[1], cfg.rattler_min_contacts)
+    assert state.phi == pytest.approx(cfg.packing.phi0, abs=1e-10)
+    assert p.mesh_phi(cfg.mesh.n_boundary, cfg.mesh.n_triangles) == pytest.approx(
+        cfg.packing.phi0, rel=1e-12
+    )
+    assert p.phi > cfg.packing.phi0 + 1e-3
+    check_valid(p)
+    for k, mesh in enumerate(system.meshes):
+        dist = np.hypot(*(mesh.nodes - p.centers[k]).T)
+        assert dist.max() <= p.radii[k] * (1 + 1e-12)

@@ -67,6 +67,9 @@ def test_run_directory_contract(smoke_run) -> None:
     assert grancd.Config.from_toml(smoke_run / "config.toml") == cfg
     log = (smoke_run / "log.txt").read_text()
     assert "finished: phi" in log
+    # the run starts at Φ0: the meshes' packing fraction, the disks' is Φ0 / 0.9549 (12-gons)
+    assert s["phi"][0] == pytest.approx(cfg.packing.phi0, abs=1e-10)
+    assert "phi0 = 0.700000 (meshes; the disks' phi = 0.733038)" in log
 
 
 def test_results_frames_and_figures(smoke_run) -> None:
@@ -137,6 +140,36 @@ def test_resume_after_signal_gives_identical_series(smoke_run, tmp_path, sig) ->
 def test_existing_run_directory_is_refused(smoke_run) -> None:
     with pytest.raises(grancd.ConfigError, match="already holds a run"):
         grancd.Simulation(grancd.Config.preset("smoke"), smoke_run).run()
+
+
+def test_run_from_touching_particles_logs_the_cleaning_and_both_phis(tmp_path) -> None:
+    """User particles saved to printed precision (disk 0 crosses the left wall by 1.2e-10 m, disks
+    0 and 1 overlap by 2e-7 r and touch the floor) run after cleaning; log.txt says what was
+    changed and gives both the disks' and the meshes' packing fraction, the latter being the
+    series' first phi."""
+    r = 0.01
+    rows = [[r - 1.2e-10, r, r], [3 * r - 2e-7 * r - 1.2e-10, r, r], [0.045, 0.035, 0.008]]
+    cfg = grancd.Config.preset("smoke").with_overrides(
+        {
+            "packing.particles": rows,
+            "box.width": 0.06,
+            "box.height": 0.05,
+            "loading.stop_phi": None,
+            "loading.stop_wall_displacement": 7e-4,
+            "output.frames": False,
+        }
+    )
+    run = grancd.Simulation(cfg, tmp_path / "run").run()
+    assert run.status == "finished" and len(run) >= 3
+    log = (tmp_path / "run" / "log.txt").read_text()
+    packing = cfg.make_packing()
+    assert packing.cleaning is not None
+    assert f"particles cleaned: {packing.cleaning.describe()}" in log
+    assert "1 overlapping pairs (largest overlap 2e-07 of the smaller radius)" in log
+    assert "2 disks crossing or touching a wall (largest 1.2e-10 m = 1.2e-08 r)" in log
+    phi0 = run.series["phi"][0]
+    assert phi0 == pytest.approx(packing.mesh_phi(12), rel=1e-12) and phi0 < packing.phi
+    assert f"phi0 = {phi0:.6f} (meshes; the disks' phi = {packing.phi:.6f})" in log
 
 
 def test_on_output_callback_sees_every_output(tmp_path) -> None:

@@ -25,12 +25,17 @@ has no null), and with :meth:`Config.with_overrides` a ``None`` value unsets a k
 Packing modes (``[packing]``):
 
 * ``n`` and ``phi0`` with neither ``d_min`` nor ``d_max``: the box is ``[box]``, diameters are
-  scaled to fill ``phi0`` of it (the paper's setup, DESIGN.md §2 "Geometry");
+  scaled so that the meshed disks fill ``phi0`` of it (the paper's setup);
 * ``n``, ``phi0`` and ``d_min`` and/or ``d_max``: the diameters are fixed and the box is derived
-  (area Σπr²/Φ0) at the aspect ratio ``box.width / box.height``; :meth:`Config.resolved_box`
-  gives it without generating the packing;
+  (area: the meshes' Σ A / Φ0) at the aspect ratio ``box.width / box.height``;
+  :meth:`Config.resolved_box` gives it without generating the packing;
 * ``particles = [[x, y, r], ...]``: explicit disks in the ``[box]``, checked for overlaps and for
-  leaving the box.
+  leaving the box; overlaps up to ``packing.overlap_tol`` (default 1e-6) of the smaller radius
+  are taken as touching and cleaned (:meth:`Packing.from_particles`).
+
+``phi0`` is the packing fraction of the meshes (the Φ the run starts from, the first ``phi`` of
+the series): the meshes' boundary polygons are inscribed in the circles, so the disks are
+generated at the slightly higher fraction Φ0 / :func:`~grancd.packing.mesh_area_factor`.
 
 Whether Φ0 can be reached is only known by running the generator (:meth:`Config.make_packing`).
 """
@@ -55,7 +60,14 @@ from .dynamics import ContactSystem, SolverParams, WallSpec, box_walls
 from .errors import ConfigError, check_int, check_range
 from .material import NeoHookean
 from .mesh import _triangle_range, default_triangles
-from .packing import Packing, sample_diameters
+from .packing import (
+    DEFAULT_OVERLAP_TOL,
+    MAX_OVERLAP_TOL,
+    Packing,
+    box_for_diameters,
+    mesh_area_factor,
+    sample_diameters,
+)
 
 try:  # Python >= 3.11
     import tomllib as _toml
@@ -175,9 +187,10 @@ def _to_plain(value: Any) -> Any:
 
 @dataclass(frozen=True)
 class PackingConfig(_Section):
-    """``[packing]``: ``n`` disks at packing fraction ``phi0`` (diameters uniform by area with
-    d_max/d_min = ``size_ratio``, default 1.5), generated with ``seed``; or explicit
-    ``particles`` rows ``[x, y, r]``. See the module docstring for the three modes."""
+    """``[packing]``: ``n`` disks whose meshes fill the fraction ``phi0`` (diameters uniform by
+    area with d_max/d_min = ``size_ratio``, default 1.5), generated with ``seed``; or explicit
+    ``particles`` rows ``[x, y, r]``, whose overlaps up to ``overlap_tol`` of the smaller
+    radius are cleaned. See the module docstring for the three modes."""
 
     _name: ClassVar[str] = "packing"
 
@@ -188,9 +201,21 @@ class PackingConfig(_Section):
     d_min: float | None = None
     d_max: float | None = None
     particles: tuple[tuple[float, float, float], ...] | None = None
+    overlap_tol: float = DEFAULT_OVERLAP_TOL
 
     def __post_init__(self) -> None:
         k = self._key
+        self._set(
+            "overlap_tol",
+            _num(
+                k("overlap_tol"),
+                _plain(self.overlap_tol),
+                low=0.0,
+                high=MAX_OVERLAP_TOL,
+                low_inclusive=True,
+                high_inclusive=True,
+            ),
+        )
         self._set("n", _opt_int(k("n"), _plain(self.n), low=1))
         self._set("phi0", _opt_num(k("phi0"), _plain(self.phi0), low=0.0, high=1.0))
         self._set(
@@ -672,7 +697,7 @@ def _overlay(
 def _rename_packing_keys(err: ConfigError) -> ConfigError:
     """Re-key messages of :class:`Packing` (``phi0``, ``particles``…) as TOML keys."""
     msg = str(err)
-    for key in ("n", "phi0", "size_ratio", "d_min", "d_max", "seed", "particles"):
+    for key in ("n", "phi0", "size_ratio", "d_min", "d_max", "seed", "particles", "overlap_tol"):
         msg = msg.replace(f"`{key}`", f"`packing.{key}`")
     new = ConfigError(msg)
     for attr, value in vars(err).items():
@@ -741,7 +766,11 @@ class Config:
     def _explicit_packing(self) -> Packing:
         assert self.packing.particles is not None
         try:
-            p = Packing.from_particles(self.packing.particles, (self.box.width, self.box.height))
+            p = Packing.from_particles(
+                self.packing.particles,
+                (self.box.width, self.box.height),
+                overlap_tol=self.packing.overlap_tol,
+            )
         except ConfigError as err:
             raise _rename_packing_keys(err) from None
         return dataclasses.replace(p, seed=self.packing.seed)
@@ -943,8 +972,8 @@ class Config:
 
     def resolved_box(self) -> tuple[float, float]:
         """(width, height) of the box the packing will have, m. For a derived box it repeats
-        the computation of :meth:`Packing.generate` (same random diameters, area Σπr²/Φ0,
-        aspect ``box.width / box.height``) without placing the disks."""
+        the computation of :meth:`Packing.generate` (same random diameters, area of the meshes
+        over Φ0, aspect ``box.width / box.height``) without placing the disks."""
         p = self.packing
         if p.mode != "derived_box":
             return (self.box.width, self.box.height)
@@ -957,14 +986,14 @@ class Config:
             d_max = d_min * p.resolved_size_ratio
         rng = np.random.default_rng(p.seed)
         diam = sample_diameters(p.n, d_min, d_max, rng)
-        area = math.pi / 4.0 * float(np.sum(diam**2)) / p.phi0
-        width = math.sqrt(area * self.box.aspect)
-        return (width, area / width)
+        factor = mesh_area_factor(self.mesh.n_boundary, self.mesh.n_triangles)
+        return box_for_diameters(diam, p.phi0, self.box.aspect, factor)
 
     def make_packing(self, max_time: float = 300.0) -> Packing:
-        """The initial packing: generated (:meth:`Packing.generate`, which raises
-        :class:`ConfigError` if Φ0 cannot be reached) or the explicit particles (with
-        ``packing.seed`` for the mesh rotations)."""
+        """The initial packing: generated (:meth:`Packing.generate` with Φ0 for the meshes of
+        ``[mesh]``; it raises :class:`ConfigError` if Φ0 cannot be reached) or the explicit
+        particles, cleaned within ``packing.overlap_tol`` (with ``packing.seed`` for the mesh
+        rotations)."""
         p = self.packing
         if p.mode == "particles":
             return self._explicit_packing()
@@ -976,6 +1005,8 @@ class Config:
             "size_ratio": None if both else p.resolved_size_ratio,
             "seed": p.seed,
             "max_time": max_time,
+            "n_boundary": self.mesh.n_boundary,
+            "n_triangles": self.mesh.n_triangles,
         }
         if p.mode == "derived_box":
             kwargs.update(d_min=p.d_min, d_max=p.d_max, aspect=self.box.aspect)

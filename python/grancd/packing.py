@@ -1,20 +1,30 @@
 """Initial packings: polydisperse, non-overlapping disks in a rectangular box.
 
-Diameters are uniform by area fraction (number density ∝ d⁻² on [d_min, d_max], DESIGN.md §2
-"Geometry", ALGORITHMS.md §0 correction 1) and are scaled so that the packing fraction equals the
-requested Φ0 exactly. Positions come from the growth protocol of ALGORITHMS.md §5.1: disks start at
-random positions with shrunken radii, and the radii are grown to full size in steps, each followed
-by a FIRE minimisation of a frictionless harmonic overlap energy (disk–disk and disk–wall) until the
-largest overlap is below 1e-6 d_min. The relaxation uses radii inflated by a factor (1 + 1e-4), and
-the true radii are returned, so every disk–disk and disk–wall gap is at least about 1e-4 r.
+Diameters are uniform by area fraction (number density ∝ d⁻² on [d_min, d_max]) and are scaled
+so that the packing fraction equals the requested Φ0 exactly. With ``n_boundary`` given, Φ0 is
+the packing fraction of the meshed disks (:meth:`Packing.meshes`), whose boundary polygons are
+inscribed in the circles and so cover a known fraction :func:`mesh_area_factor` of each disk: the
+disks themselves are then grown to Φ0 / that fraction (:attr:`Packing.phi` is always the disks'
+packing fraction, :meth:`Packing.mesh_phi` the meshes'). Positions come from a growth protocol:
+disks start at random positions with shrunken radii, and the radii are grown to full size in
+steps, each followed by a FIRE minimisation of a frictionless harmonic overlap energy (disk–disk
+and disk–wall) until the largest overlap is below 1e-6 d_min. The relaxation uses radii inflated
+by a factor (1 + 1e-4), and the true radii are returned, so every disk–disk and disk–wall gap is
+at least about 1e-4 r.
 
-If the packing jams before Φ0 is reached (Φ0 at or above the jamming fraction of the distribution,
-≈ 0.84 for many disks, lower in small boxes: DESIGN.md §2 "Small boxes jam early") a
+If the packing jams before Φ0 is reached (Φ0 at or above the jamming fraction of the
+distribution, ≈ 0.84 for many disks, lower in small boxes) a
 :class:`~grancd.errors.ConfigError` says so; an overlapping packing is never returned.
+
+Packings from elsewhere (:meth:`Packing.from_particles`) may have disks that touch the walls and
+each other only to the printed precision; overlaps up to ``overlap_tol`` of the smaller radius
+are removed by shrinking the radii involved, and the change is reported in
+:attr:`Packing.cleaning`.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Iterable, Sequence
@@ -28,12 +38,34 @@ from scipy.spatial import cKDTree
 from .errors import ConfigError, SolverError, check_int, check_range
 from .mesh import Mesh, disk_mesh
 
-__all__ = ["PAPER_ASPECT", "PAPER_BOX", "Packing", "sample_diameters", "size_distribution_cdf"]
+__all__ = [
+    "DEFAULT_OVERLAP_TOL",
+    "MAX_OVERLAP_TOL",
+    "PAPER_ASPECT",
+    "PAPER_BOX",
+    "Cleaning",
+    "Packing",
+    "box_for_diameters",
+    "mesh_area_factor",
+    "sample_diameters",
+    "size_distribution_cdf",
+]
 
 #: Box of the paper (width along x, height along y), m.
 PAPER_BOX: tuple[float, float] = (0.42, 0.51)
 #: Width / height of the paper's box.
 PAPER_ASPECT: float = PAPER_BOX[0] / PAPER_BOX[1]
+
+#: Default of ``overlap_tol`` of :meth:`Packing.from_particles`: overlaps up to this fraction of
+#: the smaller radius (of the radius, against a wall) are taken as touching to printed precision.
+DEFAULT_OVERLAP_TOL: float = 1e-6
+#: Largest ``overlap_tol`` accepted: cleaning shrinks radii by up to ``overlap_tol`` r, which
+#: changes Φ by up to 2 ``overlap_tol``; larger overlaps are not round-off of a touching packing.
+MAX_OVERLAP_TOL: float = 1e-2
+# Cleaned disks end at least this fraction of their radius away from what they overlapped (a
+# wall or the other disk's shrunken circle): far above the rounding of |c_i - c_j| and x ± r for
+# boxes up to ~1e6 radii wide, so the cleaned gaps stay positive in floating point.
+_CLEAN_MARGIN = 1e-9
 
 _INFLATE = 1e-4  # relative radius inflation used during the relaxation
 _OVERLAP_TOL = 1e-6  # largest overlap accepted at the end of a relaxation, in units of d_min
@@ -123,14 +155,101 @@ def _wall_gaps(centers: FloatArray, radii: FloatArray, box: tuple[float, float])
     return np.minimum.reduce([x - radii, w - x - radii, y - radii, h - y - radii])
 
 
+def _unit_disk_mesh(n_boundary: int, n_triangles: int | None) -> Mesh:
+    """The mesh of the unit disk that every particle mesh is a scaled copy of (meshes are
+    immutable, so one copy serves every packing). :func:`disk_mesh` checks the ranges."""
+    nb = check_int("n_boundary", n_boundary, low=1)
+    nt = None if n_triangles is None else check_int("n_triangles", n_triangles, low=1)
+    return _cached_unit_disk_mesh(nb, nt)
+
+
+@functools.lru_cache(maxsize=16)
+def _cached_unit_disk_mesh(n_boundary: int, n_triangles: int | None) -> Mesh:
+    return disk_mesh(1.0, n_boundary, n_triangles)
+
+
+def mesh_area_factor(n_boundary: int, n_triangles: int | None = None) -> float:
+    """Area of a meshed disk over the disk's area π r², the same for every radius (the meshes
+    are one template scaled, :meth:`Packing.meshes`): measured on the mesh itself. With the
+    boundary nodes on the circle it is the inscribed n_b-gon's (n_b / 2π) sin(2π / n_b)
+    ≈ 1 − (2π / n_b)² / 6, e.g. 0.95493 for n_b = 12, 0.98363 for 20, 0.99839 for 64."""
+    return _unit_disk_mesh(n_boundary, n_triangles).area() / math.pi
+
+
+def box_for_diameters(
+    diameters: ArrayLike, phi0: float, aspect: float, area_factor: float = 1.0
+) -> tuple[float, float]:
+    """(width, height) of the box of width / height = ``aspect`` in which particles of area
+    ``area_factor`` · π d² / 4 fill the fraction ``phi0``: the box :meth:`Packing.generate`
+    derives when the diameters are fixed."""
+    d = np.asarray(diameters, dtype=float)
+    area = area_factor * math.pi / 4.0 * float(np.sum(d**2)) / phi0
+    width = math.sqrt(area * aspect)
+    return (width, area / width)
+
+
+@dataclass(frozen=True)
+class Cleaning:
+    """What :meth:`Packing.from_particles` changed to accept disks that overlap each other or a
+    wall by at most ``overlap_tol`` (relative overlaps: of the smaller radius of a pair, of the
+    radius against a wall). Only radii are changed; the centres are the given ones."""
+
+    #: The tolerance the overlaps were accepted under.
+    overlap_tol: float
+    #: Overlapping pairs (gap < 0) and the largest overlap over the smaller radius.
+    n_pairs: int
+    max_pair_overlap: float
+    #: Disks crossing or touching a wall (gap <= 0) and the largest crossing, m and over r.
+    n_walls: int
+    max_wall_overlap: float
+    max_wall_overlap_rel: float
+    #: Disks whose radius was reduced and the largest reduction over the radius.
+    n_shrunk: int
+    max_shrink: float
+
+    def describe(self) -> str:
+        """One line for log.txt."""
+        return (
+            f"{self.n_pairs} overlapping pairs (largest overlap {self.max_pair_overlap:.3g} of "
+            f"the smaller radius) and {self.n_walls} disks crossing or touching a wall (largest "
+            f"{self.max_wall_overlap:.3g} m = {self.max_wall_overlap_rel:.3g} r), within "
+            f"overlap_tol = {self.overlap_tol:g}: radii of {self.n_shrunk} disks shrunk by at "
+            f"most {self.max_shrink:.3g} r, centres unchanged"
+        )
+
+
+def _shrink_to_clear(
+    radii: FloatArray,
+    pairs: NDArray[np.int64],
+    pair_overlaps: FloatArray,
+    wall_overlaps: FloatArray,
+    touching_wall: NDArray[np.bool_],
+) -> FloatArray:
+    """Radii that clear the given overlaps: each disk of an overlapping pair shrinks by half the
+    pair's overlap, a disk at a wall by its crossing, each plus ``_CLEAN_MARGIN`` of its radius
+    (the largest of these for a disk in several).
+
+    Shrinking is used rather than moving centres because it never closes another gap, so one
+    pass is provably enough: a pair's gap grows by the two shrinks, δ/2 + δ/2 + margin
+    (r_i + r_j) > δ, a wall gap by the crossing plus margin r, and every other gap only grows."""
+    half = np.zeros_like(radii)
+    np.maximum.at(half, pairs[:, 0], 0.5 * pair_overlaps)
+    np.maximum.at(half, pairs[:, 1], 0.5 * pair_overlaps)
+    shrink = np.maximum(half, np.where(touching_wall, wall_overlaps, 0.0))
+    involved = touching_wall.copy()
+    involved[pairs.ravel()] = True
+    return np.where(involved, radii - shrink - _CLEAN_MARGIN * radii, radii)
+
+
 @dataclass(frozen=True, eq=False)
 class Packing:
     """Disks in the box [0, width] × [0, height].
 
     ``centers`` (N, 2) and ``radii`` (N,) in m, ``box`` = (width, height) in m, ``seed`` the seed
     that generated it (``None`` for user-supplied particles), ``d_min``/``d_max`` the bounds of the
-    diameter distribution it was sampled from (``None`` if unknown). Arrays are read-only.
-    Build with :meth:`generate` or :meth:`from_particles`.
+    diameter distribution it was sampled from (``None`` if unknown), ``cleaning`` what
+    :meth:`from_particles` changed in the given disks (``None`` if nothing; not part of
+    equality). Arrays are read-only. Build with :meth:`generate` or :meth:`from_particles`.
     """
 
     centers: FloatArray
@@ -139,6 +258,7 @@ class Packing:
     seed: int | None = None
     d_min: float | None = None
     d_max: float | None = None
+    cleaning: Cleaning | None = None
 
     def __post_init__(self) -> None:
         c = np.array(self.centers, dtype=float, copy=True)
@@ -189,8 +309,14 @@ class Packing:
 
     @property
     def phi(self) -> float:
-        """Packing fraction Σ π r² / (width · height)."""
+        """Packing fraction of the disks (circles), Σ π r² / (width · height). The meshed disks
+        cover slightly less: see :meth:`mesh_phi`."""
         return float(math.pi * np.sum(self.radii**2) / (self.box[0] * self.box[1]))
+
+    def mesh_phi(self, n_boundary: int = 64, n_triangles: int | None = None) -> float:
+        """Packing fraction of the meshes of :meth:`meshes` with these arguments (the Φ a run
+        starts from): :attr:`phi` times :func:`mesh_area_factor`."""
+        return self.phi * mesh_area_factor(n_boundary, n_triangles)
 
     def min_gap(self) -> float:
         """Smallest gap: min over pairs of |c_i − c_j| − r_i − r_j and over disks of the distance
@@ -225,8 +351,9 @@ class Packing:
         scaled to each radius, turned by a random angle (no mesh-orientation bias; seeded by
         ``seed``, default the packing's seed) and moved to the disk's centre. All meshes share
         one connectivity. The boundary polygons are inscribed in the circles, so a meshed disk
-        has slightly less area than the disk and never overlaps a neighbour."""
-        template = disk_mesh(1.0, n_boundary, n_triangles)
+        has slightly less area than the disk (:func:`mesh_area_factor`) and never overlaps a
+        neighbour."""
+        template = _unit_disk_mesh(n_boundary, n_triangles)
         rng = np.random.default_rng(self.seed if seed is None else seed)
         angles = rng.uniform(0.0, 2.0 * np.pi, self.n)
         return [
@@ -238,13 +365,33 @@ class Packing:
 
     @classmethod
     def from_particles(
-        cls, particles: ArrayLike | Iterable[Sequence[float]], box: tuple[float, float]
+        cls,
+        particles: ArrayLike | Iterable[Sequence[float]],
+        box: tuple[float, float],
+        *,
+        overlap_tol: float = DEFAULT_OVERLAP_TOL,
     ) -> Packing:
         """A packing from user-supplied disks, rows [x, y, r], in the box [0, W] × [0, H].
 
-        Raises :class:`ConfigError` naming the offending particle indices if a disk is not inside
-        the box or two disks overlap (touching is allowed)."""
+        A packing saved by another code or measured has disks that touch the walls and each
+        other only to the printed precision. Overlaps up to ``overlap_tol`` (0 <= overlap_tol
+        <= :data:`MAX_OVERLAP_TOL`, default 1e-6) of the smaller radius of a pair, or of the
+        radius against a wall, are cleaned: the radii involved shrink just enough that no disk
+        overlaps another and every disk is strictly inside the box (the meshes' boundary nodes
+        are on the circles, so the contact does not start penetrated); the centres are kept.
+        :attr:`cleaning` reports what changed. Disks that touch exactly (gap 0) are kept.
+
+        Raises :class:`ConfigError` naming the offending particle indices if a disk crosses a
+        wall or two disks overlap by more than ``overlap_tol``."""
         box = _check_box(box)
+        tol = check_range(
+            "overlap_tol",
+            overlap_tol,
+            low=0.0,
+            high=MAX_OVERLAP_TOL,
+            low_inclusive=True,
+            high_inclusive=True,
+        )
         try:
             arr = np.asarray(particles, dtype=float)
         except (TypeError, ValueError):
@@ -257,25 +404,57 @@ class Packing:
                 "N >= 1)"
             )
         p = cls(centers=arr[:, :2], radii=arr[:, 2], box=box)
-        out = p.outside()
+        r = p.radii
+        wall_gaps = _wall_gaps(p.centers, r, box)
+        out = np.flatnonzero(wall_gaps < -tol * r)
         if out.size:
             i = int(out[0])
-            x, y, r = arr[i]
+            x, y, ri = arr[i]
             idx = ", ".join(str(int(k)) for k in out[:5]) + (
                 f" and {out.size - 5} more" if out.size > 5 else ""
             )
             raise ConfigError(
                 f"invalid value for `particles`: particle(s) {idx} not inside the box "
-                f"(particle {i}: x={x:g}, y={y:g}, r={r:g}; allowed: r <= x <= {box[0]:g} - r "
-                f"and r <= y <= {box[1]:g} - r)"
+                f"(particle {i}: x={x:g}, y={y:g}, r={ri:g}; allowed: r <= x <= {box[0]:g} - r "
+                f"and r <= y <= {box[1]:g} - r, to within overlap_tol = {tol:g} of r)"
             )
-        ov = p.overlaps()
-        if ov.size:
+        pairs, gaps = _pair_gaps(p.centers, r, 0.0)
+        overlapping = gaps < 0.0
+        pairs, overlaps = pairs[overlapping], -gaps[overlapping]
+        rel = overlaps / np.minimum(r[pairs[:, 0]], r[pairs[:, 1]])
+        beyond = pairs[rel > tol]
+        if beyond.size:
+            beyond = beyond[np.lexsort((beyond[:, 1], beyond[:, 0]))]
             raise ConfigError(
-                f"invalid value for `particles`: overlapping particle pairs {_format_indices(ov)} "
-                "(allowed: |c_i - c_j| >= r_i + r_j for every pair)"
+                f"invalid value for `particles`: overlapping particle pairs "
+                f"{_format_indices(beyond)} (allowed: |c_i - c_j| >= r_i + r_j - overlap_tol * "
+                f"min(r_i, r_j) for every pair, overlap_tol = {tol:g})"
             )
-        return p
+        at_wall = wall_gaps <= 0.0
+        if not (pairs.size or at_wall.any()):
+            return p
+        wall_overlaps = np.maximum(-wall_gaps, 0.0)
+        radii = _shrink_to_clear(r, pairs, overlaps, wall_overlaps, at_wall)
+        shrink = (r - radii) / r
+        cleaning = Cleaning(
+            overlap_tol=tol,
+            n_pairs=len(pairs),
+            max_pair_overlap=float(rel.max()) if rel.size else 0.0,
+            n_walls=int(at_wall.sum()),
+            max_wall_overlap=float(wall_overlaps.max()),
+            max_wall_overlap_rel=float((wall_overlaps / r).max()),
+            n_shrunk=int(np.count_nonzero(shrink > 0.0)),
+            max_shrink=float(shrink.max()),
+        )
+        cleaned = cls(centers=p.centers, radii=radii, box=box, cleaning=cleaning)
+        gap = cleaned.min_gap()
+        wall_gap = float(_wall_gaps(cleaned.centers, radii, box).min())
+        if not (gap >= 0.0 and wall_gap > 0.0):  # cannot happen: see _shrink_to_clear
+            raise SolverError(
+                f"cleaning the particles left a gap of {gap:g} m, {wall_gap:g} m to a wall "
+                "(expected >= 0 and > 0)"
+            )
+        return cleaned
 
     @staticmethod
     def radii_from_distribution(
@@ -297,24 +476,33 @@ class Packing:
         aspect: float | None = None,
         seed: int = 0,
         max_time: float = 300.0,
+        *,
+        n_boundary: int | None = None,
+        n_triangles: int | None = None,
     ) -> Packing:
         """``n`` non-overlapping disks at packing fraction ``phi0`` (exact to rounding).
 
-        Diameters are uniform by area fraction with d_max/d_min = ``size_ratio`` (default 1.5).
-        Two modes:
+        ``phi0`` is the packing fraction of the disks (:attr:`phi`), or, with ``n_boundary``
+        (and optionally ``n_triangles``) given, that of their meshes (:meth:`mesh_phi` with the
+        same arguments, the Φ a run starts from): then the disks are grown to
+        ``phi0 / mesh_area_factor(n_boundary, n_triangles)``, a denser disk packing whose
+        inscribed polygons fill ``phi0``. Let A = π r² for disks, A = π r² · that factor for
+        meshes. Diameters are uniform by area fraction with d_max/d_min = ``size_ratio``
+        (default 1.5). Two modes:
 
         * ``box=(W, H)`` given (default: the paper's 0.42 × 0.51 m box when neither ``box`` nor
-          diameters are given): the diameters are scaled so that Σ π r² = ``phi0`` · W · H; the
+          diameters are given): the diameters are scaled so that Σ A = ``phi0`` · W · H; the
           sampled minimum d_min ≈ sqrt(4 Φ0 W H / (size_ratio π n)).
         * ``d_min`` and/or ``d_max`` given (the other from ``size_ratio``): the box is derived,
           with width / height = ``aspect`` (default the paper's 0.42 / 0.51) and area
-          Σ π r² / ``phi0``.
+          Σ A / ``phi0`` (:func:`box_for_diameters`).
 
-        Positions follow the growth protocol of ALGORITHMS.md §5.1 (see the module docstring);
-        the result is deterministic for a given ``seed``. Raises :class:`ConfigError` for invalid
-        input or if the packing jams below ``phi0`` (the message gives the best fraction reached),
-        :class:`SolverError` if ``max_time`` seconds are exceeded. A :class:`ConfigError` for a
-        jammed packing carries the best reached fraction as its ``best_phi`` attribute.
+        Positions follow the growth protocol of the module docstring; the result is
+        deterministic for a given ``seed``. Raises :class:`ConfigError` for invalid input or if
+        the packing jams below ``phi0`` (the message gives the best fraction reached, of the
+        same kind as ``phi0``), :class:`SolverError` if ``max_time`` seconds are exceeded. A
+        :class:`ConfigError` for a jammed packing carries the best reached fraction as its
+        ``best_phi`` attribute.
         """
         n = check_int("n", n, low=1)
         phi0 = check_range("phi0", phi0, low=0.0, high=1.0)
@@ -338,6 +526,12 @@ class Packing:
                 f"invalid combination: box={box!r} and aspect={aspect!r} (allowed: `aspect` only "
                 "when the box is derived from `d_min`/`d_max`)"
             )
+        if n_boundary is None and n_triangles is not None:
+            raise ConfigError(
+                f"invalid combination: n_triangles={n_triangles!r} without `n_boundary` "
+                "(allowed: `n_triangles` only with `n_boundary`, for Φ0 of the meshes)"
+            )
+        factor = 1.0 if n_boundary is None else mesh_area_factor(n_boundary, n_triangles)
 
         rng = np.random.default_rng(seed)
         if diameters_given:
@@ -362,28 +556,38 @@ class Packing:
             assert d_min is not None and d_max is not None
             asp = PAPER_ASPECT if aspect is None else check_range("aspect", aspect, low=0.0)
             diam = sample_diameters(n, d_min, d_max, rng)
-            area = math.pi / 4.0 * float(np.sum(diam**2)) / phi0
-            width = math.sqrt(area * asp)
-            box_t = (width, area / width)
+            box_t = box_for_diameters(diam, phi0, asp, factor)
         else:
             box_t = PAPER_BOX if box is None else _check_box(box)
             ratio = 1.5 if size_ratio is None else size_ratio
             unit = sample_diameters(n, 1.0, ratio, rng)
-            scale = math.sqrt(phi0 * box_t[0] * box_t[1] / (math.pi / 4.0 * float(np.sum(unit**2))))
+            unit_area = factor * math.pi / 4.0 * float(np.sum(unit**2))
+            scale = math.sqrt(phi0 * box_t[0] * box_t[1] / unit_area)
             diam = scale * unit
             d_min, d_max = scale, scale * ratio
         radii = 0.5 * diam
 
-        centers = _grow(
-            radii,
-            box_t,
-            phi0,
-            d_min,
-            rng,
-            time.perf_counter() + max_time,
-            size_ratio=d_max / d_min,
-            max_time=max_time,
-        )
+        try:
+            centers = _grow(radii, box_t, phi0 / factor, d_min, rng, time.perf_counter() + max_time)
+        except _Jammed as jam:
+            best = jam.best_phi * factor
+            what = "" if n_boundary is None else " (of the meshes)"
+            err = ConfigError(
+                f"invalid value for `phi0`: {phi0:g} cannot be reached for n={n} disks "
+                f"(size_ratio={d_max / d_min:g}) in a {box_t[0]:g} x {box_t[1]:g} box: the "
+                f"packing jams, best overlap-free packing fraction reached{what} = {best:.4f} "
+                "(allowed: phi0 below the jamming fraction of the distribution, about "
+                "0.84 for large n; small boxes jam early, so few disks need a lower "
+                "phi0, about 0.75)"
+            )
+            err.best_phi = best  # type: ignore[attr-defined]
+            raise err from None
+        except _Timeout as late:
+            raise SolverError(
+                f"packing generation: max_time={max_time:g} s exceeded for n={n}, phi0={phi0:g} "
+                f"(best overlap-free packing fraction reached = {late.best_phi * factor:.4f}); "
+                "raise max_time or lower phi0"
+            ) from None
         packing = cls(centers=centers, radii=radii, box=box_t, seed=seed, d_min=d_min, d_max=d_max)
         gap = packing.min_gap()
         if not gap > 0.0:  # cannot happen after a converged relaxation; never return overlaps
@@ -473,7 +677,7 @@ class _Relaxer:
                 if f_res < _JAM_FORCE_REL * mean_f:
                     return False
                 if time.perf_counter() > deadline:
-                    raise _Timeout
+                    raise _DeadlinePassed
             p = float(np.vdot(f, v))
             if p > 0.0:
                 n_pos += 1
@@ -496,7 +700,24 @@ class _Relaxer:
         return False
 
 
-class _Timeout(Exception):
+class _DeadlinePassed(Exception):
+    """Raised by :meth:`_Relaxer.relax` when the generation's deadline has passed."""
+
+
+class _GrowthStopped(Exception):
+    """The growth stopped before the target; ``best_phi`` is the best overlap-free disk
+    fraction reached."""
+
+    def __init__(self, best_phi: float) -> None:
+        super().__init__(best_phi)
+        self.best_phi = best_phi
+
+
+class _Jammed(_GrowthStopped):
+    pass
+
+
+class _Timeout(_GrowthStopped):
     pass
 
 
@@ -507,12 +728,10 @@ def _grow(
     d_min: float,
     rng: np.random.Generator,
     deadline: float,
-    *,
-    size_ratio: float,
-    max_time: float,
 ) -> FloatArray:
-    """Positions (m) of disks of the given radii, non-overlapping in ``box``, by growth and
-    relaxation from random positions (ALGORITHMS.md §5.1)."""
+    """Positions (m) of disks of the given radii (packing fraction ``phi0``), non-overlapping
+    in ``box``, by growth and relaxation from random positions (module docstring). Raises
+    :class:`_Jammed` or :class:`_Timeout` with the best fraction reached."""
     n = len(radii)
     w, h = box[0] / d_min, box[1] / d_min
     rad_full = radii / d_min * (1.0 + _INFLATE)
@@ -540,22 +759,8 @@ def _grow(
                 phi_good, x_good = phi_try, x
             else:
                 if phi_try - phi_good <= _DPHI_MIN * (1.0 + 1e-9):
-                    best = phi_good / (1.0 + _INFLATE) ** 2
-                    err = ConfigError(
-                        f"invalid value for `phi0`: {phi0:g} cannot be reached for n={n} disks "
-                        f"(size_ratio={size_ratio:g}) in a {box[0]:g} x {box[1]:g} box: the "
-                        f"packing jams, best overlap-free packing fraction reached = {best:.4f} "
-                        "(allowed: phi0 below the jamming fraction of the distribution, about "
-                        "0.84 for large n; small boxes jam early, so few disks need a lower "
-                        "phi0, about 0.75)"
-                    )
-                    err.best_phi = best  # type: ignore[attr-defined]
-                    raise err
+                    raise _Jammed(phi_good / (1.0 + _INFLATE) ** 2)
                 dphi = max(0.5 * (phi_try - phi_good), _DPHI_MIN)
-    except _Timeout:
-        raise SolverError(
-            f"packing generation: max_time={max_time:g} s exceeded for n={n}, phi0={phi0:g} "
-            f"(best overlap-free packing fraction reached = "
-            f"{phi_good / (1.0 + _INFLATE) ** 2:.4f}); raise max_time or lower phi0"
-        ) from None
+    except _DeadlinePassed:
+        raise _Timeout(phi_good / (1.0 + _INFLATE) ** 2) from None
     return x_good * d_min

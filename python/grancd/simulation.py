@@ -180,10 +180,15 @@ class Simulation:
         packing = self.cfg.make_packing()
         np.savez(self.out / "packing.npz", **_packing_arrays(packing))
         system = self._build(packing)
+        width, height = packing.box
+        mesh_phi = float(system.particle_areas().sum()) / (width * height)
         self._log(
-            f"grancd {__version__}: {packing.n} particles, phi0 = {packing.phi:.6f}, "
-            f"box {packing.box[0]:.6g} x {packing.box[1]:.6g} m, config hash {self.cfg.hash()}"
+            f"grancd {__version__}: {packing.n} particles, phi0 = {mesh_phi:.6f} (meshes; the "
+            f"disks' phi = {packing.phi:.6f}), box {width:.6g} x {height:.6g} m, config hash "
+            f"{self.cfg.hash()}"
         )
+        if packing.cleaning is not None:
+            self._log(f"particles cleaned: {packing.cleaning.describe()}")
         with open(self.out / "series.csv", "w") as f:
             f.write(",".join(SERIES_COLUMNS) + "\n")
         progress_state = {"output": 0, "frames": [], "rows": 0, "previous_displacement": 0.0}
