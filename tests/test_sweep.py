@@ -21,8 +21,9 @@ from grancd.cli import main
 from grancd.errors import ConfigError
 from grancd.sweep import METRIC_COLUMNS, SweepSpec, comparable, read_summary, run_sweep
 
-# The smoke preset stopped at Φ = 0.74: ≈ 3 s a point.
-HEADER = 'preset = "smoke"\n[overrides]\n"loading.stop_phi" = 0.74\n'
+# The smoke preset stopped at Φ = 0.77, jammed for both frictions (its meshes start at Φ0 =
+# 0.70; 0.74 was enough when they started at 0.668): ≈ 3 s a point.
+HEADER = 'preset = "smoke"\n[overrides]\n"loading.stop_phi" = 0.77\n'
 FRICTION_GRID = '[grid]\n"contact.friction" = [0.0, 0.4]\n'
 #: Native threads of each of two workers.
 THREADS = max(1, len(os.sched_getaffinity(0)) // 2)
@@ -77,7 +78,7 @@ def test_pool_sweep_runs_every_point(pool_sweep) -> None:
         assert run.config.hash() == row["hash"]
         assert f"# threads = {THREADS}\n" in (point_dir / "config.toml").read_text()
         assert run.config.contact.friction == float(row["contact.friction"])
-        assert run.config.loading.stop_phi == 0.74  # [overrides] applied to every point
+        assert run.config.loading.stop_phi == 0.77  # [overrides] applied to every point
         s = run.series
         stress = s["sigma_yy_top"] / run.config.material.E_star
         load = jamming_load(s) / run.config.material.E_star  # the load crossing the packing
@@ -85,7 +86,7 @@ def test_pool_sweep_runs_every_point(pool_sweep) -> None:
         assert jp is not None
         assert float(row["phi_J"]) == jp.phi == result.phi_J
         assert float(row["eps_J"]) == jp.strain == result.eps_J
-        assert float(row["phi_final"]) == s["phi"][-1] >= 0.74
+        assert float(row["phi_final"]) == s["phi"][-1] >= 0.77
         assert float(row["sigma_yy_over_E_final"]) == stress[-1] > 1e-5  # jammed at the end
         assert 0.70 < jp.phi <= s["phi"][-1]
         assert 0.0 < float(row["wall_time"]) < 60.0
@@ -159,7 +160,7 @@ def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:
     assert (ok.status, ok.attempts, ok.error) == ("finished", 2, "")
     assert "attempt 1 failed" in ok.note
     assert grancd.load(broken).status == "finished"
-    assert ok.phi_final is not None and ok.phi_final >= 0.74
+    assert ok.phi_final is not None and ok.phi_final >= 0.77
     assert (bad.status, bad.attempts) == ("failed", 2)
     assert bad.error.startswith("ConfigError: ") and "`packing.phi0`: 0.95" in bad.error
     assert bad.phi_J is None and bad.phi_final is None
@@ -217,7 +218,7 @@ def test_points_follow_the_grid_order(tmp_path) -> None:
     ]
     for p in pts:
         assert p.config.material.nu == p.values["material.nu"]
-        assert p.config.loading.stop_phi == 0.74
+        assert p.config.loading.stop_phi == 0.77
         assert p.hash == p.config.hash()
     assert len({p.hash for p in pts}) == 6
     assert [p.hash for p in SweepSpec.from_toml(tmp_path / "sweep.toml").points()] == [
