@@ -1276,7 +1276,7 @@ def claim_independent(
     """Claim "the value does not depend on the group" (e.g. ε_J independent of ν), from paired
     per-seed differences.
 
-    For every pair of groups (a, b), the differences d_s = v[a][s] − v[b][s] over the common
+    For every pair of groups (a, b), the differences ``d_s = v[a][s] − v[b][s]`` over the common
     seeds give a mean d̄ and its standard error; the pair passes if |d̄| ≤ tolerance =
     max(``k`` × s.e., ``resolution``) (``default_tolerance`` with one seed). The statistic is
     |d̄| of the pair furthest out in tolerance units.
