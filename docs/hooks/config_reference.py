@@ -1,0 +1,267 @@
+"""mkdocs hook: the configuration reference page, generated from the configuration schema.
+
+Keys, types and defaults come from the section dataclasses of :mod:`grancd.config` and from
+:class:`grancd.SolverParams`; the allowed values come from the validators themselves: every key
+is given a few out-of-range values and the page quotes what the error message says is allowed.
+Only the unit and a one-line meaning are written here, in :data:`KEYS`; the build fails if a key
+of the schema has no entry there, or an entry names a key that no longer exists.
+
+``render()`` returns the page text (the docs test checks it); mkdocs adds it to the site as
+``configuration.md`` without writing it into the source tree.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from typing import Any
+
+from grancd import Config, ConfigError, SolverParams
+from grancd.config import _SECTION_TYPES, PRESETS, SECTIONS
+
+PAGE = "configuration.md"
+
+#: Base of the probes: ranges that depend on another key are those of this preset.
+PROBE_PRESET = "paper"
+
+#: key -> (unit, meaning). "—" for dimensionless values.
+KEYS: dict[str, tuple[str, str]] = {
+    "packing.n": ("—", "number of disks (with `phi0`; not with `particles`)"),
+    "packing.phi0": ("—", "initial packing fraction Φ0 the generator must reach"),
+    "packing.size_ratio": ("—", "d_max/d_min of the diameters (uniform by area); unset: 1.5"),
+    "packing.seed": ("—", "seed of the packing generator and of the mesh rotations"),
+    "packing.d_min": ("m", "smallest diameter; given, the box is derived from Φ0"),
+    "packing.d_max": ("m", "largest diameter; given, the box is derived from Φ0"),
+    "packing.particles": ("m", "explicit disks, rows `[x, y, r]` inside `[box]`"),
+    "box.width": ("m", "box width (only its ratio to `height` when the box is derived)"),
+    "box.height": ("m", "box height (only the aspect ratio when the box is derived)"),
+    "material.E": ("Pa", "Young's modulus of the neo-Hookean law"),
+    "material.nu": ("—", "Poisson's ratio (3D value, plane strain)"),
+    "material.rho": ("kg/m³", "mass density"),
+    "material.element": ("—", "finite element: plain T3 or the averaged-nodal-J T3"),
+    "material.mass": ("—", "mass matrix: row-sum lumped or consistent"),
+    "mesh.n_boundary": ("—", "boundary nodes per disk"),
+    "mesh.n_triangles": ("—", "triangles per disk; unset: the mesher's default for n_boundary"),
+    "contact.friction": ("—", "Coulomb coefficient μ_f between particles"),
+    "contact.wall_friction": ("—", "Coulomb coefficient between particles and walls"),
+    "loading.wall_speed": ("m/s", "speed of the top wall (moving down)"),
+    "loading.stop_phi": ("—", "stop when Φ reaches this"),
+    "loading.stop_strain": ("—", "stop when the cumulative strain −ln(H/H0) reaches this"),
+    "loading.stop_wall_displacement": ("m", "stop when the top wall has moved this far"),
+    "solver.dt": ("s", "time step h"),
+    "solver.theta": ("—", "θ of the Moreau–Jean scheme"),
+    "solver.newton_tol_v": ("—", "Newton: scaled velocity-change tolerance"),
+    "solver.newton_tol_r": ("—", "Newton: scaled residual tolerance"),
+    "solver.newton_max_iter": ("—", "Newton iterations before the step is cut"),
+    "solver.newton_v_ref": ("m/s", "velocity scale of the velocity test; 0: the wall speed"),
+    "solver.j_min": ("—", "smallest element J a Newton update may produce (backtracking)"),
+    "solver.full_newton": ("—", "refactorise every particle at every iteration (reference)"),
+    "solver.refresh_delta_f": ("—", "refresh when max |F − F_ref| over elements exceeds this"),
+    "solver.refresh_every": ("steps", "refresh an iteration matrix at least this often"),
+    "solver.refresh_contraction": ("—", "refresh a particle whose update contracts less"),
+    "solver.inexact_newton": ("—", "loose contact tolerance while the bulk residual is large"),
+    "solver.contact_law": ("—", "how the gap enters the normal velocity (see Method)"),
+    "solver.gap_scale": ("—", "multiplier of the gap term g/h"),
+    "solver.alert_distance": ("m", "detection alert distance; 0: ¼ shortest boundary segment"),
+    "solver.symmetric_detection": ("—", "detect both directions of every particle pair"),
+    "solver.dt_min_factor": ("—", "smallest step as a fraction of dt"),
+    "solver.dt_regrow_after": ("steps", "good steps before a cut step grows; 0: whole intervals"),
+    "solver.dt_regrow_factor": ("—", "growth factor of a cut step"),
+    "solver.max_velocity_ratio": ("—", "free-velocity blow-up limit, relative to the speeds"),
+    "solver.penetration_guard": ("—", "largest penetration a step may add / shortest segment"),
+    "solver.gravity": ("m/s²", "body force per unit mass, (g_x, g_y)"),
+    "solver.nlgs_tol": ("—", "tolerance of the contact solver's convergence norm"),
+    "solver.nlgs_max_sweeps": ("sweeps", "Gauss–Seidel sweeps per contact solve"),
+    "solver.nlgs_check_every": ("sweeps", "convergence is checked every this many sweeps"),
+    "solver.nlgs_relaxation": ("—", "relaxation ω of the Gauss–Seidel update"),
+    "solver.nlgs_norm": ("—", "convergence norm of the contact solver"),
+    "solver.nlgs_shuffle": ("—", "shuffle the order of the pairs at every sweep"),
+    "solver.nlgs_seed": ("—", "seed of the shuffle (re-seeded at every solve)"),
+    "solver.nlgs_direction": ("—", "sweep direction"),
+    "solver.nlgs_variant": ("—", "plain contact-by-contact or pair-block Gauss–Seidel"),
+    "solver.nlgs_max_inner_sweeps": ("sweeps", "pair-block: inner sweeps per pair"),
+    "solver.nlgs_inner_tol_factor": ("—", "pair-block: inner tolerance / nlgs_tol"),
+    "solver.nlgs_parallel": ("—", "colour the pair graph and solve each colour in parallel"),
+    "output.every": ("m", "wall travel between outputs (rounded to whole steps)"),
+    "output.frames": ("—", "write VTU frames and frames.pvd"),
+    "output.frames_every": ("outputs", "a frame every this many outputs"),
+    "output.checkpoint_every": ("outputs", "a checkpoint every this many outputs"),
+    "output.threads": ("—", "native worker threads; 0: all cores"),
+    "analysis.jamming_threshold": ("—", "s_J on ⟨σ_yy⟩/E* that defines the jamming point"),
+    "analysis.rattler_min_contacts": ("—", "rattler rule for Z*; unset: 3 if μ_f = 0 else 2"),
+    "analysis.nonaffine_map_phi": ("—", "Φ at which the nodal non-affine map is stored"),
+}
+
+#: Out-of-range candidates per kind of default, in groups: within a group the first value that
+#: is refused speaks for the group (so the validator of the native core, which sees a value
+#: only after the Python type check let it through, is heard); a key's allowed range is what
+#: the groups say.
+_PROBES: dict[str, list[list[Any]]] = {
+    "float": [[-1e300, 0.0], [1e300]],
+    "int": [[0, -1], [2**40, 1]],
+    "bool": [["not a boolean"]],
+    "str": [["not a choice"]],
+    "vector": [[[math.inf, 0.0], "not a list"]],
+    "fractions": [["not a list"], [[2.0]]],
+    "particles": [["not a list"], [[[0.1, 0.1, -1.0]]]],
+}
+
+_ALLOWED = re.compile(r"\(allowed: (.*)\)\s*$", re.S)
+
+
+def schema() -> list[tuple[str, dataclasses.Field[Any]]]:
+    """(dotted key, dataclass field) of every key, in file order."""
+    rows = []
+    for section in SECTIONS:
+        cls = SolverParams if section == "solver" else _SECTION_TYPES[section]
+        rows.extend((f"{section}.{f.name}", f) for f in dataclasses.fields(cls))
+    return rows
+
+
+def _default(field: dataclasses.Field[Any]) -> Any:
+    if field.default is not dataclasses.MISSING:
+        return field.default
+    return None
+
+
+def _kind(key: str, field: dataclasses.Field[Any]) -> str:
+    if key == "packing.particles":
+        return "particles"
+    value = _default(field)
+    if isinstance(value, tuple):
+        return "vector" if key == "solver.gravity" else "fractions"
+    annotation = str(field.type)
+    for kind in ("bool", "int", "float", "str"):
+        if isinstance(value, {"bool": bool, "int": int, "float": float, "str": str}[kind]):
+            return kind
+        if annotation.startswith(kind):
+            return kind
+    raise TypeError(f"no probes for `{key}` of type {annotation}")
+
+
+_TYPE_NAMES = {
+    "float": "number",
+    "int": "integer",
+    "bool": "boolean",
+    "str": "string",
+    "vector": "list of 2 numbers",
+    "fractions": "list of numbers",
+    "particles": "list of `[x, y, r]`",
+}
+
+
+def allowed(key: str, kind: str) -> str:
+    """What the validators accept for ``key``, in their own words."""
+    base = Config.preset(PROBE_PRESET)
+    texts: list[str] = []
+    for group in _PROBES[kind]:
+        for value in group:
+            try:
+                base.with_overrides({key: value})
+            except ConfigError as err:
+                message = str(err)
+                match = _ALLOWED.search(message)
+                if f"`{key}" in message and match:
+                    if match.group(1) not in texts:
+                        texts.append(match.group(1))
+                    break
+    if not texts:
+        return "any finite number" if kind == "float" else "any"
+    return "; ".join(texts)
+
+
+def _fmt(value: Any) -> str:
+    if value is None:
+        return "unset"
+    if isinstance(value, bool):
+        return "`true`" if value else "`false`"
+    if isinstance(value, str):
+        return f'`"{value}"`'
+    if isinstance(value, tuple) and len(value) > 3:
+        return f"{len(value)} rows"
+    if isinstance(value, tuple):
+        return "`[" + ", ".join(f"{v!r}" for v in value) + "]`"
+    return f"`{value!r}`"
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|").replace("\n", " ")
+
+
+def check_keys() -> None:
+    """Every schema key has a unit and a meaning in :data:`KEYS`, and every entry is a key."""
+    keys = [k for k, _ in schema()]
+    missing = [k for k in keys if k not in KEYS]
+    stale = [k for k in KEYS if k not in keys]
+    if missing or stale:
+        raise RuntimeError(
+            f"docs/hooks/config_reference.py KEYS is out of date: no entry for {missing}, "
+            f"entries for keys that do not exist: {stale}"
+        )
+
+
+def render() -> str:
+    """The Markdown text of the configuration reference."""
+    check_keys()
+    presets = {name: Config.preset(name).resolved() for name in PRESETS}
+    out = [
+        "# Configuration reference",
+        "",
+        "<!-- generated by docs/hooks/config_reference.py from the configuration schema -->",
+        "",
+        "Every key of a run configuration, by section (the TOML tables `[packing]` … "
+        "`[analysis]`). *Default* is the value when neither the file nor its preset sets the "
+        "key; *Allowed* quotes the validator (a value outside it is refused with a "
+        "`grancd.ConfigError` that names the key, the value and this range, before any work "
+        f"starts); where a range depends on another key it is shown for the `{PROBE_PRESET}` "
+        "preset. Numbers must be finite. Keys of `[solver]` are the fields of "
+        "`grancd.SolverParams` and are checked by the native core.",
+        "",
+        "Cross-checks between keys: `[packing]` needs `n` and `phi0`, or `particles` (and not "
+        "both); `[loading]` needs at least one of `stop_phi`, `stop_strain`, "
+        "`stop_wall_displacement`; `mesh.n_triangles` must lie in the range the mesher can reach "
+        "with good quality for `mesh.n_boundary`; `packing.d_max ≥ packing.d_min`. "
+        "How the configuration is layered over a preset is described in "
+        "[the configuration tutorial](tutorials/compaction.md#configuration).",
+        "",
+    ]
+    rows = schema()
+    for section in SECTIONS:
+        out += [f"## [{section}]", ""]
+        out += ["| key | type | default | allowed | unit | meaning |", "|---|---|---|---|---|---|"]
+        for key, field in rows:
+            if not key.startswith(section + "."):
+                continue
+            kind = _kind(key, field)
+            unit, meaning = KEYS[key]
+            out.append(
+                f"| `{key}` | {_TYPE_NAMES[kind]} | {_cell(_fmt(_default(field)))} | "
+                f"{_cell(allowed(key, kind))} | {unit} | {_cell(meaning)} |"
+            )
+        out.append("")
+    out += [
+        "## Preset values",
+        "",
+        "The resolved value of every key that a preset sets differently from its default "
+        "(`Config.preset(name).resolved()`; `grancd.Config.preset(name).dumps()` prints the whole "
+        "file).",
+        "",
+        "| key | " + " | ".join(presets) + " |",
+        "|---|" + "---|" * len(presets),
+    ]
+    for key, field in rows:
+        values = [presets[name].get(key) for name in presets]
+        if all(v == _default(field) for v in values):
+            continue
+        out.append(f"| `{key}` | " + " | ".join(_cell(_fmt(v)) for v in values) + " |")
+    out.append("")
+    return "\n".join(out)
+
+
+def on_files(files: Any, config: Any) -> Any:
+    """Add the generated page to the site (mkdocs ≥ 1.6)."""
+    from mkdocs.structure.files import File
+
+    files.append(File.generated(config, PAGE, content=render()))
+    return files
