@@ -146,7 +146,8 @@ def test_verification_commands_name_existing_tests() -> None:
     assert len(commands) >= 50
     for cmd in commands:
         if cmd[0] == "pytest":
-            file, _, name = cmd[1].partition("::")
+            node = next(arg for arg in cmd if "::" in arg)
+            file, _, name = node.partition("::")
             assert (ROOT / file).is_file(), cmd
             assert name in _test_functions(ROOT / file, r"^def (test_\w+)\("), cmd
         else:
