@@ -134,7 +134,9 @@ def test_reference_refuses_a_key_without_unit(reference, monkeypatch) -> None:
 
 def _verification_commands() -> list[list[str]]:
     text = (DOCS / "verification.md").read_text()
-    return [shlex.split(c) for c in re.findall(r"`((?:pytest|cargo test) [^`]+)`", text)]
+    # the last cell of every table row
+    commands = re.findall(r"\| `((?:pytest|cargo test) [^`]+)` \|$", text, re.M)
+    return [shlex.split(c) for c in commands]
 
 
 def _test_functions(path: pathlib.Path, pattern: str) -> set[str]:
