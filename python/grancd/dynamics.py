@@ -61,7 +61,8 @@ class SolverParams:
     dt_regrow_factor: float = 1.5
     max_velocity_ratio: float = 1e4
     #: A step that pushes a node deeper by more than this fraction of the shortest boundary
-    #: segment (end-of-step geometry) is rejected and cut; 0 = off.
+    #: segment, or further in to more than twice it (end-of-step geometry, re-detected), is
+    #: rejected and cut; 0 = off.
     penetration_guard: float = 0.005
     gravity: tuple[float, float] = (0.0, 0.0)
     nlgs_tol: float = 1.666e-5

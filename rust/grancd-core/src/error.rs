@@ -63,11 +63,13 @@ pub enum GrancdError {
         w_nn: f64,
     },
     /// The step pushed a boundary node deeper into what it touches than the penetration guard
-    /// allows (measured on the end-of-step geometry); the step is rejected and cut.
+    /// allows, by more than `limit` in the step or to more than `2 limit` in all (measured on the
+    /// end-of-step geometry); the step is rejected and cut.
     PenetrationCreated {
         step: Option<u64>,
         /// Where: candidate particle, node and antagonist, in words.
         contact: String,
+        increase: f64,
         depth: f64,
         limit: f64,
     },
@@ -218,12 +220,15 @@ impl fmt::Display for GrancdError {
             GrancdError::PenetrationCreated {
                 step,
                 contact,
+                increase,
                 depth,
                 limit,
             } => write!(
                 f,
-                "the step pushed {contact} {depth:.3e} m deeper{} (penetration guard {limit:.3e} m)",
-                at(step)
+                "the step pushed {contact} {increase:.3e} m deeper, to {depth:.3e} m{} \
+                 (penetration guard: {limit:.3e} m in a step, {:.3e} m in all)",
+                at(step),
+                2.0 * limit
             ),
         }
     }

@@ -40,10 +40,11 @@ pub struct SimulationParams {
     /// Detect both directions of every particle pair.
     pub symmetric_detection: bool,
     /// A step that pushes a boundary node deeper (measured on the end-of-step geometry,
-    /// re-detected) by more than this fraction of the shortest boundary segment is rejected and
-    /// cut; at the smallest step it is accepted and counted in `StepReport::unguarded`. 0 turns
-    /// the guard off. Existing penetration only decays under the gap law, so the guard is on
-    /// what a step adds, never on the depth itself (that would stall the run).
+    /// re-detected) by more than this fraction of the shortest boundary segment, or pushes it
+    /// further in to more than twice that, is rejected and cut; at the smallest step it is
+    /// accepted and counted in `StepReport::unguarded`. 0 turns the guard off. Existing
+    /// penetration only decays under the gap law, so the guard is on what a step adds, never on
+    /// a depth the step did not increase (that would stall the run).
     pub penetration_guard: f64,
     /// Step-size control: smallest step as a fraction of `dt`, and regrowth. With
     /// `dt_regrow_after = 0` a rejected step is completed in halved sub-steps

@@ -463,19 +463,37 @@ impl Simulation {
         }
         self.end_detector
             .detect_into(&self.particles, &s.walls, &rules, &mut s.end_contacts)?;
-        let m = penetration_measures(&s.end_contacts, &s.previous_end_contacts);
+        let limit = self.penetration_limit;
+        let m = penetration_measures(
+            &s.end_contacts,
+            &s.previous_end_contacts,
+            DEEPENING_FRACTION * limit,
+        );
         report.max_penetration = m.deepest;
         report.new_penetration = m.created;
         report.time_update += t0.elapsed().as_secs_f64();
-        let limit = self.penetration_limit;
-        if limit > 0.0 && above(m.created, limit) {
+        // per step, and in all for a node this step pushed further in
+        let worst = if above(m.created, limit) {
+            Some(m.worst_created)
+        } else if above(m.deepest_deepened, 2.0 * limit) {
+            Some(m.worst_deepened)
+        } else {
+            None
+        };
+        if let (true, Some(i)) = (limit > 0.0, worst) {
             let h_min = self.params.dt * self.params.dt_min_factor;
             if tp.h > h_min * (1.0 + 1e-12) {
-                let c = &s.end_contacts[m.worst_created];
+                let c = &s.end_contacts[i];
+                let before = s
+                    .previous_end_contacts
+                    .iter()
+                    .find(|b| b.key() == c.key())
+                    .map_or(0.0, |b| (-b.gap).max(0.0));
                 return Err(GrancdError::PenetrationCreated {
                     step: Some(self.step + 1),
                     contact: describe_contact(c),
-                    depth: m.created,
+                    increase: -c.gap - before,
+                    depth: -c.gap,
                     limit,
                 });
             }
@@ -534,20 +552,33 @@ impl Simulation {
     }
 }
 
-/// Penetration of an end-of-step geometry: deepest, deepest increase, and where.
+/// Penetration of an end-of-step geometry: deepest, deepest increase, deepest among the nodes
+/// that went deeper, and where.
 struct PenetrationMeasures {
     deepest: f64,
     created: f64,
     worst_created: usize,
+    deepest_deepened: f64,
+    worst_deepened: usize,
 }
+
+/// A node deepened by less than this fraction of the per-step limit counts as not deepened
+/// (round-off and the gap law's slow decay must not trip the guard on the total depth).
+const DEEPENING_FRACTION: f64 = 0.1;
 
 /// Deepest penetration of `now` and deepest increase over `before` (contacts matched by key;
 /// both lists sorted by key, as the detector returns them). NaN gaps propagate.
-fn penetration_measures(now: &[Contact], before: &[Contact]) -> PenetrationMeasures {
+fn penetration_measures(
+    now: &[Contact],
+    before: &[Contact],
+    deepening: f64,
+) -> PenetrationMeasures {
     let mut m = PenetrationMeasures {
         deepest: 0.0,
         created: 0.0,
         worst_created: 0,
+        deepest_deepened: 0.0,
+        worst_deepened: 0,
     };
     let mut j = 0;
     for (i, c) in now.iter().enumerate() {
@@ -566,6 +597,10 @@ fn penetration_measures(now: &[Contact], before: &[Contact]) -> PenetrationMeasu
             m.worst_created = i;
         }
         m.created = nan_max(m.created, increase);
+        if above(increase, deepening) && above(depth, m.deepest_deepened) {
+            m.worst_deepened = i;
+            m.deepest_deepened = nan_max(m.deepest_deepened, depth);
+        }
     }
     m
 }
@@ -627,15 +662,17 @@ mod tests {
             node_contact(1, 5, 0, -1.5e-6), // new contact, 1.5e-6 deep: the worst increase
             node_contact(2, 0, 1, -4e-6),   // deepest, but less deep than before
         ];
-        let m = penetration_measures(&now, &before);
+        let m = penetration_measures(&now, &before, 0.2e-6);
         assert_eq!(m.deepest, 4e-6);
         assert!((m.created - 1.5e-6).abs() < 1e-18, "{}", m.created);
         assert_eq!(m.worst_created, 2);
+        // of the nodes that went deeper by more than 0.2e-6, node 3 is the deepest
+        assert_eq!((m.deepest_deepened, m.worst_deepened), (3e-6, 0));
         // nothing touching: no penetration
-        let m = penetration_measures(&[], &before);
+        let m = penetration_measures(&[], &before, 0.2e-6);
         assert_eq!((m.deepest, m.created), (0.0, 0.0));
         // a NaN gap is never hidden
-        let m = penetration_measures(&[node_contact(1, 3, 0, f64::NAN)], &before);
+        let m = penetration_measures(&[node_contact(1, 3, 0, f64::NAN)], &before, 0.2e-6);
         assert!(m.deepest.is_nan() && m.created.is_nan());
     }
 
