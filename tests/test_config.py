@@ -278,7 +278,9 @@ def test_hash_is_stable_and_sensitive() -> None:
 
 
 def test_unreachable_phi0_is_reported_by_make_packing() -> None:
-    cfg = Config.preset("smoke").with_overrides({"packing.n": 6, "packing.phi0": 0.88})
+    cfg = Config.preset("smoke").with_overrides(
+        {"packing.n": 6, "packing.phi0": 0.88, "loading.stop_phi": 0.95}
+    )
     with pytest.raises(ConfigError, match=r"`packing.phi0`: 0.88 cannot be reached") as err:
         cfg.make_packing(max_time=20.0)
     assert err.value.best_phi < 0.88

@@ -52,7 +52,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from .dynamics import ContactSystem, SolverParams, WallSpec, box_walls
-from .errors import ConfigError, check_int, check_range
+from .errors import ConfigError, check_range
 from .material import NeoHookean
 from .mesh import _triangle_range, default_triangles
 from .packing import Packing, sample_diameters
@@ -78,6 +78,64 @@ __all__ = [
 
 #: Paper's output cadence: wall travel v·δt between outputs (m), ALGORITHMS.md §7.
 PAPER_OUTPUT_EVERY = 1.14e-4
+
+# ------------------------------------------------------------------------------ upper bounds
+# Every count has an upper bound, so that a slip (three zeros too many, a value in the wrong
+# unit) is a ConfigError naming the key, not an allocation that fails or a run that never ends.
+
+#: Mesh nodes of all the disks together: the native system holds about 3.5 kB per node
+#: (measured: 330 MB for the paper preset's 400 × 233 nodes), so 10^7 nodes need about 35 GB.
+MAX_NODES = 10_000_000
+#: Outputs of one run: each is a series.csv row and a results.h5 group of about 0.65 kB per disk
+#: (the paper preset writes about 10^3); 10^6 outputs of 400 disks would be about 260 GB.
+MAX_OUTPUTS = 1_000_000
+#: Whole time steps between two outputs (the paper: 32). More is hours of computing per output
+#: even for a few disks, most likely output.every, loading.wall_speed and solver.dt in
+#: mismatched units.
+MAX_STEPS_PER_OUTPUT = 1_000_000
+#: Time steps of a run (the paper's ≈ 10^5): 10^9 steps at ≥ 1 ms each are ≥ 11 days of computing.
+MAX_STEPS = 1_000_000_000
+
+_OUTPUTS_WHY = f"a run writes at most {MAX_OUTPUTS} outputs (grancd.config.MAX_OUTPUTS)"
+
+#: Upper bound and its reason of every integer key, by dotted key (the lower bounds are given
+#: where each key is checked). A disk has at least 10 mesh nodes (8 boundary nodes, 11
+#: triangles), so more than MAX_NODES / 10 disks always exceed the node bound.
+COUNTS: dict[str, tuple[int, str]] = {
+    "packing.n": (
+        MAX_NODES // 10,
+        f"every disk has >= 10 mesh nodes and a run >= {MAX_NODES} "
+        "nodes needs more than 35 GB (grancd.config.MAX_NODES)",
+    ),
+    "packing.particles": (MAX_NODES // 10, "as packing.n"),
+    "packing.seed": (2**63 - 1, "packing.npz stores the seed as a 64-bit signed integer"),
+    "mesh.n_boundary": (1024, "1024 boundary nodes already make about 10^5 triangles per disk"),
+    "mesh.n_triangles": (
+        _triangle_range(1024)[1],
+        "the most triangles of good quality for 1024 boundary nodes",
+    ),
+    "output.frames_every": (MAX_OUTPUTS, _OUTPUTS_WHY),
+    "output.checkpoint_every": (MAX_OUTPUTS, _OUTPUTS_WHY),
+    "output.threads": (1024, "operating-system threads; beyond the cores they only contend"),
+    "analysis.rattler_min_contacts": (
+        100,
+        "a disk can touch at most π/asin(1/(1 + d_max/d_min)) others: 100 needs d_max/d_min > 30",
+    ),
+    "analysis.nonaffine_map_phi": (1000, "each entry stores a nodal map in results.h5"),
+    "solver.newton_max_iter": (
+        1000,
+        "Newton takes about 5 iterations per step here; a step needing 1000 does not converge",
+    ),
+    "solver.refresh_every": (MAX_STEPS, "a count of steps; no run has 10^9 of them"),
+    "solver.dt_regrow_after": (MAX_STEPS, "a count of steps; no run has 10^9 of them"),
+    "solver.nlgs_max_sweeps": (
+        1_000_000,
+        "a sweep visits every contact: 10^6 sweeps are minutes per step for a few disks",
+    ),
+    "solver.nlgs_check_every": (1_000_000, "as solver.nlgs_max_sweeps"),
+    "solver.nlgs_max_inner_sweeps": (10_000, "sweeps of one contact pair per outer sweep"),
+    "solver.nlgs_seed": (2**64 - 1, "the native core's seed is a 64-bit unsigned integer"),
+}
 
 # ------------------------------------------------------------------------------ value checks
 
@@ -118,12 +176,24 @@ def _opt_num(name: str, value: Any, **kw: Any) -> float | None:
     return None if value is None else _num(name, value, **kw)
 
 
-def _int(name: str, value: Any, *, low: int, high: int | None = None) -> int:
-    return check_int(name, value, low=low, high=high)
+def _int(name: str, value: Any, *, low: int) -> int:
+    """An integer in ``[low, COUNTS[name]]``; the message gives the bound's reason."""
+    high, why = COUNTS[name]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        ok = False
+    else:
+        value = int(value)
+        ok = low <= value <= high
+    if not ok:
+        raise ConfigError(
+            f"invalid value for `{name}`: {value!r} (allowed: integer {low} <= {name} <= "
+            f"{high}; the upper bound: {why})"
+        )
+    return int(value)
 
 
-def _opt_int(name: str, value: Any, *, low: int, high: int | None = None) -> int | None:
-    return None if value is None else _int(name, value, low=low, high=high)
+def _opt_int(name: str, value: Any, *, low: int) -> int | None:
+    return None if value is None else _int(name, value, low=low)
 
 
 def _bool(name: str, value: Any) -> bool:
@@ -258,6 +328,12 @@ def _check_particles(name: str, value: Any) -> tuple[tuple[float, float, float],
         raise ConfigError(
             f"invalid value for `{name}`: {value!r} (allowed: a non-empty list of rows [x, y, r])"
         )
+    high, why = COUNTS[name]
+    if len(value) > high:
+        raise ConfigError(
+            f"invalid value for `{name}`: {len(value)} rows (allowed: at most {high} rows; the "
+            f"upper bound: {why})"
+        )
     rows = []
     for i, row in enumerate(value):
         row = _plain(row)
@@ -348,7 +424,7 @@ class MeshConfig(_Section):
 
     def __post_init__(self) -> None:
         k = self._key
-        nb = _int(k("n_boundary"), _plain(self.n_boundary), low=8, high=1024)
+        nb = _int(k("n_boundary"), _plain(self.n_boundary), low=8)
         self._set("n_boundary", nb)
         nt = _opt_int(k("n_triangles"), _plain(self.n_triangles), low=1)
         if nt is not None:
@@ -364,6 +440,20 @@ class MeshConfig(_Section):
     @property
     def resolved_n_triangles(self) -> int:
         return default_triangles(self.n_boundary) if self.n_triangles is None else self.n_triangles
+
+    @property
+    def area_fraction(self) -> float:
+        """Area of a meshed disk over the disk's: the boundary nodes lie on the circle and the
+        mesh fills the inscribed polygon, (n_b / 2π) sin(2π / n_b)."""
+        nb = self.n_boundary
+        return nb / (2.0 * math.pi) * math.sin(2.0 * math.pi / nb)
+
+    @property
+    def nodes_per_disk(self) -> int:
+        """Nodes of one disk mesh: the boundary ones and (n_triangles − n_boundary + 2) / 2
+        interior ones (one more if that is odd), by Euler's formula."""
+        nb = self.n_boundary
+        return nb + (self.resolved_n_triangles - nb + 3) // 2
 
 
 @dataclass(frozen=True)
@@ -387,7 +477,15 @@ class LoadingConfig(_Section):
     """``[loading]``: the top wall moves down at ``wall_speed`` (m/s) until the first of the
     given stop criteria is met: ``stop_phi`` (packing fraction from deformed areas),
     ``stop_strain`` (ε = −ln(1 − ΔL/L)) or ``stop_wall_displacement`` (ΔL, m). At least one is
-    required."""
+    required. ``max_strain`` is a guard: a run that reaches ε = ``max_strain`` without meeting
+    its stop criteria ends with status ``failed`` (:class:`~grancd.simulation.StopNotReached`).
+
+    Why the default ε = 1 (the box at e⁻¹ ≈ 37 % of its height): the box keeps its width, so
+    Φ = Φ0 e^ε ⟨J⟩ exactly, ⟨J⟩ being the particles' area over their initial area. A preset
+    reaches its stop_phi before ε = 1 unless ⟨J⟩ < stop_phi / (Φ0 e), i.e. unless its particles
+    lost more than half their area (0.44 paper and smoke, 0.47 quick): far past inverted
+    elements. The presets stop at ε = 0.19 (smoke) and 0.33 (quick); the paper preset is at
+    Φ = 0.885 by ε = 0.12."""
 
     _name: ClassVar[str] = "loading"
     STOPS: ClassVar[tuple[str, ...]] = ("stop_phi", "stop_strain", "stop_wall_displacement")
@@ -396,6 +494,7 @@ class LoadingConfig(_Section):
     stop_phi: float | None = None
     stop_strain: float | None = None
     stop_wall_displacement: float | None = None
+    max_strain: float = 1.0
 
     def __post_init__(self) -> None:
         k = self._key
@@ -406,11 +505,22 @@ class LoadingConfig(_Section):
             "stop_wall_displacement",
             _opt_num(k("stop_wall_displacement"), _plain(self.stop_wall_displacement), low=0.0),
         )
+        self._set("max_strain", _num(k("max_strain"), _plain(self.max_strain), low=0.0))
         if all(getattr(self, s) is None for s in self.STOPS):
             raise ConfigError(
                 "missing stop criterion in [loading]: `loading.stop_phi`, `loading.stop_strain` "
                 "and `loading.stop_wall_displacement` are all None (allowed: at least one of "
                 "them, e.g. loading.stop_phi = 0.97)"
+            )
+
+    def check_stop_phi(self, phi_initial: float) -> None:
+        """Raise :class:`ConfigError` unless ``stop_phi`` (if set) is above ``phi_initial``, the
+        packing fraction of the meshed disks at the start (a run would end at its first output)."""
+        if self.stop_phi is not None and not self.stop_phi > phi_initial:
+            raise ConfigError(
+                f"invalid value for `loading.stop_phi`: {self.stop_phi!r} (allowed: "
+                f"loading.stop_phi > {phi_initial:.6f}, the initial packing fraction of the "
+                "meshed disks)"
             )
 
 
@@ -466,10 +576,16 @@ class AnalysisConfig(_Section):
             _opt_int(k("rattler_min_contacts"), _plain(self.rattler_min_contacts), low=0),
         )
         raw = self.nonaffine_map_phi
-        if isinstance(raw, (int, float)) or not isinstance(raw, (list, tuple)):
+        if not isinstance(raw, (list, tuple)):
             raise ConfigError(
                 f"invalid value for `{k('nonaffine_map_phi')}`: {raw!r} "
                 "(allowed: a list of packing fractions in (0, 1))"
+            )
+        high, why = COUNTS[k("nonaffine_map_phi")]
+        if len(raw) > high:
+            raise ConfigError(
+                f"invalid value for `{k('nonaffine_map_phi')}`: a list of {len(raw)} (allowed: "
+                f"at most {high} packing fractions; the upper bound: {why})"
             )
         self._set(
             "nonaffine_map_phi",
@@ -727,17 +843,95 @@ class Config:
         """Cross-section checks (the sections check themselves when built) and the native check
         of ``[solver]``; returns ``self``. Run on construction."""
         _native_check(self.solver)
-        if self.packing.mode == "particles":
-            self._explicit_packing()
-        height = self.resolved_box()[1]
-        swd = self.loading.stop_wall_displacement
+        explicit = self._explicit_packing() if self.packing.mode == "particles" else None
+        n = self.packing.n if explicit is None else explicit.n
+        assert n is not None
+        height = self._checked_box()[1]
+        self._check_mesh_size(n)
+        self.loading.check_stop_phi(self.initial_phi())
+        self._check_stops(height)
+        self._check_output_counts(height)
+        return self
+
+    def initial_phi(self) -> float:
+        """Packing fraction of the meshed initial packing, what output 0 measures: that of the
+        disks (``packing.phi0``, or the explicit particles') times the meshed share of a disk's
+        area (:attr:`MeshConfig.area_fraction`)."""
+        p = self.packing
+        if p.particles is None:
+            assert p.phi0 is not None
+            phi_disks = p.phi0
+        else:
+            r = np.array([row[2] for row in p.particles])
+            phi_disks = float(np.pi * np.sum(r**2) / (self.box.width * self.box.height))
+        return phi_disks * self.mesh.area_fraction
+
+    def _checked_box(self) -> tuple[float, float]:
+        width, height = self.resolved_box()
+        if not (0.0 < width < math.inf and 0.0 < height < math.inf):
+            p = self.packing
+            raise ConfigError(
+                f"invalid derived box {width!r} x {height!r} m from `packing.d_min` = "
+                f"{p.d_min!r}, `packing.d_max` = {p.d_max!r} and `box.width` / `box.height` = "
+                f"{self.box.width!r} / {self.box.height!r} (allowed: diameters and an aspect "
+                "ratio that give a box of finite, positive size)"
+            )
+        return width, height
+
+    def _check_mesh_size(self, n: int) -> None:
+        nodes = n * self.mesh.nodes_per_disk
+        if nodes > MAX_NODES:
+            key = "packing.particles" if self.packing.mode == "particles" else "packing.n"
+            raise ConfigError(
+                f"invalid value for `{key}`: {n} disks (allowed: at most "
+                f"{MAX_NODES // self.mesh.nodes_per_disk} disks of {self.mesh.nodes_per_disk} "
+                f"mesh nodes (mesh.n_boundary = {self.mesh.n_boundary}, mesh.n_triangles = "
+                f"{self.mesh.resolved_n_triangles}): at most {MAX_NODES} nodes, about 35 GB)"
+            )
+
+    def _check_stops(self, height: float) -> None:
+        """stop_wall_displacement inside the box; without stop_phi, a strain criterion that
+        max_strain lets the run reach."""
+        loading = self.loading
+        stop_phi, swd = loading.stop_phi, loading.stop_wall_displacement
         if swd is not None and not swd < height:
             where = "derived box height" if self.box_is_derived else "box.height"
             raise ConfigError(
                 f"invalid value for `loading.stop_wall_displacement`: {swd!r} (allowed: 0 < "
                 f"loading.stop_wall_displacement < {height:g} = {where})"
             )
-        return self
+        strains = [loading.stop_strain, None if swd is None else -math.log1p(-swd / height)]
+        first = min(s for s in strains if s is not None) if stop_phi is None else 0.0
+        if first > loading.max_strain:
+            raise ConfigError(
+                f"invalid value for `loading.max_strain`: {loading.max_strain!r} (allowed: "
+                f"loading.max_strain >= {first:g}, the strain of the first stop criterion; the "
+                "run would end at max_strain before meeting it)"
+            )
+
+    def _check_output_counts(self, height: float) -> None:
+        """At most MAX_STEPS_PER_OUTPUT steps between outputs and MAX_OUTPUTS outputs up to
+        the first strain limit (stop_strain, stop_wall_displacement or max_strain)."""
+        every = self.output.every
+        step_travel = self.loading.wall_speed * self.solver.dt
+        if not every / step_travel <= MAX_STEPS_PER_OUTPUT:
+            raise ConfigError(
+                f"invalid value for `output.every`: {every!r} (allowed: output.every <= "
+                f"{MAX_STEPS_PER_OUTPUT * step_travel:g} m, {MAX_STEPS_PER_OUTPUT} time steps of "
+                f"loading.wall_speed × solver.dt = {step_travel:g} m)"
+            )
+        loading = self.loading
+        strain = min(s for s in (loading.stop_strain, loading.max_strain) if s is not None)
+        travel = -height * math.expm1(-strain)
+        if loading.stop_wall_displacement is not None:
+            travel = min(travel, loading.stop_wall_displacement)
+        per_output = self.steps_per_output() * step_travel
+        if travel / per_output > MAX_OUTPUTS:
+            raise ConfigError(
+                f"invalid value for `output.every`: {every!r} (allowed: output.every >= "
+                f"{travel / MAX_OUTPUTS:g} m: at most {MAX_OUTPUTS} outputs over the run's "
+                f"{travel:g} m of wall travel, to loading.max_strain or the stop criteria)"
+            )
 
     def _explicit_packing(self) -> Packing:
         assert self.packing.particles is not None
@@ -797,12 +991,19 @@ class Config:
 
     @classmethod
     def from_toml(cls, path: str | os.PathLike[str]) -> Config:
-        """From a TOML file."""
-        with open(path, "rb") as fh:
-            try:
-                data = _toml.load(fh)
-            except _toml.TOMLDecodeError as err:
-                raise ConfigError(f"invalid TOML in {os.fspath(path)}: {err}") from None
+        """From a TOML file (a file that cannot be read is a :class:`ConfigError` too)."""
+        try:
+            with open(path, "rb") as fh:
+                raw = fh.read()
+        except OSError as err:
+            raise ConfigError(
+                f"invalid configuration file {os.fspath(path)!r}: {err.strerror or err} "
+                "(allowed: a readable TOML file)"
+            ) from None
+        try:
+            data = _toml.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, _toml.TOMLDecodeError) as err:
+            raise ConfigError(f"invalid TOML in {os.fspath(path)}: {err}") from None
         return cls.from_dict(data)
 
     @classmethod
