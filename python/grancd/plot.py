@@ -16,7 +16,7 @@ def plot_run(path: str | os.PathLike[str]) -> list[pathlib.Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .simulation import load
+    from .simulation import _crash_point, load
 
     run = load(path)
     s = run.series
@@ -31,6 +31,7 @@ def plot_run(path: str | os.PathLike[str]) -> list[pathlib.Path]:
         fig.savefig(target, dpi=120)
         plt.close(fig)
         written.append(target)
+        _crash_point("figure")
 
     fig, ax = plt.subplots(figsize=(5, 4))
     ax.plot(s["strain"], s["phi"], ".", ms=3, label="grancd")

@@ -7,21 +7,36 @@ goes: ``series.csv``,
 ``results.h5`` (flushed at every output), VTU frames with ``frames.pvd``, ``log.txt`` and an
 atomic checkpoint. ``grancd.resume(dir)`` continues an interrupted run; the series it ends with is
 the one an uninterrupted run writes, number for number.
+
+How a run ends, in ``status.json`` and ``log.txt``:
+
+* ``finished``: a stop criterion is met. The checkpoint of that output is written before the run
+  is recorded as finished, and a resumed run checks the stop criteria before stepping, so a run
+  killed in between is finished by ``resume`` without a further output.
+* ``failed``: any exception (a :class:`~grancd.SolverError` naming the particle and element
+  or contact, a :class:`~grancd.ConfigError` found once the packing is meshed, such as
+  ``loading.stop_phi`` at or below the initial Φ, or anything else), with the reason; or
+  ``loading.max_strain`` reached before the stop criteria (:class:`StopNotReached`). The last
+  checkpoint and every output written are kept.
+* ``interrupted``: SIGINT or SIGTERM (after the checkpoint of the current output) or a
+  KeyboardInterrupt during set-up; ``resume`` continues it.
 """
 
 from __future__ import annotations
 
+import collections
 import csv
 import json
 import os
 import pathlib
 import platform
 import signal
+import sys
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import IO, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,7 +44,7 @@ from numpy.typing import NDArray
 from ._core import __version__
 from .config import Config
 from .dynamics import ContactSystem
-from .errors import ConfigError, GrancdError, SolverError
+from .errors import ConfigError, GrancdError
 from .io import write_frame, write_pvd
 from .observe import State, measure, non_affine_mean
 from .packing import Packing
@@ -100,6 +115,30 @@ class Interrupted(GrancdError):
     """The run was stopped by a signal; its checkpoint is complete and it can be resumed."""
 
 
+class StopNotReached(GrancdError):
+    """The run reached ``loading.max_strain`` without meeting its stop criteria; it is recorded
+    as ``failed`` with its outputs and the checkpoint of its last output."""
+
+
+#: Private test hook: ``GRANCD_CRASH_AT="name:k"`` kills the process (SIGKILL) the k-th time it
+#: passes the crash point ``name``, or with ``"*:k"`` the k-th crash point of any name. The points
+#: sit between the writes of a run (series, results, frame, checkpoint, status, final_frame,
+#: figure), so a test can kill a run at each phase of its input/output, deterministically.
+_CRASH_AT = "GRANCD_CRASH_AT"
+_crash_counts: collections.Counter[str] = collections.Counter()
+
+
+def _crash_point(name: str) -> None:
+    spec = os.environ.get(_CRASH_AT)
+    if not spec:
+        return
+    target, _, k = spec.rpartition(":")
+    _crash_counts[name] += 1
+    _crash_counts["*"] += 1
+    if target in (name, "*") and _crash_counts[target] == int(k):
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
 @dataclass
 class Run:
     """A finished (or stopped) run: its directory, configuration and per-output series."""
@@ -161,10 +200,18 @@ class _SignalGuard:
 class Simulation:
     """A compaction run of configuration ``cfg`` writing into directory ``out``."""
 
-    def __init__(self, cfg: Config, out: str | os.PathLike[str]) -> None:
+    def __init__(
+        self, cfg: Config, out: str | os.PathLike[str], *, progress_log_every: float = 300.0
+    ) -> None:
         self.cfg = cfg
         self.out = pathlib.Path(out)
+        #: Seconds between the progress lines of log.txt.
+        self.progress_log_every = progress_log_every
         self._maps_done: set[float] = set()
+        # What a failure record names: the system, the outputs written, the last checkpoint.
+        self._system: ContactSystem | None = None
+        self._outputs = 0
+        self._checkpointed = 0
 
     # -- setup ----------------------------------------------------------------------------
     def _build(self, packing: Packing) -> ContactSystem:
@@ -180,6 +227,23 @@ class Simulation:
         tmp = self.out / "status.json.tmp"
         tmp.write_text(json.dumps(payload, indent=2))
         tmp.replace(self.out / "status.json")
+        _crash_point("status")
+
+    @contextmanager
+    def _end_recorded(self) -> Iterator[None]:
+        """Record in status.json and log.txt an end that escapes the loop: ``interrupted`` for
+        a KeyboardInterrupt, ``failed`` with the reason for any other exception."""
+        try:
+            yield
+        except (Interrupted, StopNotReached):
+            raise  # recorded where they are raised
+        except KeyboardInterrupt:
+            self._log("stopped by KeyboardInterrupt")
+            self._set_status("interrupted", reason="KeyboardInterrupt", outputs=self._outputs)
+            raise
+        except BaseException as err:
+            self._record_failure(err)
+            raise
 
     def _min_contacts(self) -> int:
         return self.cfg.rattler_min_contacts
@@ -197,19 +261,21 @@ class Simulation:
         self.out.mkdir(parents=True, exist_ok=True)
         (self.out / "frames").mkdir(exist_ok=True)
         (self.out / "checkpoint").mkdir(exist_ok=True)
-        threads = self._init_threads()
-        self._resolved_config(threads)
-        packing = self.cfg.make_packing()
-        np.savez(self.out / "packing.npz", **_packing_arrays(packing))
-        system = self._build(packing)
-        self._log(
-            f"grancd {__version__}: {packing.n} particles, phi0 = {packing.phi:.6f}, "
-            f"box {packing.box[0]:.6g} x {packing.box[1]:.6g} m, config hash {self.cfg.hash()}"
-        )
-        with open(self.out / "series.csv", "w") as f:
-            f.write(",".join(SERIES_COLUMNS) + "\n")
-        progress_state = {"output": 0, "frames": [], "rows": 0, "previous_displacement": 0.0}
-        return self._loop(system, packing, progress_state, None, progress, on_output)
+        with self._end_recorded():
+            threads = self._init_threads()
+            self._resolved_config(threads)
+            packing = self.cfg.make_packing()
+            np.savez(self.out / "packing.npz", **_packing_arrays(packing))
+            system = self._build(packing)
+            self._log(
+                f"grancd {__version__}: {packing.n} particles, phi0 = {packing.phi:.6f}, "
+                f"box {packing.box[0]:.6g} x {packing.box[1]:.6g} m, config hash "
+                f"{self.cfg.hash()}"
+            )
+            with open(self.out / "series.csv", "w") as f:
+                f.write(",".join(SERIES_COLUMNS) + "\n")
+            progress_state = {"output": 0, "frames": [], "rows": 0, "previous_displacement": 0.0}
+            return self._loop(system, packing, progress_state, None, progress, on_output)
 
     def resume(self, progress: bool = False) -> Run:
         """Continue the run in ``out`` from its last checkpoint."""
@@ -219,20 +285,21 @@ class Simulation:
                 f"invalid value for `dir`: {str(self.out)!r} has no checkpoint "
                 "(allowed: a run directory written by grancd run)"
             )
-        with np.load(self.out / "packing.npz") as f:
-            packing = _packing_from_arrays(dict(f))
-        system = self._build(packing)
-        with np.load(ckpt) as f:
-            arrays = dict(f)
-        progress_state = json.loads(bytes(arrays.pop("progress")).decode())
-        previous = arrays.pop("previous_positions")
-        self._maps_done = set(progress_state.get("maps_done", []))
-        system.set_state_all(arrays)
-        _truncate_csv(self.out / "series.csv", progress_state["rows"])
-        self._truncate_results(progress_state["output"])
-        self._init_threads()
-        self._log(f"resumed at output {progress_state['output']} (step {system.step})")
-        return self._loop(system, packing, progress_state, previous, progress)
+        with self._end_recorded():
+            with np.load(self.out / "packing.npz") as f:
+                packing = _packing_from_arrays(dict(f))
+            system = self._build(packing)
+            with np.load(ckpt) as f:
+                arrays = dict(f)
+            progress_state = json.loads(bytes(arrays.pop("progress")).decode())
+            previous = arrays.pop("previous_positions")
+            self._maps_done = set(progress_state.get("maps_done", []))
+            system.set_state_all(arrays)
+            _truncate_csv(self.out / "series.csv", progress_state["rows"])
+            self._truncate_results(progress_state["output"])
+            self._init_threads()
+            self._log(f"resumed at output {progress_state['output']} (step {system.step})")
+            return self._loop(system, packing, progress_state, previous, progress)
 
     def _init_threads(self) -> int:
         """Size the native thread pool from ``output.threads``; say so if it already ran with
@@ -262,6 +329,21 @@ class Simulation:
         text += self.cfg.dumps()
         (self.out / "config.toml").write_text(text)
 
+    def _end_reason(self, state: State) -> tuple[str, str] | None:
+        """``("finished", why)`` if a stop criterion is met, ``("failed", why)`` if the strain
+        reached ``loading.max_strain`` first, else ``None``."""
+        stop = self._stop_reason(state)
+        if stop is not None:
+            return "finished", stop
+        loading = self.cfg.loading
+        if state.strain >= loading.max_strain:
+            return "failed", (
+                f"stop_phi not reached by max_strain: phi {state.phi:.6f} < stop_phi "
+                f"{loading.stop_phi} at strain {state.strain:.6f} >= max_strain "
+                f"{loading.max_strain}"
+            )
+        return None
+
     def _stop_reason(self, state: State) -> str | None:
         loading = self.cfg.loading
         if loading.stop_phi is not None and state.phi >= loading.stop_phi:
@@ -289,17 +371,20 @@ class Simulation:
         e_star = cfg.material().E_star
         steps_per_output = cfg.steps_per_output()
         guard = _SignalGuard()
-        bar = _progress_bar(progress, cfg, height0)
         output = int(progress_state["output"])
+        self._system, self._outputs, self._checkpointed = system, output, output
         frames: list[tuple[float, str]] = [tuple(x) for x in progress_state["frames"]]
         if previous is None or previous.size == 0:
             previous = _all_positions(system)
         previous_displacement = float(progress_state.get("previous_displacement", 0.0))
         jammed_warned = kinetic_warned = False
-        with guard.installed():
+        bar = _Progress(cfg, self._log, terminal=progress, log_every=self.progress_log_every)
+        end: tuple[str, str] | None = None
+        with guard.installed(), bar:
             system.take_interval()  # outputs stand for the steps since the previous one
             if output == 0:
                 state = measure(system, height0, self._min_contacts())
+                cfg.loading.check_stop_phi(state.phi)
                 self._write_output(system, state, output, previous, 0.0, frames, None, None)
                 if on_output is not None:
                     on_output(system, state)
@@ -309,25 +394,23 @@ class Simulation:
                     system, output + 1, frames, previous, previous_displacement
                 )
                 output += 1
-            while True:
-                try:
-                    system.advance(steps_per_output)
-                except SolverError as err:
-                    self._fail(system, err)
-                    raise
+            else:  # resumed: the checkpoint may be that of a run that ended but was not recorded
+                end = self._end_reason(measure(system, height0, self._min_contacts()))
+            while end is None:
+                system.advance(steps_per_output)
                 interval = system.take_interval()
                 state = measure(system, height0, self._min_contacts(), interval)
                 report = system.last_report()
                 increment = state.wall_displacement - previous_displacement
-                na = self._write_output(
+                self._write_output(
                     system, state, output, previous, increment, frames, report, interval
                 )
                 if on_output is not None:
                     on_output(system, state)
                 previous = _all_positions(system)
                 previous_displacement = state.wall_displacement
-                stop = self._stop_reason(state)
-                if output % cfg.output.checkpoint_every == 0 or stop or guard.received:
+                end = self._end_reason(state)
+                if output % cfg.output.checkpoint_every == 0 or end or guard.received:
                     progress_state = self._checkpoint(
                         system, output + 1, frames, previous, previous_displacement
                     )
@@ -352,26 +435,29 @@ class Simulation:
                             f"energy {ratio:.2e}"
                         )
                         kinetic_warned = True
-                if bar is not None:
-                    bar.update(state, report, na)
+                bar.update(state, report, output)
                 output += 1
-                if stop:
-                    write_frame(self.out / "final.vtu", system)
-                    self._log(f"finished: {stop} at output {output - 1}, step {system.step}")
-                    self._set_status("finished", reason=stop, outputs=output, steps=system.step)
-                    break
-                if guard.received:
+                if end is None and guard.received:
                     name = signal.Signals(guard.received).name
                     self._log(
                         f"stopped by {name} at output {output - 1}; resume with "
                         f"`grancd resume {self.out}`"
                     )
                     self._set_status("interrupted", reason=name, outputs=output)
-                    if bar is not None:
-                        bar.close()
                     raise Interrupted(f"run stopped by {name}; checkpoint written in {self.out}")
-        if bar is not None:
-            bar.close()
+        return self._finish(system, end, output)
+
+    def _finish(self, system: ContactSystem, end: tuple[str, str], outputs: int) -> Run:
+        """Record the end of a run whose last output and checkpoint are written."""
+        status, reason = end
+        if status == "failed":
+            self._log(f"failed: {reason} at output {outputs - 1}, step {system.step}")
+            self._set_status("failed", reason=reason, outputs=outputs, steps=system.step)
+            raise StopNotReached(f"{reason}; outputs and checkpoint kept in {self.out}")
+        write_frame(self.out / "final.vtu", system)
+        _crash_point("final_frame")
+        self._log(f"finished: {reason} at output {outputs - 1}, step {system.step}")
+        self._set_status("finished", reason=reason, outputs=outputs, steps=system.step)
         return load(self.out)
 
     def _write_output(
@@ -439,12 +525,16 @@ class Simulation:
             )
         with open(self.out / "series.csv", "a") as f:
             f.write(_format_row(row))
+        self._outputs = output + 1
+        _crash_point("series")
         self._append_results(output, state, na, na_nodes if maps else None, now, maps)
+        _crash_point("results")
         if cfg.output.frames and output % cfg.output.frames_every == 0:
             name = f"frames/frame_{output:06d}.vtu"
             write_frame(self.out / name, system)
             frames.append((state.time, name))
             write_pvd(self.out / "frames.pvd", frames)
+            _crash_point("frame")
         return na
 
     def _append_results(
@@ -518,14 +608,34 @@ class Simulation:
             f.flush()
             os.fsync(f.fileno())
         tmp.replace(target)
+        self._checkpointed = next_output
+        _crash_point("checkpoint")
         self._set_status("running", outputs=next_output, steps=system.step)
         return progress_state
 
-    def _fail(self, system: ContactSystem, err: SolverError) -> None:
-        self._log(f"failed at step {system.step + 1}: {err}")
-        arrays = system.get_state()
-        np.savez(self.out / "checkpoint" / "failure_state.npz", **arrays)
-        self._set_status("failed", reason=str(err), steps=system.step)
+    def _record_failure(self, err: BaseException) -> None:
+        """Log and record ``err`` as the end of the run (the outputs written and the last
+        checkpoint stay); the state at the failure goes to checkpoint/failure_state.npz."""
+        system = self._system
+        steps = None if system is None else system.step
+        where = "during set-up" if system is None else f"after step {steps}"
+        self._log(
+            f"failed {where}, {self._outputs} outputs written, last checkpoint at output "
+            f"{self._checkpointed - 1}: {type(err).__name__}: {err}"
+        )
+        if system is not None:
+            try:
+                np.savez(self.out / "checkpoint" / "failure_state.npz", **system.get_state())
+            except Exception as save_err:  # the failure is recorded either way
+                self._log(f"the state at the failure could not be saved: {save_err!r}")
+        self._set_status(
+            "failed",
+            reason=str(err),
+            error=type(err).__name__,
+            outputs=self._outputs,
+            checkpoint_outputs=self._checkpointed,
+            steps=steps,
+        )
 
 
 def resume(path: str | os.PathLike[str], progress: bool = False) -> Run:
@@ -567,10 +677,14 @@ def _love_weber_error(state: State) -> float:
 
 
 def _truncate_csv(path: pathlib.Path, rows: int) -> None:
+    """Keep the header and ``rows`` rows, atomically (a resume killed here loses nothing)."""
     with open(path) as f:
         lines = f.readlines()
-    with open(path, "w") as f:
-        f.writelines(lines[: rows + 1])
+    if len(lines) == rows + 1:
+        return
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text("".join(lines[: rows + 1]))
+    tmp.replace(path)
 
 
 def _packing_arrays(p: Packing) -> dict[str, NDArray[Any]]:
@@ -602,23 +716,50 @@ def _packing_from_arrays(a: dict[str, NDArray[Any]]) -> Packing:
     )
 
 
-class _Bar:
-    """tqdm progress over wall travel toward the stop criterion."""
+class _Progress:
+    """Progress toward the stop criterion: a tqdm bar if ``terminal`` is set and ``stream``
+    (default standard error) is a terminal, and a line in log.txt (through ``log``) at most
+    every ``log_every`` seconds. On a file or a pipe a bar would write a line per update, tens
+    of thousands in a long run's log."""
 
-    def __init__(self, cfg: Config, height0: float) -> None:
-        from tqdm import tqdm
-
+    def __init__(
+        self,
+        cfg: Config,
+        log: Callable[[str], None],
+        *,
+        terminal: bool,
+        log_every: float,
+        stream: IO[str] | None = None,
+        clock: Callable[[], float] = time.monotonic,
+    ) -> None:
         self.cfg = cfg
-        self.height0 = height0
         self.e_star = cfg.material().E_star
-        self.bar = tqdm(
-            mininterval=1.0,
-            total=1.0,
-            unit="",
-            bar_format="{l_bar}{bar}| {elapsed}<{remaining} {postfix}",
-        )
+        self.log = log
+        self.log_every = log_every
+        self.clock = clock
+        self.last_log = clock()
+        stream = sys.stderr if stream is None else stream
+        self.bar = None
+        if terminal and _is_terminal(stream):
+            from tqdm import tqdm
 
-    def update(self, state: State, report: dict[str, Any], non_affine: float) -> None:
+            self.bar = tqdm(
+                file=stream,
+                mininterval=1.0,
+                total=1.0,
+                unit="",
+                bar_format="{l_bar}{bar}| {elapsed}<{remaining} {postfix}",
+            )
+
+    def __enter__(self) -> _Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+    def fraction(self, state: State) -> float:
+        """How far the run is toward its first stop criterion, 0 to 1."""
         loading = self.cfg.loading
         fractions = []
         if loading.stop_phi is not None:
@@ -628,21 +769,36 @@ class _Bar:
             fractions.append(state.strain / loading.stop_strain)
         if loading.stop_wall_displacement is not None:
             fractions.append(state.wall_displacement / loading.stop_wall_displacement)
-        done = float(np.clip(max(fractions) if fractions else 0.0, 0.0, 1.0))
-        self.bar.n = done
-        self.bar.set_postfix_str(
+        return float(np.clip(max(fractions) if fractions else 0.0, 0.0, 1.0))
+
+    def update(self, state: State, report: dict[str, Any], output: int) -> None:
+        done = self.fraction(state)
+        text = (
             f"eps={state.strain:.4f} phi={state.phi:.4f} "
             f"syy/E*={state.sigma_yy_top / self.e_star:.2e} Z={state.coordination.z:.2f} "
             f"newton={report['newton_iterations']} sweeps={report['nlgs_sweeps']}"
         )
-        self.bar.refresh()
+        if self.bar is not None:
+            self.bar.n = done
+            self.bar.set_postfix_str(text)  # redraws
+        now = self.clock()
+        if now - self.last_log >= self.log_every:
+            self.last_log = now
+            self.log(f"progress: output {output}, {done:.1%} of the way to the stop; {text}")
 
-    def close(self) -> None:
-        self.bar.close()
+
+def _is_terminal(stream: IO[str]) -> bool:
+    isatty = getattr(stream, "isatty", None)
+    return bool(isatty is not None and isatty())
 
 
-def _progress_bar(enabled: bool, cfg: Config, height0: float) -> _Bar | None:
-    return _Bar(cfg, height0) if enabled else None
-
-
-__all__ = ["SERIES_COLUMNS", "Interrupted", "Run", "Simulation", "load", "read_series", "resume"]
+__all__ = [
+    "SERIES_COLUMNS",
+    "Interrupted",
+    "Run",
+    "Simulation",
+    "StopNotReached",
+    "load",
+    "read_series",
+    "resume",
+]
