@@ -1,4 +1,6 @@
-"""Command line: ``grancd run``, ``resume``, ``plot``, ``sweep``, ``reproduce``, ``demo``."""
+"""Command line: ``grancd run``, ``resume``, ``check``, ``plot``, ``sweep``, ``reproduce``,
+``demo``. Exit codes: 0 done, 2 an error (bad input or a failed run; the message on standard
+error, no traceback), 130 interrupted (resumable), 1 a sweep with failed or interrupted points."""
 
 from __future__ import annotations
 
@@ -7,11 +9,15 @@ import json
 import pathlib
 import sys
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from ._core import __version__
 from .errors import GrancdError
+
+if TYPE_CHECKING:
+    from .config import Config
 
 
 def hertz_load(delta_over_d: float) -> float:
@@ -102,6 +108,26 @@ def demo(out: pathlib.Path, n_boundary: int = 64, nu: float = 0.34, strain: floa
     return summary
 
 
+def check(cfg: Config) -> str:
+    """What ``grancd check`` prints for a valid configuration: the values derived from it as
+    comments, then the resolved configuration (preset expanded, every default explicit) as
+    TOML that ``grancd run`` accepts. Runs nothing: no packing is generated."""
+    width, height = cfg.resolved_box()
+    n = cfg.packing.n if cfg.packing.particles is None else len(cfg.packing.particles)
+    assert n is not None
+    where = "derived from the diameters" if cfg.box_is_derived else "[box]"
+    lines = [
+        "# valid: the resolved configuration (preset expanded, every default explicit)",
+        f"# box {width:.6g} x {height:.6g} m ({where})",
+        f"# {n} disks of {cfg.mesh.nodes_per_disk} mesh nodes, {n * cfg.mesh.nodes_per_disk} "
+        "nodes in all",
+        f"# initial packing fraction of the meshed disks {cfg.initial_phi():.6f}",
+        f"# an output every {cfg.steps_per_output()} time steps of {cfg.solver.dt:g} s",
+        f"# config hash {cfg.hash()}",
+    ]
+    return "\n".join(lines) + "\n" + cfg.resolved().dumps()
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="grancd",
@@ -117,7 +143,12 @@ def main(argv: list[str] | None = None) -> int:
     p_run.add_argument("--quiet", action="store_true", help="no progress bar")
     p_resume = sub.add_parser("resume", help="continue an interrupted run from its checkpoint")
     p_resume.add_argument("dir", type=pathlib.Path)
+    p_resume.add_argument("--no-plot", action="store_true", help="do not write figures at the end")
     p_resume.add_argument("--quiet", action="store_true")
+    p_check = sub.add_parser(
+        "check", help="validate a configuration and print it resolved; runs nothing"
+    )
+    p_check.add_argument("config", type=pathlib.Path, help="configuration (TOML)")
     p_plot = sub.add_parser("plot", help="write the figures of a run into DIR/figures")
     p_plot.add_argument("dir", type=pathlib.Path)
     p_demo = sub.add_parser(
@@ -167,6 +198,11 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "resume":
             run = resume(args.dir, progress=not args.quiet)
             print(_run_summary(run))
+            if not args.no_plot:
+                for f in plot_run(args.dir):
+                    print(f"wrote {f}")
+        elif args.command == "check":
+            print(check(Config.from_toml(args.config)), end="")
         elif args.command == "plot":
             written = plot_run(args.dir)
             for f in written:
