@@ -975,7 +975,7 @@ class Config:
                 raise ConfigError(
                     f"invalid value for `preset`: {preset!r} (allowed: {', '.join(PRESETS)})"
                 )
-            base = cls.preset(preset)._full_dict()
+            base = _preset_tables(preset)
         else:
             base = {s: {} for s in SECTIONS}
         return cls._from_full_dict(_overlay(base, data))
@@ -1161,7 +1161,7 @@ class Config:
         diam = sample_diameters(p.n, d_min, d_max, rng)
         area = math.pi / 4.0 * float(np.sum(diam**2)) / p.phi0
         width = math.sqrt(area * self.box.aspect)
-        return (width, area / width)
+        return (width, area / width if width > 0.0 else 0.0)  # 0: diameters that underflow
 
     def make_packing(self, max_time: float = 300.0) -> Packing:
         """The initial packing: generated (:meth:`Packing.generate`, which raises
@@ -1193,6 +1193,12 @@ class Config:
         ``box`` (default :meth:`resolved_box`) with ``contact.wall_friction``."""
         w, h = self.resolved_box() if box is None else box
         return box_walls(w, h, self.loading.wall_speed, self.contact.wall_friction)
+
+
+@functools.lru_cache(maxsize=8)
+def _preset_tables(name: str) -> dict[str, dict[str, Any]]:
+    """``Config.preset(name)._full_dict()``, built once (``_overlay`` copies the tables)."""
+    return Config.preset(name)._full_dict()
 
 
 def _section_from_mapping(name: str, table: Mapping[str, Any]) -> _Section:

@@ -42,7 +42,7 @@ def check_range(
     allowed = " and ".join(parts) if parts else f"{name} finite"
     try:
         x = float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):  # OverflowError: an int beyond 1.8e308
         raise ConfigError(f"invalid value for `{name}`: {value!r} (allowed: {allowed})") from None
     ok = x == x and x not in (float("inf"), float("-inf"))
     if ok and low is not None:
