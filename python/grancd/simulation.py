@@ -122,8 +122,9 @@ class StopNotReached(GrancdError):
 
 #: Private test hook: ``GRANCD_CRASH_AT="name:k"`` kills the process (SIGKILL) the k-th time it
 #: passes the crash point ``name``, or with ``"*:k"`` the k-th crash point of any name. The points
-#: sit between the writes of a run (series, results, frame, checkpoint, status, final_frame,
-#: figure), so a test can kill a run at each phase of its input/output, deterministically.
+#: sit between the writes of a run (config, packing, series, results, frame, checkpoint, status,
+#: final_frame, figure), so a test can kill a run at each phase of its input/output,
+#: deterministically.
 _CRASH_AT = "GRANCD_CRASH_AT"
 _crash_counts: collections.Counter[str] = collections.Counter()
 
@@ -266,6 +267,7 @@ class Simulation:
             self._resolved_config(threads)
             packing = self.cfg.make_packing()
             np.savez(self.out / "packing.npz", **_packing_arrays(packing))
+            _crash_point("packing")
             system = self._build(packing)
             self._log(
                 f"grancd {__version__}: {packing.n} particles, phi0 = {packing.phi:.6f}, "
@@ -278,13 +280,19 @@ class Simulation:
             return self._loop(system, packing, progress_state, None, progress, on_output)
 
     def resume(self, progress: bool = False) -> Run:
-        """Continue the run in ``out`` from its last checkpoint."""
+        """Continue the run in ``out`` from its last checkpoint (a run stopped before its first
+        checkpoint, during its set-up, has nothing to continue: it is started again)."""
         ckpt = self.out / CHECKPOINT
         if not ckpt.exists():
-            raise ConfigError(
-                f"invalid value for `dir`: {str(self.out)!r} has no checkpoint "
-                "(allowed: a run directory written by grancd run)"
-            )
+            if not (self.out / "config.toml").exists():
+                raise ConfigError(
+                    f"invalid value for `dir`: {str(self.out)!r} has no checkpoint "
+                    "(allowed: a run directory written by grancd run)"
+                )
+            self._log("resumed without a checkpoint (stopped during its set-up): starting again")
+            for name in ("series.csv", "results.h5"):
+                (self.out / name).unlink(missing_ok=True)
+            return self.run(progress)
         with self._end_recorded():
             with np.load(self.out / "packing.npz") as f:
                 packing = _packing_from_arrays(dict(f))
@@ -327,7 +335,10 @@ class Simulation:
         text = "# resolved configuration written by grancd\n"
         text += "".join(f"# {k} = {v}\n" for k, v in meta.items())
         text += self.cfg.dumps()
-        (self.out / "config.toml").write_text(text)
+        tmp = self.out / "config.toml.tmp"
+        tmp.write_text(text)
+        tmp.replace(self.out / "config.toml")
+        _crash_point("config")
 
     def _end_reason(self, state: State) -> tuple[str, str] | None:
         """``("finished", why)`` if a stop criterion is met, ``("failed", why)`` if the strain
@@ -641,6 +652,11 @@ class Simulation:
 def resume(path: str | os.PathLike[str], progress: bool = False) -> Run:
     """Continue the run in ``path`` from its last checkpoint."""
     path = pathlib.Path(path)
+    if not (path / "config.toml").exists():
+        raise ConfigError(
+            f"invalid value for `dir`: {str(path)!r} holds no run (allowed: a run directory "
+            "written by grancd run)"
+        )
     cfg = Config.from_toml(path / "config.toml")
     return Simulation(cfg, path).resume(progress)
 
@@ -734,6 +750,7 @@ class _Progress:
     ) -> None:
         self.cfg = cfg
         self.e_star = cfg.material().E_star
+        self.phi_initial = cfg.initial_phi()
         self.log = log
         self.log_every = log_every
         self.clock = clock
@@ -762,8 +779,8 @@ class _Progress:
         """How far the run is toward its first stop criterion, 0 to 1."""
         loading = self.cfg.loading
         fractions = []
-        if loading.stop_phi is not None:
-            phi0 = self.cfg.packing.phi0 or state.phi
+        if loading.stop_phi is not None:  # stop_phi > phi_initial (Config checks it)
+            phi0 = self.phi_initial
             fractions.append(np.log(state.phi / phi0) / np.log(loading.stop_phi / phi0))
         if loading.stop_strain is not None:
             fractions.append(state.strain / loading.stop_strain)
