@@ -4,8 +4,10 @@ byte."""
 
 from __future__ import annotations
 
+import io
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -18,7 +20,8 @@ import numpy as np
 import pytest
 
 import grancd
-from grancd.simulation import SERIES_COLUMNS
+from grancd.observe import measure
+from grancd.simulation import SERIES_COLUMNS, StopNotReached, _Progress, read_series
 
 CLI = [sys.executable, "-m", "grancd.cli"]
 
@@ -200,3 +203,319 @@ def test_packing_of_user_particles_round_trips_without_pickles(tmp_path) -> None
             packing.d_min,
             packing.d_max,
         )
+
+
+# ------------------------------------------------------------------------------ how a run ends
+
+
+def _status(out) -> dict:
+    return json.loads((out / "status.json").read_text())
+
+
+def _rows(out) -> int:
+    return len((out / "series.csv").read_text().splitlines()) - 1
+
+
+def _checkpoint_outputs(out) -> int:
+    with np.load(out / "checkpoint" / "state.npz") as f:
+        return json.loads(bytes(f["progress"]).decode())["output"]
+
+
+@pytest.mark.parametrize(
+    ("error", "status"),
+    [
+        (RuntimeError("disk on fire"), "failed"),
+        (grancd.ConfigError("invalid value for `x`: 1 (allowed: 2)"), "failed"),
+        (grancd.SolverError("contact 7 of particle 3 did not converge"), "failed"),
+        (KeyboardInterrupt(), "interrupted"),
+    ],
+    ids=["RuntimeError", "ConfigError", "SolverError", "KeyboardInterrupt"],
+)
+def test_every_exception_ends_with_its_status_and_keeps_the_outputs(tmp_path, error, status):
+    """An exception at output 3 (raised by the on_output hook, so any exception type can be
+    injected mid-run) is recorded in status.json and log.txt; the 4 outputs written and the
+    checkpoint of output 2 (checkpoint_every = 2) stay."""
+    cfg = grancd.Config.preset("smoke").with_overrides(
+        {"output.frames": False, "output.checkpoint_every": 2}
+    )
+    out = tmp_path / "run"
+
+    def on_output(system, state) -> None:
+        if _rows(out) == 4:
+            raise error
+
+    with pytest.raises(type(error)):
+        grancd.Simulation(cfg, out).run(on_output=on_output)
+    st = _status(out)
+    assert st["status"] == status
+    assert _rows(out) == 4 and _checkpoint_outputs(out) == 3
+    assert st["outputs"] == 4
+    log = (out / "log.txt").read_text()
+    if status == "failed":
+        assert st["reason"] == str(error) and st["error"] == type(error).__name__
+        assert st["checkpoint_outputs"] == 3 and st["steps"] == 3 * cfg.steps_per_output()
+        assert (
+            f"failed after step {st['steps']}, 4 outputs written, last checkpoint at output 2: "
+            f"{type(error).__name__}: {error}" in log
+        )
+        with np.load(out / "checkpoint" / "failure_state.npz") as f:
+            assert f["positions"].shape == (2 * cfg.packing.n * cfg.mesh.nodes_per_disk,)
+    else:
+        assert st["reason"] == "KeyboardInterrupt" and "stopped by KeyboardInterrupt" in log
+
+
+def test_an_inverted_element_fails_the_run_naming_particle_and_element(tmp_path) -> None:
+    """Ten times the smoke wall speed crushes the disks: the native step raises SolverError;
+    the run ends "failed" with the core's message (step, element, particle) in status.json and
+    log.txt, its outputs and last checkpoint kept."""
+    cfg = grancd.Config.preset("smoke").with_overrides(
+        {
+            "loading.stop_phi": 0.999,
+            "loading.wall_speed": 0.35,
+            "output.every": 0.005,
+            "output.frames": False,
+        }
+    )
+    out = tmp_path / "run"
+    with pytest.raises(grancd.SolverError, match=r"element \d+ of particle \d+") as err:
+        grancd.Simulation(cfg, out).run()
+    st = _status(out)
+    assert st["status"] == "failed" and st["reason"] == str(err.value)
+    assert st["error"] == "SolverError" and st["outputs"] == _rows(out) > 5
+    assert st["checkpoint_outputs"] == _checkpoint_outputs(out) >= st["outputs"] - 10
+    last = (out / "log.txt").read_text().splitlines()[-1]
+    assert re.search(
+        r"failed after step \d+, .*: SolverError: element inverted: element \d+ of "
+        r"particle \d+ has J = .* at step \d+$",
+        last,
+    ), last
+
+
+def test_stop_phi_not_above_the_meshed_initial_phi_is_a_config_error(tmp_path, monkeypatch):
+    """The configuration predicts the Φ of the meshed disks (Φ0 · n_b sin(2π/n_b) / 2π, the
+    inscribed polygons); the run checks the Φ it measures, before the first step."""
+    cfg = grancd.Config.preset("smoke")
+    phi_meshed = 0.70 * 12 / (2 * np.pi) * np.sin(2 * np.pi / 12)
+    assert cfg.initial_phi() == pytest.approx(phi_meshed, rel=1e-14)
+    for stop_phi in (0.5, 0.668):
+        with pytest.raises(grancd.ConfigError, match=rf"`loading.stop_phi`: {stop_phi} .*> 0.6684"):
+            cfg.replace("loading.stop_phi", stop_phi)
+    assert cfg.replace("loading.stop_phi", 0.6685).loading.stop_phi == 0.6685
+    # were the prediction too low, the measured Φ of output 0 still stops the run
+    monkeypatch.setattr(grancd.Config, "initial_phi", lambda self: 0.5)
+    out = tmp_path / "run"
+    with pytest.raises(grancd.ConfigError, match=r"`loading.stop_phi`: 0.668 .*> 0.668451, the "):
+        grancd.Simulation(cfg.replace("loading.stop_phi", 0.668), out).run()
+    st = _status(out)
+    assert st["status"] == "failed" and st["error"] == "ConfigError" and st["steps"] == 0
+    assert "loading.stop_phi" in st["reason"] and _rows(out) == 0
+
+
+def test_max_strain_ends_a_run_that_cannot_reach_stop_phi(tmp_path) -> None:
+    """The smoke packing never reaches Φ = 0.99 (its elements invert at Φ ≈ 0.95); with
+    max_strain = 0.05 the run ends "failed" at the first output at or past ε = 0.05, with the
+    reason, and a resume re-checks before stepping: no further output."""
+    cfg = grancd.Config.preset("smoke").with_overrides(
+        {"loading.stop_phi": 0.99, "loading.max_strain": 0.05, "output.frames": False}
+    )
+    out = tmp_path / "run"
+    with pytest.raises(StopNotReached, match="stop_phi not reached by max_strain"):
+        grancd.Simulation(cfg, out).run()
+    s = read_series(out / "series.csv")
+    assert s["strain"][-1] >= 0.05 > s["strain"][-2]
+    st = _status(out)
+    assert st["status"] == "failed" and st["outputs"] == len(s["strain"]) == _checkpoint_outputs(
+        out
+    )
+    assert st["reason"] == (
+        f"stop_phi not reached by max_strain: phi {s['phi'][-1]:.6f} < stop_phi 0.99 at strain "
+        f"{s['strain'][-1]:.6f} >= max_strain 0.05"
+    )
+    assert not (out / "final.vtu").exists()
+    before = (out / "series.csv").read_bytes()
+    with pytest.raises(StopNotReached):
+        grancd.resume(out)
+    assert (out / "series.csv").read_bytes() == before
+
+
+def test_presets_stop_well_before_the_default_max_strain() -> None:
+    """Φ = Φ0 e^ε ⟨J⟩ (the box keeps its width): each preset reaches its stop_phi before
+    ε = max_strain = 1 unless its particles lose more than half their area."""
+    for name in grancd.Config.presets():
+        cfg = grancd.Config.preset(name)
+        assert cfg.loading.max_strain == 1.0
+        j_needed = cfg.loading.stop_phi / (cfg.initial_phi() * np.exp(1.0))
+        assert 0.43 < j_needed < 0.48, name
+
+
+# ------------------------------------------------------------------------------ progress
+
+
+class _Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def _progress_states(cfg, n: int):
+    """``n`` measured states of a short smoke run, with their step reports."""
+    system = cfg.build_system(cfg.make_packing())
+    height0 = cfg.resolved_box()[1]
+    for _ in range(n):
+        system.advance(cfg.steps_per_output())
+        yield measure(system, height0, 2, system.take_interval()), system.last_report()
+
+
+def test_progress_writes_nothing_per_update_off_a_terminal() -> None:
+    """Off a terminal (a log file, a pipe) the bar is not drawn at all; log.txt gets a progress
+    line when ``log_every`` seconds have passed since the last one."""
+    cfg = grancd.Config.preset("smoke")
+    clock, lines, stream = _Clock(), [], io.StringIO()
+    progress = _Progress(
+        cfg, lines.append, terminal=True, log_every=60.0, stream=stream, clock=clock
+    )
+    with progress:
+        for k, (state, report) in enumerate(_progress_states(cfg, 8), start=1):
+            clock.now = 25.0 * k  # an output every 25 s: lines at 75 s (>= 60 after 0) and 150 s
+            progress.update(state, report, k)
+    assert stream.getvalue() == "" and progress.bar is None
+    assert [line.split(",")[0] for line in lines] == ["progress: output 3", "progress: output 6"]
+    assert "of the way to the stop; eps=" in lines[0] and "phi=0.6" in lines[0]
+
+
+def test_progress_bar_is_drawn_on_a_terminal() -> None:
+    cfg = grancd.Config.preset("smoke")
+    stream = _Terminal()
+    with _Progress(cfg, [].append, terminal=True, log_every=60.0, stream=stream) as progress:
+        for k, (state, report) in enumerate(_progress_states(cfg, 2), start=1):
+            progress.update(state, report, k)
+    assert progress.bar is not None and "eps=" in stream.getvalue() and "\r" in stream.getvalue()
+    quiet = _Terminal()
+    with _Progress(cfg, [].append, terminal=False, log_every=60.0, stream=quiet) as progress:
+        assert progress.bar is None
+    assert quiet.getvalue() == ""
+
+
+def test_run_with_progress_off_a_terminal_logs_lines_only(tmp_path, capsys) -> None:
+    """A run asked for progress with standard error captured (not a terminal) writes nothing
+    there, and log.txt gets a progress line per output with ``progress_log_every = 0``."""
+    cfg = grancd.Config.preset("smoke").with_overrides(
+        {"loading.stop_phi": 0.69, "output.frames": False}
+    )
+    run = grancd.Simulation(cfg, tmp_path / "run", progress_log_every=0.0).run(progress=True)
+    assert capsys.readouterr().err == ""
+    log = (tmp_path / "run" / "log.txt").read_text()
+    outputs = [int(m) for m in re.findall(r"progress: output (\d+),", log)]
+    assert outputs == list(range(1, len(run)))
+
+
+# ------------------------------------------------------------------------------ kill anywhere
+
+#: 17 outputs (about a second of stepping), a checkpoint every 3 and a frame every 2 outputs.
+KILL_CONFIG = """preset = "smoke"
+[loading]
+stop_phi = 0.70
+[output]
+checkpoint_every = 3
+frames_every = 2
+"""
+FIGURES = ["phi_strain.png", "stress_phi.png", "stress_strain.png", "z_phi.png", "packing.png"]
+
+
+@pytest.fixture(scope="module")
+def kill_reference(tmp_path_factory):
+    """The uninterrupted run of KILL_CONFIG by `grancd run` (figures included)."""
+    root = tmp_path_factory.mktemp("kill")
+    config = root / "run.toml"
+    config.write_text(KILL_CONFIG)
+    out = root / "reference"
+    done = subprocess.run(
+        [*CLI, "run", str(config), "--out", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    return config, out
+
+
+def _h5_contents(path) -> dict:
+    items = {}
+    with h5py.File(path) as h5:
+
+        def visit(name, obj) -> None:
+            items[name] = obj[()] if isinstance(obj, h5py.Dataset) else None
+            items[f"{name}@attrs"] = {k: np.asarray(v).tolist() for k, v in obj.attrs.items()}
+
+        h5.visititems(visit)
+    return items
+
+
+def _assert_same_run(out, reference) -> None:
+    for name in ("series.csv", "frames.pvd", "final.vtu"):
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+    got, want = _h5_contents(out / "results.h5"), _h5_contents(reference / "results.h5")
+    assert list(got) == list(want)
+    for key, value in want.items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(got[key], value, err_msg=key)
+        else:
+            assert got[key] == value, key
+    status, expected = _status(out), _status(reference)
+    assert (status["status"], status["outputs"], status["reason"]) == (
+        "finished",
+        expected["outputs"],
+        expected["reason"],
+    )
+    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(FIGURES)
+
+
+def _kill_and_resume(config, reference, out, point: str) -> bool:
+    """Run `grancd run` killed (SIGKILL) at crash point ``point``, then `grancd resume`, and
+    compare with the reference; False if the run ended before reaching the point."""
+    killed = subprocess.run(
+        [*CLI, "run", str(config), "--out", str(out), "--quiet"],
+        env={**os.environ, "GRANCD_CRASH_AT": point},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    if killed.returncode == 0:
+        return False
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    done = subprocess.run(
+        [*CLI, "resume", str(out), "--quiet"], capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, f"killed at {point}: {done.stderr}"
+    _assert_same_run(out, reference)
+    return True
+
+
+@pytest.mark.parametrize("point", ["packing:1", "checkpoint:3", "final_frame:1", "figure:2"])
+def test_resume_after_a_kill_at_each_phase_gives_the_uninterrupted_run(
+    kill_reference, tmp_path, point
+) -> None:
+    """SIGKILL during set-up (no checkpoint yet: the run starts again), between a checkpoint
+    and its status (outputs past the previous checkpoint are redone), after the last output met
+    stop_phi but before the run was recorded as finished (`final_frame`: `resume` used to step
+    on past stop_phi), and while the figures are written: `grancd resume` ends with the files
+    of the uninterrupted run. The slow test below kills at every crash point."""
+    config, reference = kill_reference
+    assert _kill_and_resume(config, reference, tmp_path / "run", point)
+
+
+@pytest.mark.slow
+def test_resume_after_a_kill_at_every_crash_point(kill_reference, tmp_path) -> None:
+    """Every crash point of the run in turn (about 80), set-up to the last figure."""
+    config, reference = kill_reference
+    k = 1
+    while _kill_and_resume(config, reference, tmp_path / f"kill{k}", f"*:{k}"):
+        k += 1
+    assert k > 60
