@@ -3,15 +3,32 @@ derived boxes, and one clear message per invalid value (DESIGN.md §4, §6)."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
 import math
 import re
+from typing import Any
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from grancd import NeoHookean, SolverParams
-from grancd.config import PRESETS, SECTIONS, Config, _dump_tables
+from grancd.cli import check, main
+from grancd.config import (
+    _SECTION_TYPES,
+    COUNTS,
+    MAX_NODES,
+    PRESETS,
+    SECTIONS,
+    Config,
+    _dump_tables,
+    _section_keys,
+    _toml_key,
+    _toml_value,
+)
 from grancd.config import _toml as tomllib
 from grancd.errors import ConfigError
 from grancd.mesh import default_triangles
@@ -320,6 +337,8 @@ BAD = [
     ({"packing.n": 0}, "packing.n", "0"),
     ({"packing.n": 2.5}, "packing.n", "2.5"),
     ({"packing.n": True}, "packing.n", "True"),
+    ({"packing.n": 10**20}, "packing.n", "100000000000000000000"),
+    ({"packing.seed": 2**63}, "packing.seed", "9223372036854775808"),
     ({"packing.size_ratio": 0.9}, "packing.size_ratio", "0.9"),
     ({"packing.size_ratio": 2.0, "packing.d_max": 0.03}, "packing.size_ratio", "2.0"),
     ({"packing.d_max": 0.01}, "packing.d_max", "0.01"),
@@ -336,11 +355,18 @@ BAD = [
     ({"loading.stop_wall_displacement": 0.2}, "loading.stop_wall_displacement", "0.2"),
     ({"loading.stop_wall_displacement": -0.01}, "loading.stop_wall_displacement", "-0.01"),
     ({"loading.stop_phi": None}, "loading.stop_phi", "None"),
+    ({"loading.stop_phi": 0.6}, "loading.stop_phi", "0.6"),
+    ({"loading.max_strain": 0.0}, "loading.max_strain", "0.0"),
+    ({"loading.max_strain": float("inf")}, "loading.max_strain", "inf"),
+    ({"loading.max_strain": "1"}, "loading.max_strain", "'1'"),
     ({"output.every": 0.0}, "output.every", "0.0"),
     ({"output.frames": "yes"}, "output.frames", "'yes'"),
     ({"output.frames_every": 0}, "output.frames_every", "0"),
     ({"output.checkpoint_every": 0}, "output.checkpoint_every", "0"),
     ({"output.threads": -1}, "output.threads", "-1"),
+    ({"output.threads": 100_000}, "output.threads", "100000"),
+    ({"solver.newton_max_iter": 10**6}, "solver.newton_max_iter", "1000000"),
+    ({"solver.nlgs_seed": 2**64}, "solver.nlgs_seed", "18446744073709551616"),
     ({"analysis.jamming_threshold": 0.0}, "analysis.jamming_threshold", "0.0"),
     ({"analysis.rattler_min_contacts": -1}, "analysis.rattler_min_contacts", "-1"),
     ({"material.poisson": 0.3}, "material.poisson", "0.3"),
@@ -419,3 +445,232 @@ def test_stop_wall_displacement_below_the_derived_height() -> None:
     assert cfg.replace("loading.stop_wall_displacement", 0.99 * h).loading.stop_phi == 0.9
     with pytest.raises(ConfigError, match=r"stop_wall_displacement`: .* < 0\.2006.*derived box"):
         cfg.replace("loading.stop_wall_displacement", 1.01 * h)
+
+
+# ------------------------------------------------------------------------------ upper bounds
+
+
+def _integer_keys() -> list[str]:
+    """Every integer key of the configuration: section fields annotated ``int`` and the int
+    fields of SolverParams."""
+    keys = []
+    for section, cls in _SECTION_TYPES.items():
+        for f in dataclasses.fields(cls):
+            if "int" in str(f.type).replace(" ", "").split("|"):
+                keys.append(f"{section}.{f.name}")
+    for f in dataclasses.fields(SolverParams):
+        if type(f.default) is int:
+            keys.append(f"solver.{f.name}")
+    return keys
+
+
+def test_every_count_has_an_upper_bound_with_its_reason() -> None:
+    keys = _integer_keys()
+    assert len(keys) == 15 and {"packing.n", "mesh.n_triangles", "solver.nlgs_seed"} <= set(keys)
+    base = Config.preset("smoke")
+    for key in keys:
+        high, why = COUNTS[key]
+        assert len(why) > 20, key
+        for value in (high + 1, 10**20):
+            with pytest.raises(ConfigError) as err:
+                base.replace(key, value)
+            msg = str(err.value)
+            assert f"`{key}`: {value}" in msg and f"<= {high}; the upper bound: {why})" in msg
+    # list counts: explicit particles and the non-affine map targets
+    assert COUNTS["packing.particles"][0] == COUNTS["packing.n"][0] == MAX_NODES // 10
+    with pytest.raises(ConfigError, match=r"`analysis.nonaffine_map_phi`: a list of 1001 "):
+        base.replace("analysis.nonaffine_map_phi", [0.9] * 1001)
+
+
+def test_total_mesh_nodes_are_bounded() -> None:
+    """Within its own bound, packing.n times the nodes of a disk mesh is at most MAX_NODES."""
+    cfg = Config.preset("smoke")
+    assert cfg.mesh.nodes_per_disk == 20 and MAX_NODES == 10**7
+    assert cfg.replace("packing.n", 500_000).packing.n == 500_000
+    with pytest.raises(
+        ConfigError, match=r"`packing.n`: 500001 disks .*at most 500000 disks of 20"
+    ):
+        cfg.replace("packing.n", 500_001)
+    big_mesh = cfg.replace("mesh.n_boundary", 1024)  # 102 396 triangles: 51 711 nodes per disk
+    assert big_mesh.mesh.nodes_per_disk == 1024 + (102_396 - 1024 + 2) // 2 == 51_711
+    assert big_mesh.replace("packing.n", 193).packing.n == 193
+    with pytest.raises(ConfigError, match=r"`packing.n`: 194 disks .*at most 193 disks of 51711"):
+        big_mesh.replace("packing.n", 194)
+
+
+def test_steps_per_output_and_outputs_are_bounded() -> None:
+    cfg = Config.preset("smoke")  # 0.035 m/s × 2e-4 s = 7e-6 m of wall travel per step
+    assert cfg.replace("output.every", 7.0).steps_per_output() == 10**6
+    with pytest.raises(ConfigError, match=r"`output.every`: 7.1 .*<= 7 m, 1000000 time steps"):
+        cfg.replace("output.every", 7.1)
+    with pytest.raises(ConfigError, match=r"`output.every`: 0.000342 .*1000000 time steps"):
+        cfg.replace("solver.dt", 1e-320)  # subnormal: every / (v dt) overflows
+    # an output every step of 3.5e-12 m up to max_strain = 1: 2e10 outputs
+    tiny = {"solver.dt": 1e-10, "output.every": 3.5e-12}
+    with pytest.raises(ConfigError, match=r"`output.every`: 3.5e-12 .*at most 1000000 outputs"):
+        cfg.with_overrides(tiny)
+    # the same cadence is fine for a run that stops after a short travel
+    short = cfg.with_overrides({**tiny, "loading.stop_wall_displacement": 3e-6})
+    assert short.steps_per_output() == 1
+
+
+def test_max_strain_must_let_a_strain_criterion_be_reached() -> None:
+    cfg = Config.preset("smoke").with_overrides(
+        {"loading.stop_phi": None, "loading.stop_strain": 0.5}
+    )
+    assert cfg.loading.max_strain == 1.0
+    with pytest.raises(ConfigError, match=r"`loading.max_strain`: 0.3 .*>= 0.5, the strain of"):
+        cfg.replace("loading.max_strain", 0.3)
+    h = cfg.resolved_box()[1]  # stop_wall_displacement = h / 2 is ε = ln 2
+    by_travel = {"loading.stop_strain": None, "loading.stop_wall_displacement": h / 2}
+    with pytest.raises(ConfigError, match=r"`loading.max_strain`: 0.5 .*>= 0.693147"):
+        cfg.with_overrides({**by_travel, "loading.max_strain": 0.5})
+    assert cfg.with_overrides({**by_travel, "loading.max_strain": 0.7}).loading.max_strain == 0.7
+    # with stop_phi the guard is what ends a run that cannot reach it
+    assert Config.preset("smoke").replace("loading.max_strain", 0.01).loading.max_strain == 0.01
+
+
+def test_unreadable_configuration_files_are_config_errors(tmp_path) -> None:
+    with pytest.raises(ConfigError, match=r"invalid configuration file .*missing.toml"):
+        Config.from_toml(tmp_path / "missing.toml")
+    path = tmp_path / "latin1.toml"
+    path.write_bytes('preset = "smoke"\n# \xe9\n'.encode("latin-1"))
+    with pytest.raises(ConfigError, match=r"invalid TOML in .*latin1.toml"):
+        Config.from_toml(path)
+    with pytest.raises(ConfigError, match=r"invalid configuration file"):
+        Config.from_toml(tmp_path)  # a directory
+
+
+# ------------------------------------------------------------------------------ random input
+
+
+#: Any value: wrong types, NaN, ±inf, huge, tiny and empty values.
+_JUNK = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(),
+    st.sampled_from([0, 1, -1, 2**31, 2**63, 2**64, 10**6, 10**7, 10**20, 10**400]),
+    st.floats(),  # NaN, ±inf, subnormals, ±1e308
+    st.sampled_from(["", "x", "t3", "lumped", "quad", "iqs", "plain", "smoke", [], {}]),
+    st.lists(st.floats(), max_size=3),
+    st.lists(st.lists(st.floats(0, 0.2), max_size=4), max_size=3),  # particles rows
+    st.just({"x": 1}),
+)
+_FACTORS = st.sampled_from(
+    [-1.0, 0.0, 1e-300, 1e-6, 0.01, 0.5, 0.9, 0.99, 1.0, 1.0, 1.0, 1.01, 1.1, 2.0, 1e3, 1e300]
+)
+
+
+def _near(base: float) -> st.SearchStrategy[Any]:
+    """Scaled and sign-flipped versions of a preset value, to get past the section checks
+    into the cross-checks."""
+    kind = type(base)
+    return _FACTORS.map(lambda f: kind(base * f) if math.isfinite(base * f) else base * f)
+
+
+_BASE = Config.preset("smoke").to_dict()
+_KEYS = [(s, k) for s in SECTIONS for k in _section_keys(s)] + [
+    ("packing", "radius"),
+    ("solver", "warp"),
+    ("frobnicate", "x"),
+    ("", ""),
+]
+#: The values drawn for each key: near its smoke-preset value three times as often as junk.
+_VALUES = {
+    (section, key): st.one_of(_near(v), _near(v), _near(v), _JUNK)
+    if isinstance(v, (int, float)) and not isinstance(v, bool)
+    else _JUNK
+    for section, key in _KEYS
+    for v in [_BASE.get(section, {}).get(key)]
+}
+
+
+@st.composite
+def _config_dicts(draw: st.DrawFn) -> dict[str, Any]:
+    preset = draw(st.sampled_from([None, "smoke", "smoke", "smoke", "quick", "paper", "large"]))
+    data: dict[str, Any] = {} if preset is None else {"preset": preset}
+    if preset is None:  # a packing and a stop criterion, as a file without a preset needs
+        data = {"packing": {"n": 16, "phi0": 0.7}, "loading": {"stop_phi": 0.8}}
+    for section, key in draw(st.lists(st.sampled_from(_KEYS), min_size=1, max_size=2)):
+        value = draw(_VALUES[section, key])
+        table = data.setdefault(section, {})
+        if isinstance(table, dict):
+            table[key] = value
+    if draw(st.sampled_from([False] * 19 + [True])):  # a section that is not a table
+        data[draw(st.sampled_from(SECTIONS))] = draw(_JUNK)
+    return data
+
+
+def _toml_or_none(data: dict[str, Any]) -> str | None:
+    """``data`` as TOML text, or None if TOML cannot say it (None values, nested tables)."""
+
+    def representable(v: Any) -> bool:
+        if isinstance(v, (list, tuple)):
+            return all(representable(x) for x in v)
+        return v is not None and not isinstance(v, dict)
+
+    head = {k: v for k, v in data.items() if not isinstance(v, dict)}
+    tables = {k: v for k, v in data.items() if isinstance(v, dict)}
+    if not all(representable(v) for v in head.values()) or not all(
+        representable(v) for t in tables.values() for v in t.values()
+    ):
+        return None
+    top = "".join(f"{_toml_key(k)} = {_toml_value(v)}\n" for k, v in head.items())
+    return top + _dump_tables(tables)
+
+
+@given(data=_config_dicts())
+@settings(
+    max_examples=10_000,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+def test_random_configurations_are_valid_or_a_config_error(data: dict[str, Any]) -> None:
+    """10 000 random configurations through Config.from_dict, the TOML reader and what
+    `grancd check` prints: each is a Config whose check round-trips, or a ConfigError naming
+    a key (`...`); nothing else is raised."""
+    try:
+        cfg = Config.from_dict(data)
+    except ConfigError as err:
+        cfg = None
+        assert re.search(r"`[^`]+`|invalid TOML|configuration", str(err)), str(err)
+    else:
+        assert Config.loads(check(cfg)) == cfg.resolved()
+    text = _toml_or_none(data)
+    if text is not None:
+        try:
+            again = Config.loads(text)
+        except ConfigError:
+            again = None
+        assert again == cfg
+
+
+@given(data=_config_dicts())
+@settings(
+    max_examples=300,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
+def test_grancd_check_exits_0_or_2_without_a_traceback(data: dict[str, Any], tmp_path) -> None:
+    """`grancd check FILE` in-process on random files: exit 0 with the resolved configuration
+    on standard output, or 2 with one `grancd: error:` line on standard error."""
+    text = _toml_or_none(data)
+    if text is None:
+        return
+    path = tmp_path / "run.toml"
+    path.write_text(text)
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["check", str(path)])
+    try:
+        cfg = Config.loads(text)
+    except ConfigError as error:
+        assert (code, out.getvalue()) == (2, "")
+        assert err.getvalue() == f"grancd: error: {error}\n"
+    else:
+        assert (code, err.getvalue()) == (0, "")
+        assert Config.loads(out.getvalue()) == cfg.resolved()
