@@ -255,7 +255,7 @@ def test_every_exception_ends_with_its_status_and_keeps_the_outputs(tmp_path, er
         assert st["reason"] == str(error) and st["error"] == type(error).__name__
         assert st["checkpoint_outputs"] == 3 and st["steps"] == 3 * cfg.steps_per_output()
         assert (
-            f"failed after step {st['steps']}, 4 outputs written, last checkpoint at output 2: "
+            f"failed after step {st['steps']}, 4 outputs written, last checkpoint: output 2: "
             f"{type(error).__name__}: {error}" in log
         )
         with np.load(out / "checkpoint" / "failure_state.npz") as f:

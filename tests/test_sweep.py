@@ -143,9 +143,10 @@ def test_second_call_skips_finished_points(pool_sweep, capsys) -> None:
 
 
 def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:
-    """Point 1 (Φ0 = 0.95 cannot be packed) fails twice; point 0 fails once (a corrupt
-    checkpoint left by a 'previous sweep' makes its resume fail) and then finishes cleanly."""
-    grid = '[grid]\n"packing.phi0" = [0.70, 0.95]\n'
+    """Point 1 (loading.max_strain = 0.01 ends it before Φ = 0.74) fails twice; point 0 fails
+    once (a corrupt checkpoint left by a 'previous sweep' makes its resume fail) and then
+    finishes cleanly."""
+    grid = '[grid]\n"loading.max_strain" = [1.0, 0.01]\n'
     spec = SweepSpec.from_toml(write_sweep(tmp_path, "out", grid))
     pts = spec.points()
     broken = spec.out / "points" / pts[0].hash
@@ -161,14 +162,14 @@ def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:
     assert grancd.load(broken).status == "finished"
     assert ok.phi_final is not None and ok.phi_final >= 0.74
     assert (bad.status, bad.attempts) == ("failed", 2)
-    assert bad.error.startswith("ConfigError: ") and "`packing.phi0`: 0.95" in bad.error
+    assert bad.error.startswith("StopNotReached: stop_phi not reached by max_strain: phi 0.6")
     assert bad.phi_J is None and bad.phi_final is None
     rows = read_summary(spec.out / "summary.csv")
     assert [(r["status"], r["attempts"]) for r in rows] == [("finished", "2"), ("failed", "2")]
     assert rows[1]["error"] == bad.error and rows[1]["phi_J"] == ""
     assert rows[0]["error"] == ""
     log = (spec.out / "points" / bad.hash / "error.txt").read_text()
-    assert "attempt 1: ConfigError" in log and "attempt 2: ConfigError" in log
+    assert "attempt 1: StopNotReached" in log and "attempt 2: StopNotReached" in log
     assert "Traceback" in log
 
 

@@ -300,6 +300,7 @@ class Simulation:
             with np.load(ckpt) as f:
                 arrays = dict(f)
             progress_state = json.loads(bytes(arrays.pop("progress")).decode())
+            self._outputs = self._checkpointed = int(progress_state["output"])
             previous = arrays.pop("previous_positions")
             self._maps_done = set(progress_state.get("maps_done", []))
             system.set_state_all(arrays)
@@ -630,9 +631,10 @@ class Simulation:
         system = self._system
         steps = None if system is None else system.step
         where = "during set-up" if system is None else f"after step {steps}"
+        last = f"output {self._checkpointed - 1}" if self._checkpointed else "none"
         self._log(
-            f"failed {where}, {self._outputs} outputs written, last checkpoint at output "
-            f"{self._checkpointed - 1}: {type(err).__name__}: {err}"
+            f"failed {where}, {self._outputs} outputs written, last checkpoint: {last}: "
+            f"{type(err).__name__}: {err}"
         )
         if system is not None:
             try:
