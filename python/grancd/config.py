@@ -99,13 +99,12 @@ MAX_STEPS = 1_000_000_000
 _OUTPUTS_WHY = f"a run writes at most {MAX_OUTPUTS} outputs (grancd.config.MAX_OUTPUTS)"
 
 #: Upper bound and its reason of every integer key, by dotted key (the lower bounds are given
-#: where each key is checked). A disk has at least 10 mesh nodes (8 boundary nodes, 11
-#: triangles), so more than MAX_NODES / 10 disks always exceed the node bound.
+#: where each key is checked).
 COUNTS: dict[str, tuple[int, str]] = {
     "packing.n": (
         MAX_NODES // 10,
-        f"every disk has >= 10 mesh nodes and a run >= {MAX_NODES} "
-        "nodes needs more than 35 GB (grancd.config.MAX_NODES)",
+        f"a disk has >= 10 mesh nodes (8 boundary nodes, 11 triangles), and more than "
+        f"{MAX_NODES} nodes need more than 35 GB (grancd.config.MAX_NODES)",
     ),
     "packing.particles": (MAX_NODES // 10, "as packing.n"),
     "packing.seed": (2**63 - 1, "packing.npz stores the seed as a 64-bit signed integer"),
