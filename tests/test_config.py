@@ -619,14 +619,21 @@ def _toml_or_none(data: dict[str, Any]) -> str | None:
     return top + _dump_tables(tables)
 
 
-@given(data=_config_dicts())
-@settings(
-    max_examples=10_000,
+#: Reproducible runs (the same examples every time) that leave no example database behind.
+_RANDOM = settings(
     deadline=None,
     derandomize=True,
     database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.data_too_large,
+        HealthCheck.function_scoped_fixture,
+    ],
 )
+
+
+@given(data=_config_dicts())
+@settings(_RANDOM, max_examples=10_000)
 def test_random_configurations_are_valid_or_a_config_error(data: dict[str, Any]) -> None:
     """10 000 random configurations through Config.from_dict, the TOML reader and what
     `grancd check` prints: each is a Config whose check round-trips, or a ConfigError naming
@@ -648,13 +655,7 @@ def test_random_configurations_are_valid_or_a_config_error(data: dict[str, Any])
 
 
 @given(data=_config_dicts())
-@settings(
-    max_examples=300,
-    deadline=None,
-    derandomize=True,
-    database=None,
-    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
-)
+@settings(_RANDOM, max_examples=300)
 def test_grancd_check_exits_0_or_2_without_a_traceback(data: dict[str, Any], tmp_path) -> None:
     """`grancd check FILE` in-process on random files: exit 0 with the resolved configuration
     on standard output, or 2 with one `grancd: error:` line on standard error."""
