@@ -632,12 +632,7 @@ _RANDOM = settings(
 )
 
 
-@given(data=_config_dicts())
-@settings(_RANDOM, max_examples=10_000)
-def test_random_configurations_are_valid_or_a_config_error(data: dict[str, Any]) -> None:
-    """10 000 random configurations through Config.from_dict, the TOML reader and what
-    `grancd check` prints: each is a Config whose check round-trips, or a ConfigError naming
-    a key (`...`); nothing else is raised."""
+def _valid_or_config_error(data: dict[str, Any]) -> None:
     try:
         cfg = Config.from_dict(data)
     except ConfigError as err:
@@ -652,6 +647,17 @@ def test_random_configurations_are_valid_or_a_config_error(data: dict[str, Any])
         except ConfigError:
             again = None
         assert again == cfg
+
+
+@given(batch=st.lists(_config_dicts(), min_size=10, max_size=10))
+@settings(_RANDOM, max_examples=1_000)
+def test_random_configurations_are_valid_or_a_config_error(batch: list[dict[str, Any]]) -> None:
+    """10 000 random configurations (1 000 examples of 10: a batch costs hypothesis half the
+    time per configuration) through Config.from_dict, the TOML reader and what `grancd check`
+    prints: each is a Config whose check round-trips, or a ConfigError naming a key (`...`);
+    nothing else is raised."""
+    for data in batch:
+        _valid_or_config_error(data)
 
 
 @given(data=_config_dicts())
