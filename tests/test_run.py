@@ -513,7 +513,9 @@ def test_resume_after_a_kill_at_each_phase_gives_the_uninterrupted_run(
 
 @pytest.mark.slow
 def test_resume_after_a_kill_at_every_crash_point(kill_reference, tmp_path) -> None:
-    """Every crash point of the run in turn (about 80), set-up to the last figure."""
+    """Every crash point of the run in turn, set-up to the last figure (66 of them: config,
+    packing, 17 series rows and results groups, 9 frames, 7 checkpoints and 8 status writes,
+    the final frame, 5 figures)."""
     config, reference = kill_reference
     k = 1
     while _kill_and_resume(config, reference, tmp_path / f"kill{k}", f"*:{k}"):
