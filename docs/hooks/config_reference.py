@@ -28,12 +28,16 @@ PROBE_PRESET = "paper"
 #: key -> (unit, meaning). "—" for dimensionless values.
 KEYS: dict[str, tuple[str, str]] = {
     "packing.n": ("—", "number of disks (with `phi0`; not with `particles`)"),
-    "packing.phi0": ("—", "initial packing fraction Φ0 the generator must reach"),
+    "packing.phi0": ("—", "initial packing fraction Φ0 of the meshed disks"),
     "packing.size_ratio": ("—", "d_max/d_min of the diameters (uniform by area); unset: 1.5"),
     "packing.seed": ("—", "seed of the packing generator and of the mesh rotations"),
     "packing.d_min": ("m", "smallest diameter; given, the box is derived from Φ0"),
     "packing.d_max": ("m", "largest diameter; given, the box is derived from Φ0"),
     "packing.particles": ("m", "explicit disks, rows `[x, y, r]` inside `[box]`"),
+    "packing.overlap_tol": (
+        "—",
+        "explicit disks overlapping each other or a wall by at most this × r are cleaned",
+    ),
     "box.width": ("m", "box width (only its ratio to `height` when the box is derived)"),
     "box.height": ("m", "box height (only the aspect ratio when the box is derived)"),
     "material.E": ("Pa", "Young's modulus of the neo-Hookean law"),
@@ -49,6 +53,7 @@ KEYS: dict[str, tuple[str, str]] = {
     "loading.stop_phi": ("—", "stop when Φ reaches this"),
     "loading.stop_strain": ("—", "stop when the cumulative strain −ln(H/H0) reaches this"),
     "loading.stop_wall_displacement": ("m", "stop when the top wall has moved this far"),
+    "loading.max_strain": ("—", "a run still short of its stop criteria at this strain fails"),
     "solver.dt": ("s", "time step h"),
     "solver.theta": ("—", "θ of the Moreau–Jean scheme"),
     "solver.newton_tol_v": ("—", "Newton: scaled velocity-change tolerance"),

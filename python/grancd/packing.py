@@ -185,7 +185,7 @@ def box_for_diameters(
     d = np.asarray(diameters, dtype=float)
     area = area_factor * math.pi / 4.0 * float(np.sum(d**2)) / phi0
     width = math.sqrt(area * aspect)
-    return (width, area / width)
+    return (width, area / width if width > 0.0 else 0.0)  # 0: diameters that underflow
 
 
 @dataclass(frozen=True)
