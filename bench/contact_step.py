@@ -218,8 +218,8 @@ def main() -> None:
         # peak resident memory of the whole process (Linux reports KiB)
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
-    # Paper compaction (ALGORITHMS.md §5.2): ν = 0.495 needs 23 600 steps at the default h,
-    # about 20 % of them before jamming; compressible particles up to 2× more.
+    # Paper compaction (docs/method.md#reference-setup): ν = 0.495 needs 23 600 steps at the default
+    # h, about 20 % of them before jamming; compressible particles up to 2× more.
     steps = 23_600 * 1.0179e-4 / args.dt
     figures["projected_paper_run_h"] = (
         0.2 * steps * med(pre_jam_step_times) + 0.8 * steps * timing["step_ms_median"] / 1e3

@@ -1,5 +1,5 @@
 """Run configuration (grancd.config): presets, TOML round trips, layering and overrides, the hash,
-derived boxes, and one clear message per invalid value (DESIGN.md §4, §6)."""
+derived boxes, and one clear message per invalid value (docs/configuration.md)."""
 
 from __future__ import annotations
 
@@ -74,7 +74,7 @@ def test_paper_preset_values_and_packing() -> None:
     assert (cfg.loading.wall_speed, cfg.loading.stop_phi) == (0.035, 0.97)
     assert (cfg.solver.dt, cfg.solver.theta) == (1.0179e-4, 0.5)
     assert cfg.output.every == 1.14e-4
-    # 32 steps per output (ALGORITHMS.md §5.2)
+    # 32 steps per output (docs/method.md#reference-setup)
     assert cfg.output.every / (cfg.loading.wall_speed * cfg.solver.dt) == pytest.approx(32, 1e-4)
     assert cfg.analysis.jamming_threshold == 1e-5 and cfg.rattler_min_contacts == 2
     p = cfg.make_packing()  # 400 disks, about 1 s

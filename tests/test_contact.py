@@ -1,6 +1,7 @@
-"""Contact dynamics against analytic results (ALGORITHMS.md §8.4, §8.10): a disk squeezed
-between rigid frictionless plates follows Johnson's plane-strain Hertz law, and a compacted
-assembly of nearly incompressible disks keeps Φ = Φ0·exp(ε)."""
+"""Contact dynamics against analytic results (docs/verification.md#hertz,
+docs/verification.md#compaction): a disk squeezed between rigid frictionless plates follows
+Johnson's plane-strain Hertz law, and a compacted assembly of nearly incompressible disks keeps Φ =
+Φ0·exp(ε)."""
 
 from __future__ import annotations
 
@@ -28,7 +29,7 @@ def hertz_load(delta_over_d: float) -> float:
 
 
 def test_hertz_reference_table() -> None:
-    # ALGORITHMS.md §8.4: the dimensionless targets of the tests below
+    # docs/verification.md#hertz: the dimensionless targets of the tests below
     for dd, p in [(0.005, 2.032e-3), (0.01, 4.535e-3), (0.02, 1.029e-2), (0.05, 3.148e-2)]:
         assert hertz_load(dd) == pytest.approx(p, rel=2e-3)
 

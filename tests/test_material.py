@@ -1,5 +1,6 @@
-"""The neo-Hookean law through the Python façade: reference values (ALGORITHMS.md §1.4),
-vectorisation, small-strain limit, consistency of the native tangent, and input errors."""
+"""The neo-Hookean law through the Python façade: reference values
+(docs/verification.md#material-law), vectorisation, small-strain limit, consistency of the native
+tangent, and input errors."""
 
 from __future__ import annotations
 

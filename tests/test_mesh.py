@@ -1,4 +1,4 @@
-"""Tests of grancd.mesh: the Mesh container, disk_mesh (ALGORITHMS.md §2.4) and square_mesh."""
+"""Tests of grancd.mesh: the Mesh container, disk_mesh (docs/method.md#elements) and square_mesh."""
 
 from __future__ import annotations
 
@@ -50,7 +50,7 @@ def _grading(mesh: Mesh) -> float:
 
 
 def test_default_triangles_values() -> None:
-    # 400 for the production mesh (ALGORITHMS.md §2.4), ~0.0977 n_b^2 beyond.
+    # 400 for the production mesh (docs/method.md#elements), ~0.0977 n_b^2 beyond.
     assert default_triangles(64) == 400
     expected = {8: 12, 16: 42, 32: 136, 64: 400, 128: 1600, 256: 6400, 512: 25600}
     for nb, nt in expected.items():
@@ -79,7 +79,7 @@ def test_disk_production_mesh() -> None:
     m = _disk(64, 400)
     assert abs(m.n_triangles - 400) <= 12  # aim +-3 %; it is exact
     assert m.n_triangles == 400
-    assert m.n_nodes == 233  # 64 boundary + 169 interior (ALGORITHMS.md §2.4)
+    assert m.n_nodes == 233  # 64 boundary + 169 interior (docs/method.md#elements)
     assert m.min_angle() >= 28.0
     q = m.quality()
     assert q["n_triangles"] == 400 and q["n_boundary"] == 64 and q["n_interior"] == 169

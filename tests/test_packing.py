@@ -37,7 +37,7 @@ def brute_force_min_gap(p: Packing) -> float:
 
 
 def check_valid(p: Packing) -> None:
-    """No overlaps, every disk inside the box, gaps of at least ~1e-4 r (ALGORITHMS.md §5.1)."""
+    """No overlaps, every disk inside the box, gaps of at least ~1e-4 r (docs/method.md#packing)."""
     gap = p.min_gap()
     assert gap == pytest.approx(brute_force_min_gap(p), rel=1e-9, abs=1e-15)
     # relaxed with radii × (1 + 1e-4) to overlaps < 1e-6 d_min: gaps >= 1e-4 r − 2e-6 r_min

@@ -1,5 +1,5 @@
-"""Analyses of compaction runs (ALGORITHMS.md §7): the jamming point and its sensitivity to the
-stress threshold, particle-stress statistics (pdf, coefficient of variation), coordination
+"""Analyses of compaction runs (docs/method.md#analyses): the jamming point and its sensitivity to
+the stress threshold, particle-stress statistics (pdf, coefficient of variation), coordination
 against Φ − Φ_J, non-affine displacement series, maps and events, collapse measures of curve
 families with bootstrap intervals, and verdicts on the paper's claims.
 
@@ -176,7 +176,7 @@ def particle_stress_samples(
     run_or_dir: RunLike, phi_target: float, tolerance: float = 5e-3
 ) -> tuple[FloatArray, StressSamples]:
     """The compressive stress s_p = −σ^p_yy of every particle at the output whose Φ is closest
-    to ``phi_target`` (ALGORITHMS.md §7.4–7.5).
+    to ``phi_target`` (docs/method.md#analyses).
 
     Parameters
     ----------
@@ -248,7 +248,7 @@ def stress_pdf(
     bins: int = 30,
     range: tuple[float, float] | None = None,
 ) -> tuple[FloatArray, FloatArray]:
-    """Probability density of s_p / ⟨s⟩ pooled over seeds (ALGORITHMS.md §7.5).
+    """Probability density of s_p / ⟨s⟩ pooled over seeds (docs/method.md#analyses).
 
     Parameters
     ----------
@@ -262,7 +262,8 @@ def stress_pdf(
         One positive wall stress per seed, same units as the samples; required for
         ``normaliser="wall"``, ignored otherwise.
     bins
-        Number of histogram bins (ALGORITHMS.md suggests 25–40).
+        Number of histogram bins (25–40 resolve the peak and the tails of a few hundred particles
+        per state without empty bins).
     range
         (low, high) of the histogram in normalised units; default the pooled min and max.
         Samples outside are left out, and the density integrates to one over ``range``.
@@ -355,7 +356,8 @@ def _sample_list(samples_list: Sequence[ArrayLike] | NDArray[np.float64]) -> lis
 
 
 def cv(samples: ArrayLike) -> tuple[float, float]:
-    """Coefficient of variation of particle stresses (ALGORITHMS.md §7.6, DESIGN.md §2).
+    """Coefficient of variation of particle stresses (docs/method.md#analyses,
+    docs/method.md#reference-setup).
 
     Parameters
     ----------
@@ -544,7 +546,7 @@ def z_excess(
 
 def non_affine_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
     """⟨|u_na|⟩/(vδt) of every increment (outputs 1, 2, …; output 0 has no increment), from
-    results.h5 (ALGORITHMS.md §7.9).
+    results.h5 (docs/method.md#analyses).
 
     Returns
     -------

@@ -1,11 +1,12 @@
 """Run configuration: one frozen dataclass per TOML section and the top-level :class:`Config`.
 
-A configuration file (DESIGN.md §4) has the sections ``[packing]``, ``[box]``, ``[material]``,
-``[mesh]``, ``[contact]``, ``[loading]``, ``[solver]``, ``[output]`` and ``[analysis]``; an
-optional top-level ``preset = "quick"`` means "start from this preset and override the keys
-given". Everything is validated when a :class:`Config` is built (DESIGN.md §6): unknown sections
-and keys, every range, and the cross-checks that need no packing generation. Every message names
-the key as written in TOML (``material.nu``), the value and the allowed range.
+A configuration file (docs/configuration.md) has the sections ``[packing]``, ``[box]``,
+``[material]``, ``[mesh]``, ``[contact]``, ``[loading]``, ``[solver]``, ``[output]`` and
+``[analysis]``; an optional top-level ``preset = "quick"`` means "start from this preset and
+override the keys given". Everything is validated when a :class:`Config` is built
+(docs/configuration.md): unknown sections and keys, every range, and the cross-checks that need no
+packing generation. Every message names the key as written in TOML (``material.nu``), the value and
+the allowed range.
 
 Reading and writing::
 
@@ -88,7 +89,7 @@ __all__ = [
     "PackingConfig",
 ]
 
-#: Paper's output cadence: wall travel v·δt between outputs (m), ALGORITHMS.md §7.
+#: Paper's output cadence: wall travel v·δt between outputs (m), docs/method.md#analyses.
 PAPER_OUTPUT_EVERY = 1.14e-4
 
 # ------------------------------------------------------------------------------ upper bounds
@@ -822,7 +823,7 @@ def _rename_packing_keys(err: ConfigError) -> ConfigError:
 
 @dataclass(frozen=True)
 class Config:
-    """A complete, validated run configuration (DESIGN.md §4).
+    """A complete, validated run configuration (docs/configuration.md).
 
     Sections: :attr:`packing`, :attr:`box`, :attr:`material` (callable: ``cfg.material()`` is
     the :class:`NeoHookean`), :attr:`mesh`, :attr:`contact`, :attr:`loading`, :attr:`solver`
@@ -1241,9 +1242,10 @@ def _section_from_mapping(name: str, table: Mapping[str, Any]) -> _Section:
 
 
 def _paper() -> Config:
-    """The study's setup (ALGORITHMS.md §0, §5.2, §9; geometry corrected per DESIGN.md §2): 400
-    disks, d_max/d_min = 1.5, Φ0 = 0.81 in the 0.42 × 0.51 m box (d_min derived ≈ 0.0192 m),
-    64 boundary nodes and 400 T3 per disk, h = 1.0179e-4 s (32 steps per output)."""
+    """The study's setup (docs/method.md#reference-setup, docs/configuration.md#solver; geometry
+    corrected per docs/method.md#reference-setup): 400 disks, d_max/d_min = 1.5, Φ0 = 0.81 in the
+    0.42 × 0.51 m box (d_min derived ≈ 0.0192 m), 64 boundary nodes and 400 T3 per disk, h =
+    1.0179e-4 s (32 steps per output)."""
     return Config(
         packing=PackingConfig(n=400, phi0=0.81, size_ratio=1.5, seed=1),
         box=BoxConfig(width=0.42, height=0.51),

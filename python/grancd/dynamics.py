@@ -31,7 +31,7 @@ OPEN, STICK, SLIDE, FALLBACK = 0, 1, 2, 3
 
 @dataclass(frozen=True)
 class SolverParams:
-    """Every knob of the integrator, detection and contact solver (ALGORITHMS.md §9).
+    """Every knob of the integrator, detection and contact solver (docs/configuration.md#solver).
 
     The defaults are those of the native core (a test checks that they agree); validation is done
     by the core, which names the offending key (``solver.<name>``).

@@ -2,7 +2,7 @@
 
 Ψ(F) = μ/2 (I1 − 3) − μ ln J + λ/2 (ln J)², I1 = tr(FᵀF) + 1 (F33 = 1), with the 3D Lamé
 constants of (E, ν). The paper prints μ/(1−2ν) as the coefficient of (ln J)²; grancd uses
-ν/(1−2ν) (= λ/2μ), the only form that reduces to Hooke's law (DESIGN.md §2).
+ν/(1−2ν) (= λ/2μ), the only form that reduces to Hooke's law (docs/method.md#reference-setup).
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Triangle (T3) meshes of the particles: the :class:`Mesh` container and the generators
-:func:`disk_mesh` (graded disk, ALGORITHMS.md §2.4) and :func:`square_mesh` (structured or
+:func:`disk_mesh` (graded disk, docs/method.md#elements) and :func:`square_mesh` (structured or
 perturbed rectangles for FEM tests).
 
 Conventions
@@ -50,7 +50,7 @@ __all__ = [
 ]
 
 #: Nominal ratio of the element size at the centre of a disk to the boundary segment length used
-#: by :func:`default_triangles` (ALGORITHMS.md §2.4: "about 3x the boundary size").
+#: by :func:`default_triangles` (docs/method.md#elements: "about 3x the boundary size").
 DEFAULT_GRADING = 3.0
 
 #: Smallest angle (degrees) that :func:`disk_mesh` accepts in the meshes it returns.
@@ -59,7 +59,7 @@ QUALITY_FLOOR = 25.0
 # Calibration of the triangle-count model n_T(g) = C (8 pi / sqrt 3) (R / h_b)^2 I(g - 1) (see
 # `_predicted_triangles`): the smoothed meshes have slightly shorter edges than the size function
 # so that the boundary elements come out with edges ~h_b; C is set so that the default disk
-# (n_b = 64, grading 3) has exactly 400 triangles, the value of ALGORITHMS.md §2.4.
+# (n_b = 64, grading 3) has exactly 400 triangles, the value of docs/method.md#elements.
 _COUNT_CALIBRATION = 1.179
 
 # Allowed grading range: below 1/2 the interior is much finer than the boundary (flat boundary
@@ -774,7 +774,7 @@ def disk_mesh(
     quality_floor: float = QUALITY_FLOOR,
     max_iter: int = 200,
 ) -> Mesh:
-    """Graded T3 mesh of a disk (ALGORITHMS.md §2.4).
+    """Graded T3 mesh of a disk (docs/method.md#elements).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""The compaction driver: a configuration in, a run directory out (DESIGN.md §5).
+"""The compaction driver: a configuration in, a run directory out (docs/method.md#outputs).
 
 ``Simulation(cfg, out).run()`` generates and meshes the packing, advances the native system
 from output to output (one output every ``Config.steps_per_output()`` whole time steps, the
@@ -577,7 +577,7 @@ class Simulation:
             g["particle_stress"] = state.particle_stress
             g["love_weber_stress"] = state.love_weber
             if non_affine_nodes is not None:
-                # nodal map |u_na| / (v δt) of the increment ending here (ALGORITHMS.md §7.9)
+                # nodal map |u_na| / (v δt) of the increment ending here (docs/method.md#analyses)
                 g["non_affine_nodes"] = non_affine_nodes
                 g["positions"] = positions
                 g.attrs["non_affine_map_phi"] = np.array(map_targets)

@@ -1,5 +1,5 @@
 """Parameter sweeps: a Cartesian grid over configuration keys, one run directory per point
-(DESIGN.md §1 item 6), on a local process pool or a Dask cluster.
+(docs/tutorials/sweep.md), on a local process pool or a Dask cluster.
 
 A sweep file::
 

@@ -48,7 +48,7 @@ pub enum GrancdError {
         contact: Option<String>,
     },
     /// A free velocity far above the reference speed (an impact the step size cannot resolve);
-    /// the step is rejected and cut (ALGORITHMS.md §3.5).
+    /// the step is rejected and cut (docs/method.md#step-control).
     VelocityBlowUp {
         step: Option<u64>,
         particle: usize,

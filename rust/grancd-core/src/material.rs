@@ -1,4 +1,5 @@
-//! Compressible neo-Hookean law in plane strain (ALGORITHMS.md §1.2–1.4, DESIGN.md §2).
+//! Compressible neo-Hookean law in plane strain (docs/method.md#material-law,
+//! docs/method.md#reference-setup).
 //!
 //! Ψ(F) = μ/2 (I1 − 3) − μ ln J + λ/2 (ln J)², with I1 = tr(FᵀF) + 1 because F33 = 1, and the 3D
 //! Lamé constants μ = E/(2(1+ν)), λ = Eν/((1+ν)(1−2ν)). The paper prints μ/(1−2ν) as the
@@ -179,8 +180,8 @@ mod tests {
         )
     }
 
-    /// Reference values of ALGORITHMS.md §1.4 (given there to 8 significant digits, so the
-    /// comparison is at 2e-8: it checks the closed form, not round-off).
+    /// Reference values of docs/verification.md#material-law (given there to 8 significant digits,
+    /// so the comparison is at 2e-8: it checks the closed form, not round-off).
     #[test]
     fn reference_values_stretch() {
         let m = mat034();

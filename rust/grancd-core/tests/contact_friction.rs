@@ -1,5 +1,5 @@
-//! Coulomb friction in the contact integrator (ALGORITHMS.md §8.6): a soft square block on an
-//! inclined frictional support, μ = 0.4.
+//! Coulomb friction in the contact integrator (docs/verification.md#hertz): a soft square block on
+//! an inclined frictional support, μ = 0.4.
 //!
 //! The support stays horizontal and gravity is tilted instead: g = 9.81 (sin α, −cos α) in the
 //! plane frame. Two supports:

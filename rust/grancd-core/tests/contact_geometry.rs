@@ -1,5 +1,6 @@
-//! Contact geometry tests (ALGORITHMS.md §8.7): detection on discretised circles, Bvh against
-//! brute force, virtual power on detected contacts, warm start under rotation, walls.
+//! Contact geometry tests (docs/verification.md#contact-geometry): detection on discretised
+//! circles, Bvh against brute force, virtual power on detected contacts, warm start under rotation,
+//! walls.
 
 use std::collections::HashSet;
 use std::f64::consts::PI;

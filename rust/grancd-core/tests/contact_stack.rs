@@ -1,5 +1,5 @@
-//! Two identical disks stacked between two plates (ALGORITHMS.md §8.5), and a disk dropped on a
-//! floor under gravity.
+//! Two identical disks stacked between two plates (docs/verification.md#hertz), and a disk dropped
+//! on a floor under gravity.
 //!
 //! Stack set-up and why it deviates from "frictionless plates":
 //! - R = 0.00625 m, `Mesh::polar_disk(R, 64)`, E = 0.45 MPa, ν = 0.34, ρ = 1180; θ = 1,

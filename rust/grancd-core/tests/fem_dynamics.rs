@@ -1,5 +1,5 @@
-//! Dynamics of one free disk without contact (ALGORITHMS.md §8.3), and the per-particle pieces
-//! of the θ-step that the contact integrator uses.
+//! Dynamics of one free disk without contact (docs/verification.md#dynamics-without-contact), and
+//! the per-particle pieces of the θ-step that the contact integrator uses.
 //!
 //! Disk: R = 0.012 m, 404 T3 (polar mesh, 64 boundary nodes), E = 0.45 MPa, ν = 0.34,
 //! ρ = 1180 kg/m³; initial velocity = rigid rotation ω = 20 rad/s + radial breathing mode

@@ -1,5 +1,5 @@
-//! FE patch tests (ALGORITHMS.md §8.2), momentum-conserving internal forces, areas, and the
-//! inverted-element error.
+//! FE patch tests (docs/verification.md#elements-and-locking), momentum-conserving internal forces,
+//! areas, and the inverted-element error.
 
 mod common;
 
@@ -151,7 +151,7 @@ fn internal_forces_have_zero_resultant_and_moment() {
     }
 }
 
-/// Σ_e J_e A_e equals the shoelace area of the deformed boundary (ALGORITHMS.md §7.1).
+/// Σ_e J_e A_e equals the shoelace area of the deformed boundary (docs/method.md#outputs).
 #[test]
 fn deformed_area_equals_boundary_polygon_area() {
     let mesh = block_mesh(0.02, 0.015, 6, 5, 0.25, 3);

@@ -1,4 +1,4 @@
-//! Contact-solver verification (ALGORITHMS.md §8.8 a, c, d, e): exact local solver on random
+//! Contact-solver verification (docs/verification.md#contact-solver): exact local solver on random
 //! 2×2 problems, condensed NLGS = stored-Delassus NLGS iterate by iterate, frictionless NLGS =
 //! exact LCP, Coulomb law at convergence, pair-block = plain, colour-parallel bit-identical for
 //! 1, 2, 4 threads, counters and error reporting.
@@ -233,7 +233,7 @@ fn local_solver_random(n: usize) {
     );
 }
 
-/// ALGORITHMS.md §8.8 (a): 10⁶ random SPD W, Ũ⁰, μ ∈ [0, 1].
+/// docs/verification.md#contact-solver: 10⁶ random SPD W, Ũ⁰, μ ∈ [0, 1].
 #[test]
 fn local_solver_one_million_random_problems() {
     local_solver_random(1_000_000);
@@ -526,7 +526,8 @@ fn delassus_assembly_matches_independent_h_g_ht() {
     assert!(err <= 1e-13 * wr.abs().max());
 }
 
-/// ALGORITHMS.md §8.8 (c): identical iterates after k sweeps for the same order and parameters.
+/// docs/verification.md#contact-solver: identical iterates after k sweeps for the same order and
+/// parameters.
 #[test]
 fn condensed_and_stored_delassus_iterates_agree() {
     let variants: Vec<(&str, NlgsParams)> = vec![
@@ -626,7 +627,7 @@ fn exact_lcp(w_nn: &DMatrix<f64>, q: &DVector<f64>) -> DVector<f64> {
     x
 }
 
-/// ALGORITHMS.md §8.8 (d): μ = 0, NLGS = exact LCP solution to 1e-8 relative.
+/// docs/verification.md#contact-solver: μ = 0, NLGS = exact LCP solution to 1e-8 relative.
 #[test]
 fn frictionless_nlgs_equals_exact_lcp() {
     let mut worst = 0.0f64;
@@ -983,7 +984,8 @@ fn boundary_impulses_and_corrections() {
     }
 }
 
-/// ALGORITHMS.md §8.8 (e): colour-parallel NLGS gives bit-identical results for 1, 2, 4 threads.
+/// docs/verification.md#contact-solver: colour-parallel NLGS gives bit-identical results for 1, 2,
+/// 4 threads.
 #[test]
 fn colour_parallel_is_bit_identical_for_1_2_4_threads() {
     let s = synthetic(41, 80, 200, 50, 0.3, 0.6);

@@ -1,5 +1,5 @@
-//! Broad phase (ALGORITHMS.md §4.2): per-particle AABBs from the boundary nodes, inflated by the
-//! alert distance, overlapping pairs from a parry2d-f64 [`Bvh`] self-traversal, and
+//! Broad phase (docs/method.md#detection): per-particle AABBs from the boundary nodes, inflated by
+//! the alert distance, overlapping pairs from a parry2d-f64 [`Bvh`] self-traversal, and
 //! particle–wall candidates by an AABB-versus-half-plane test.
 
 use parry2d_f64::bounding_volume::Aabb;

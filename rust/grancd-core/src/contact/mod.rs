@@ -1,7 +1,7 @@
 //! Contact geometry: rigid walls, broad phase, node-to-segment narrow phase, and the contact
 //! records that the solver consumes.
 //!
-//! Conventions shared with `solver` and the integrator (ALGORITHMS.md §4):
+//! Conventions shared with `solver` and the integrator (docs/method.md#detection):
 //! - every particle's boundary is a closed counter-clockwise polyline of `n_b` nodes; boundary node
 //!   `k` owns the boundary degrees of freedom `2k` (x) and `2k + 1` (y). The boundary compliance
 //!   `G_p` of a particle and its boundary velocity/impulse vectors use exactly this ordering;

@@ -1,5 +1,6 @@
 //! Narrow phase: node-to-segment detection of the boundary nodes of a candidate particle against
-//! the closed counter-clockwise boundary polyline of an antagonist particle (ALGORITHMS.md §4.3).
+//! the closed counter-clockwise boundary polyline of an antagonist particle
+//! (docs/method.md#detection).
 //!
 //! For each candidate node `c` (position `x_c`, outward normal `n_c` = normalised mean of its two
 //! adjacent segment normals) the closest antagonist feature is found (minimum Euclidean distance
@@ -23,9 +24,10 @@ use super::record::{Antagonist, Contact, ContactKind};
 use crate::error::{GrancdError, Result};
 
 /// Orientation threshold of rule 1: `n_c . n < -ORIENTATION_TOL`, i.e. the candidate's outward
-/// normal within 84° of the reversed contact normal. The 1e-3 of ALGORITHMS.md §4.3 accepted a node
-/// on a flat face against a perpendicular face of a corner that had sunk into that face, which
-/// then acted as a wall in front of a sliding block (test `block_slides_on_meshed_slab_*`).
+/// normal within 84° of the reversed contact normal. A threshold of 1e-3 (the first choice)
+/// accepted a node on a flat face against a perpendicular face of a corner that had sunk into that
+/// face, which then acted as a wall in front of a sliding block (test
+/// `block_slides_on_meshed_slab_*`).
 pub const ORIENTATION_TOL: f64 = 0.1;
 
 /// Relative threshold (times the alert distance) below which a node is taken to sit on a vertex.

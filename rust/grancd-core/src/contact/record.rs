@@ -20,8 +20,8 @@ pub enum Antagonist {
     },
 }
 
-/// Which detection rule produced a contact (ALGORITHMS.md §4.3); for diagnostics only, the solver
-/// does not need it. Reported by the detector alongside the contacts.
+/// Which detection rule produced a contact (docs/method.md#detection); for diagnostics only, the
+/// solver does not need it. Reported by the detector alongside the contacts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum ContactKind {
     /// Candidate node projects inside an antagonist segment (rule 3).

@@ -1,4 +1,4 @@
-//! Rigid walls (half-planes) and node-to-wall detection (ALGORITHMS.md §4.1, §4.3).
+//! Rigid walls (half-planes) and node-to-wall detection (docs/method.md#detection).
 
 use super::geom::{dot, sub};
 use super::record::{Antagonist, Contact};

@@ -1,4 +1,4 @@
-//! Warm start of contact impulses across steps (ALGORITHMS.md §4.4): impulses are stored in
+//! Warm start of contact impulses across steps (docs/method.md#detection): impulses are stored in
 //! global coordinates `P_t t + P_n n` keyed by [`ContactKey`] and projected onto the new frame.
 
 use std::collections::HashMap;

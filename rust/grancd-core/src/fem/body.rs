@@ -1,4 +1,4 @@
-//! One finite-element body = one particle (ALGORITHMS.md §2.1–2.3).
+//! One finite-element body = one particle (docs/method.md#elements).
 //!
 //! A [`Body`] holds the reference data of its elements, its current positions `q` and velocities
 //! `v` (flat vectors of length 2n, node-major `(x0, y0, x1, y1, …)`), its mass, and assembles the

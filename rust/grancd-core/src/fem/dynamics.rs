@@ -1,5 +1,5 @@
-//! Moreau–Jean θ-scheme for one body, without contact (ALGORITHMS.md §3.1–3.2, §3.5), built from
-//! pieces that the contact integrator calls per particle.
+//! Moreau–Jean θ-scheme for one body, without contact (docs/method.md#theta-method,
+//! docs/method.md#step-control), built from pieces that the contact integrator calls per particle.
 //!
 //! With f(q) = f_ext − f_int(q), one step t_n → t_n + h solves for the end-of-step velocity v:
 //!
@@ -446,7 +446,7 @@ impl BodyStepper {
             // M + θ²h²K_T is not SPD for large h. Any SPD iteration matrix gives the same
             // converged step (R(v) = HᵀP), only the Newton rate changes, so a growing multiple
             // of M is added until the factorisation succeeds (a Levenberg–Marquardt-like shift,
-            // ALGORITHMS.md §3.5).
+            // docs/method.md#step-control).
             let s = theta * theta * h * h;
             let mut shift = 0.0;
             let mut attempt = 0;

@@ -1,4 +1,4 @@
-//! Linear triangle (T3) kernels, total Lagrangian, per unit thickness (ALGORITHMS.md §2.1–2.2),
+//! Linear triangle (T3) kernels, total Lagrangian, per unit thickness (docs/method.md#elements),
 //! and the pointwise law of the averaged-nodal-J element.
 //!
 //! Local DOF order of an element is node-major: `(x_1, y_1, x_2, y_2, x_3, y_3)`, i.e. local DOF

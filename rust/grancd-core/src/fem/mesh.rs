@@ -1,4 +1,4 @@
-//! Triangle meshes of one particle (ALGORITHMS.md §2.4).
+//! Triangle meshes of one particle (docs/method.md#elements).
 //!
 //! A [`Mesh`] is validated once, at construction, so that everything downstream (element
 //! kernels, assembly, contact) can rely on: indices in range, counter-clockwise triangles of
@@ -307,8 +307,8 @@ impl Mesh {
     }
 
     /// A polar disk mesh with `n_boundary` boundary nodes and about `6.3 n_boundary` triangles
-    /// (404 triangles, 235 nodes for `n_boundary = 64`; cf. ALGORITHMS.md §2.4). The ring counts
-    /// decrease by `round(5 n_boundary / 32)` per ring until fewer than 6 would remain.
+    /// (404 triangles, 235 nodes for `n_boundary = 64`; cf. docs/method.md#elements). The ring
+    /// counts decrease by `round(5 n_boundary / 32)` per ring until fewer than 6 would remain.
     pub fn polar_disk(radius: f64, n_boundary: usize) -> Result<Mesh> {
         if n_boundary < 6 {
             return Err(GrancdError::invalid_parameter(

@@ -1,5 +1,5 @@
 //! Moreau–Jean contact dynamics of many deformable particles between rigid walls
-//! (ALGORITHMS.md §3–4).
+//! (docs/method.md#theta-method).
 //!
 //! One step is a pipeline, each stage timed and counted in a [`StepReport`]:
 //! detection (broad + narrow phase on `q_n + (1 − θ) h v_n`) → Newton loop { bulk residual and

@@ -1,5 +1,5 @@
 //! Every knob of a contact-dynamics run in one struct (its Python twin is
-//! `grancd.SolverParams`). Defaults: ALGORITHMS.md §9.
+//! `grancd.SolverParams`). Defaults: docs/configuration.md#solver.
 
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, NlgsParams};
@@ -60,7 +60,7 @@ pub struct SimulationParams {
     pub dt_regrow_factor: f64,
     /// A step whose free velocity exceeds this many times the larger of the reference velocity
     /// and the fastest nodal speed at the start of the step is rejected and cut
-    /// (ALGORITHMS.md §3.5, impacts).
+    /// (docs/method.md#step-control, impacts).
     pub max_velocity_ratio: f64,
     /// Body force per unit mass (m/s²).
     pub gravity: [f64; 2],

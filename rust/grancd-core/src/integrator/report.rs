@@ -44,7 +44,8 @@ pub struct StepReport {
     /// Numeric factorisations of iteration matrices and boundary-compliance computations.
     pub refactorisations: u32,
     pub compliance_updates: u32,
-    /// Iteration matrices that were not SPD and needed a mass shift (flagged, ALGORITHMS.md §3.5).
+    /// Iteration matrices that were not SPD and needed a mass shift (flagged,
+    /// docs/method.md#step-control).
     pub shifted_factorisations: u32,
     /// NLGS sweeps summed over the Newton iterations, and number of NLGS solves.
     pub nlgs_sweeps: u64,

@@ -1,4 +1,5 @@
-//! Stored-Delassus reference NLGS for small systems (ALGORITHMS.md §4.7, §8.8 c).
+//! Stored-Delassus reference NLGS for small systems (docs/method.md#nlgs,
+//! docs/verification.md#contact-solver c).
 //!
 //! Assembles `W_αβ = Σ_p H_αp G_p H_βpᵀ` explicitly as a dense `2m × 2m` matrix and runs the same
 //! Gauss–Seidel updates, in the same order (same pair grouping, colouring, shuffle and sweep

@@ -1,5 +1,6 @@
-//! Exact 2×2 Signorini–Coulomb solver for one contact with the others frozen (ALGORITHMS.md §4.6),
-//! the projection onto the Coulomb cone and the natural-map residual of the law.
+//! Exact 2×2 Signorini–Coulomb solver for one contact with the others frozen
+//! (docs/method.md#contact-law), the projection onto the Coulomb cone and the natural-map residual
+//! of the law.
 //!
 //! Local vectors are ordered `(t, n)`. Given the local compliance `W = [[W_tt, W_tn], [W_nt, W_nn]]`
 //! and the formal free velocity `Ũ⁰` (the free local velocity plus the velocities produced by all
@@ -91,8 +92,9 @@ pub(crate) fn gs_update(
     )
 }
 
-/// Exact local solver (ALGORITHMS.md §4.6). `w` is `[[W_tt, W_tn], [W_nt, W_nn]]` (row-major as a
-/// `Matrix2`), `u0 = (Ũ⁰_t, Ũ⁰_n)` already includes the gap term on the normal component, `mu ≥ 0`.
+/// Exact local solver (docs/method.md#contact-law). `w` is `[[W_tt, W_tn], [W_nt, W_nn]]`
+/// (row-major as a `Matrix2`), `u0 = (Ũ⁰_t, Ũ⁰_n)` already includes the gap term on the normal
+/// component, `mu ≥ 0`.
 ///
 /// Never panics. Non-finite input, `W_nn ≤ 0` or `mu < 0` give `P = 0` with status
 /// [`LocalStatus::Fallback`].

@@ -1,6 +1,7 @@
 //! Contact solver: exact local Signorini–Coulomb solver, NLGS on the condensed boundary
 //! compliance (plain, pair-block, colour-parallel), LMGC90 convergence norms, and a
-//! stored-Delassus reference NLGS for small systems (ALGORITHMS.md §3.3, §4.5–4.8, §8.8).
+//! stored-Delassus reference NLGS for small systems (docs/method.md#nlgs,
+//! docs/method.md#contact-law, docs/verification.md#contact-solver).
 //!
 //! Typical use by the integrator (one Newton iteration `k` of a step; the contact set is frozen
 //! within the step, `changed[p]`: `G_p` was recomputed in this iteration):

@@ -1,4 +1,4 @@
-//! Nonlinear Gauss–Seidel on the condensed compliance (ALGORITHMS.md §4.7–4.8).
+//! Nonlinear Gauss–Seidel on the condensed compliance (docs/method.md#nlgs).
 //!
 //! State per particle: the boundary velocity correction `c_p = G_p R_p`, maintained incrementally
 //! (two compliance columns per touched boundary node and update). The local velocity of a contact
@@ -66,7 +66,7 @@ impl Default for NlgsVariant {
     }
 }
 
-/// Every knob of the contact solver. Defaults: ALGORITHMS.md §4.7–4.8 and §9.
+/// Every knob of the contact solver. Defaults: docs/method.md#nlgs and §9.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NlgsParams {
     /// LMGC90 tolerance of the norms (`tol ≥ 0`; 0 never converges, which runs exactly

@@ -7,8 +7,8 @@ use rayon::prelude::*;
 use crate::contact::{Antagonist, Contact};
 use crate::error::{GrancdError, Result};
 
-/// Velocity-level interaction law (ALGORITHMS.md §4.5): how the gap enters the formal normal
-/// velocity `Ũ_n = U_n + e`.
+/// Velocity-level interaction law (docs/method.md#contact-law): how the gap enters the formal
+/// normal velocity `Ũ_n = U_n + e`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum ContactLaw {
     /// GAP_SGR_CLB (default, LMGC90's choice for deformable bodies): `e = gap_scale · g / h`.
