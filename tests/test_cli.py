@@ -49,7 +49,7 @@ CHECKS = [
     # (file text, exit code, a fragment of standard output or standard error)
     ('preset = "smoke"\n[loading]\nstop_phi = 0.9\n', 0, "stop_phi = 0.9\nmax_strain = 1.0\n"),
     ('preset = "smoke"\n[packing]\nn = 100000000000000000000\n', 2, "`packing.n`: 10000000000"),
-    ('preset = "smoke"\n[loading]\nstop_phi = 0.6\n', 2, "> 0.668451, the initial packing"),
+    ('preset = "smoke"\n[loading]\nstop_phi = 0.6\n', 2, "> 0.700000, the initial packing"),
     ('preset = "smoke"\n[mesh]\nn_boundary = nan\n', 2, "`mesh.n_boundary`: nan"),
     ("[packing\n", 2, "invalid TOML in"),
 ]
@@ -77,8 +77,8 @@ def test_grancd_check_validates_and_prints_the_resolved_configuration(
         assert fragment in done.stdout and done.stderr == ""
         cfg = Config.loads(done.stdout)
         assert cfg == Config.loads(text).resolved() and cfg.mesh.n_triangles == 26
-        assert "# box 0.0945765 x 0.114843 m (derived from the diameters)\n" in done.stdout
-        assert "# initial packing fraction of the meshed disks 0.668451\n" in done.stdout
+        assert "# box 0.0924207 x 0.112225 m (derived from the diameters)\n" in done.stdout
+        assert "# initial packing fraction of the meshed disks 0.700000\n" in done.stdout
         assert f"# config hash {cfg.hash()}\n" in done.stdout
     else:
         assert done.stdout == "" and done.stderr.startswith("grancd: error: ")

@@ -14,6 +14,7 @@ from scipy import stats
 
 from grancd.config import PRESETS, Config
 from grancd.errors import ConfigError
+from grancd.mesh import disk_mesh
 from grancd.observe import measure
 from grancd.packing import (
     MAX_OVERLAP_TOL,
@@ -335,10 +336,12 @@ def test_min_gap_against_brute_force_on_user_packing() -> None:
 
 @pytest.mark.parametrize("n_boundary", [12, 20, 64])
 def test_mesh_area_factor_is_the_inscribed_polygon(n_boundary: int) -> None:
-    """The meshes' boundary nodes are on the circle: a mesh covers (n_b / 2π) sin(2π / n_b) of
-    its disk, about 1 − (2π / n_b)² / 6."""
+    """The meshes' boundary nodes are on the circle: a real mesh covers (n_b / 2π) sin(2π / n_b)
+    of its disk, about 1 − (2π / n_b)² / 6."""
     polygon = n_boundary / (2 * math.pi) * math.sin(2 * math.pi / n_boundary)
-    assert mesh_area_factor(n_boundary) == pytest.approx(polygon, rel=1e-13)
+    assert mesh_area_factor(n_boundary) == polygon
+    measured = disk_mesh(1.0, n_boundary).area() / math.pi
+    assert measured == pytest.approx(mesh_area_factor(n_boundary), rel=1e-13)
     assert mesh_area_factor(n_boundary) == pytest.approx(
         1 - (2 * math.pi / n_boundary) ** 2 / 6, abs=(2 * math.pi / n_boundary) ** 4 / 100
     )

@@ -357,20 +357,25 @@ def test_an_inverted_element_fails_the_run_naming_particle_and_element(tmp_path)
 
 
 def test_stop_phi_not_above_the_meshed_initial_phi_is_a_config_error(tmp_path, monkeypatch):
-    """The configuration predicts the Φ of the meshed disks (Φ0 · n_b sin(2π/n_b) / 2π, the
-    inscribed polygons); the run checks the Φ it measures, before the first step."""
+    """The configuration knows the Φ of the meshed disks (Φ0 for a generated packing, the disks'
+    Φ times the inscribed polygons' share, n_b sin(2π/n_b) / 2π, for given particles); the run
+    checks the Φ it measures, before the first step."""
     cfg = grancd.Config.preset("smoke")
-    phi_meshed = 0.70 * 12 / (2 * np.pi) * np.sin(2 * np.pi / 12)
-    assert cfg.initial_phi() == pytest.approx(phi_meshed, rel=1e-14)
-    for stop_phi in (0.5, 0.668):
-        with pytest.raises(grancd.ConfigError, match=rf"`loading.stop_phi`: {stop_phi} .*> 0.6684"):
+    assert cfg.initial_phi() == 0.70
+    for stop_phi in (0.5, 0.7):
+        with pytest.raises(grancd.ConfigError, match=rf"`loading.stop_phi`: {stop_phi} .*> 0.7000"):
             cfg.replace("loading.stop_phi", stop_phi)
-    assert cfg.replace("loading.stop_phi", 0.6685).loading.stop_phi == 0.6685
+    assert cfg.replace("loading.stop_phi", 0.7001).loading.stop_phi == 0.7001
+    particles = cfg.with_overrides(
+        {"packing.particles": [[0.05, 0.05, 0.01]], "box.width": 0.1, "box.height": 0.1}
+    )
+    phi_meshed = np.pi * 1e-4 / 1e-2 * 12 / (2 * np.pi) * np.sin(2 * np.pi / 12)
+    assert particles.initial_phi() == pytest.approx(phi_meshed, rel=1e-12)
     # were the prediction too low, the measured Φ of output 0 still stops the run
     monkeypatch.setattr(grancd.Config, "initial_phi", lambda self: 0.5)
     out = tmp_path / "run"
-    with pytest.raises(grancd.ConfigError, match=r"`loading.stop_phi`: 0.668 .*> 0.668451, the "):
-        grancd.Simulation(cfg.replace("loading.stop_phi", 0.668), out).run()
+    with pytest.raises(grancd.ConfigError, match=r"`loading.stop_phi`: 0.69 .*> 0.700000, the "):
+        grancd.Simulation(cfg.replace("loading.stop_phi", 0.69), out).run()
     st = _status(out)
     assert st["status"] == "failed" and st["error"] == "ConfigError" and st["steps"] == 0
     assert "loading.stop_phi" in st["reason"] and _rows(out) == 0
@@ -410,7 +415,7 @@ def test_presets_stop_well_before_the_default_max_strain() -> None:
         cfg = grancd.Config.preset(name)
         assert cfg.loading.max_strain == 1.0
         j_needed = cfg.loading.stop_phi / (cfg.initial_phi() * np.exp(1.0))
-        assert 0.43 < j_needed < 0.48, name
+        assert 0.40 < j_needed < 0.48, name
 
 
 # ------------------------------------------------------------------------------ progress
@@ -452,7 +457,7 @@ def test_progress_writes_nothing_per_update_off_a_terminal() -> None:
             progress.update(state, report, k)
     assert stream.getvalue() == "" and progress.bar is None
     assert [line.split(",")[0] for line in lines] == ["progress: output 3", "progress: output 6"]
-    assert "of the way to the stop; eps=" in lines[0] and "phi=0.6" in lines[0]
+    assert "of the way to the stop; eps=" in lines[0] and "phi=0.7" in lines[0]
 
 
 def test_progress_bar_is_drawn_on_a_terminal() -> None:
@@ -472,7 +477,7 @@ def test_run_with_progress_off_a_terminal_logs_lines_only(tmp_path, capsys) -> N
     """A run asked for progress with standard error captured (not a terminal) writes nothing
     there, and log.txt gets a progress line per output with ``progress_log_every = 0``."""
     cfg = grancd.Config.preset("smoke").with_overrides(
-        {"loading.stop_phi": 0.69, "output.frames": False}
+        {"loading.stop_phi": 0.72, "output.frames": False}
     )
     run = grancd.Simulation(cfg, tmp_path / "run", progress_log_every=0.0).run(progress=True)
     assert capsys.readouterr().err == ""
@@ -483,10 +488,10 @@ def test_run_with_progress_off_a_terminal_logs_lines_only(tmp_path, capsys) -> N
 
 # ------------------------------------------------------------------------------ kill anywhere
 
-#: 17 outputs (about a second of stepping), a checkpoint every 3 and a frame every 2 outputs.
+#: About 17 outputs (a second of stepping), a checkpoint every 3 and a frame every 2 outputs.
 KILL_CONFIG = """preset = "smoke"
 [loading]
-stop_phi = 0.70
+stop_phi = 0.73
 [output]
 checkpoint_every = 3
 frames_every = 2

@@ -163,7 +163,7 @@ def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:
     assert grancd.load(broken).status == "finished"
     assert ok.phi_final is not None and ok.phi_final >= 0.77
     assert (bad.status, bad.attempts) == ("failed", 2)
-    assert bad.error.startswith("StopNotReached: stop_phi not reached by max_strain: phi 0.6")
+    assert bad.error.startswith("StopNotReached: stop_phi not reached by max_strain: phi 0.7")
     assert bad.phi_J is None and bad.phi_final is None
     rows = read_summary(spec.out / "summary.csv")
     assert [(r["status"], r["attempts"]) for r in rows] == [("finished", "2"), ("failed", "2")]

@@ -468,9 +468,9 @@ class MeshConfig(_Section):
 
     @property
     def area_fraction(self) -> float:
-        """Area of a meshed disk over the disk's (the mesh fills the inscribed polygon of its
-        boundary nodes, which lie on the circle), measured on the mesh itself."""
-        return mesh_area_factor(self.n_boundary, self.resolved_n_triangles)
+        """Area of a meshed disk over the disk's (:func:`~grancd.packing.mesh_area_factor`: the
+        inscribed polygon of the boundary nodes)."""
+        return mesh_area_factor(self.n_boundary)
 
     @property
     def nodes_per_disk(self) -> int:

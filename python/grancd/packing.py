@@ -170,10 +170,15 @@ def _cached_unit_disk_mesh(n_boundary: int, n_triangles: int | None) -> Mesh:
 
 def mesh_area_factor(n_boundary: int, n_triangles: int | None = None) -> float:
     """Area of a meshed disk over the disk's area π r², the same for every radius (the meshes
-    are one template scaled, :meth:`Packing.meshes`): measured on the mesh itself. With the
-    boundary nodes on the circle it is the inscribed n_b-gon's (n_b / 2π) sin(2π / n_b)
-    ≈ 1 − (2π / n_b)² / 6, e.g. 0.95493 for n_b = 12, 0.98363 for 20, 0.99839 for 64."""
-    return _unit_disk_mesh(n_boundary, n_triangles).area() / math.pi
+    are one template scaled, :meth:`Packing.meshes`). The boundary nodes lie on the circle, so
+    a mesh covers the inscribed n_b-gon, (n_b / 2π) sin(2π / n_b) ≈ 1 − (2π / n_b)² / 6, e.g.
+    0.95493 for n_b = 12, 0.98363 for 20, 0.99839 for 64, whatever ``n_triangles`` (a test
+    checks this against real meshes). Closed form, so that validating a configuration never
+    has to mesh a disk."""
+    nb = check_int("n_boundary", n_boundary, low=3)
+    if n_triangles is not None:
+        check_int("n_triangles", n_triangles, low=1)
+    return nb / (2.0 * math.pi) * math.sin(2.0 * math.pi / nb)
 
 
 def box_for_diameters(
