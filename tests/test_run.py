@@ -149,7 +149,7 @@ def test_results_frames_and_figures(smoke_run) -> None:
     assert frame.cell_data["particle"][0].max() == n - 1
     done = subprocess.run([*CLI, "plot", str(smoke_run)], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
-    for name in ("phi_strain", "stress_phi", "stress_strain", "z_phi", "packing"):
+    for name in ("phi_strain", "stress_phi", "stress_strain", "z_phi", "packing", "force_network"):
         assert (smoke_run / "figures" / f"{name}.png").stat().st_size > 5_000
 
 
@@ -491,7 +491,14 @@ stop_phi = 0.70
 checkpoint_every = 3
 frames_every = 2
 """
-FIGURES = ["phi_strain.png", "stress_phi.png", "stress_strain.png", "z_phi.png", "packing.png"]
+FIGURES = [
+    "phi_strain.png",
+    "stress_phi.png",
+    "stress_strain.png",
+    "z_phi.png",
+    "packing.png",
+    "force_network.png",
+]
 
 
 @pytest.fixture(scope="module")
@@ -539,7 +546,9 @@ def _assert_same_run(out, reference) -> None:
         expected["outputs"],
         expected["reason"],
     )
-    assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(FIGURES)
+    figures = sorted(p.name for p in (out / "figures").iterdir())
+    assert figures == sorted(p.name for p in (reference / "figures").iterdir())
+    assert set(FIGURES) <= set(figures)
 
 
 def _kill_and_resume(config, reference, out, point: str) -> bool:
@@ -580,7 +589,7 @@ def test_resume_after_a_kill_at_each_phase_gives_the_uninterrupted_run(
 def test_resume_after_a_kill_at_every_crash_point(kill_reference, tmp_path) -> None:
     """Every crash point of the run in turn, set-up to the last figure (66 of them: config,
     packing, 17 series rows and results groups, 9 frames, 7 checkpoints and 8 status writes,
-    the final frame, 5 figures)."""
+    the final frame, the figures)."""
     config, reference = kill_reference
     k = 1
     while _kill_and_resume(config, reference, tmp_path / f"kill{k}", f"*:{k}"):

@@ -151,6 +151,14 @@ def main(argv: list[str] | None = None) -> int:
     p_check.add_argument("config", type=pathlib.Path, help="configuration (TOML)")
     p_plot = sub.add_parser("plot", help="write the figures of a run into DIR/figures")
     p_plot.add_argument("dir", type=pathlib.Path)
+    p_plot.add_argument(
+        "--network-phi",
+        type=float,
+        nargs="+",
+        metavar="PHI",
+        help="packing fractions of the force-network figures besides the latest state's "
+        "(default: the jamming point + 0.05)",
+    )
     p_demo = sub.add_parser(
         "demo", help="squeeze a meshed disk between plates and compare with 2D Hertz"
     )
@@ -204,11 +212,11 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "check":
             print(check(Config.from_toml(args.config)), end="")
         elif args.command == "plot":
-            written = plot_run(args.dir)
+            written = plot_run(
+                args.dir, network_phi=args.network_phi, note=lambda text: print(f"note: {text}")
+            )
             for f in written:
                 print(f"wrote {f}")
-            if not (args.dir / "final.vtu").exists():
-                print("note: no packing picture: the run has not finished (no final.vtu)")
         elif args.command == "demo":
             summary = demo(args.out, n_boundary=args.n_boundary, nu=args.nu)
             errs = ", ".join(

@@ -46,25 +46,30 @@ def frame_arrays(system: ContactSystem) -> dict[str, NDArray]:
 
 def write_frame(path: str | os.PathLike[str], system: ContactSystem) -> None:
     """Write the deformed particles of ``system`` to a VTU file (fields: ``displacement``,
-    ``particle`` on nodes; ``cauchy`` = (σxx, σyy, σxy, σzz), ``J``, ``particle`` on cells)."""
+    ``particle`` on nodes; ``cauchy`` = (σxx, σyy, σxy, σzz), ``J``, ``particle`` on cells).
+
+    Binary and zlib-compressed, with the node positions in double precision and the fields in
+    single precision (7 significant digits, for viewing) and 32-bit ids. Measured on final
+    states: 100 disks of the paper's resolution, 1.94 MB (3.25 MB in double precision with
+    64-bit ids, zlib too; 6.43 MB uncompressed); the quick preset, 163 kB (268 kB; 522 kB)."""
     import meshio
 
     a = frame_arrays(system)
     pts = np.zeros((len(a["points"]), 3))
     pts[:, :2] = a["points"]
-    disp = np.zeros_like(pts)
+    disp = np.zeros_like(pts, dtype=np.float32)
     disp[:, :2] = a["displacement"]
     mesh = meshio.Mesh(
         pts,
-        [("triangle", a["triangles"])],
-        point_data={"displacement": disp, "particle": a["node_particle"]},
+        [("triangle", a["triangles"].astype(np.int32))],
+        point_data={"displacement": disp, "particle": a["node_particle"].astype(np.int32)},
         cell_data={
-            "cauchy": [a["cauchy"]],
-            "J": [a["J"]],
-            "particle": [a["cell_particle"]],
+            "cauchy": [a["cauchy"].astype(np.float32)],
+            "J": [a["J"].astype(np.float32)],
+            "particle": [a["cell_particle"].astype(np.int32)],
         },
     )
-    mesh.write(os.fspath(path))
+    meshio.vtu.write(os.fspath(path), mesh, binary=True, compression="zlib")
 
 
 def write_pvd(path: str | os.PathLike[str], entries: Sequence[tuple[float, str]]) -> None:
