@@ -1,0 +1,56 @@
+"""The package as a user installs it: one stable-ABI extension, complete metadata, and (under
+``.ci/run``, which installs the built wheel) tests that run against that wheel, not against the
+source tree's ``python/grancd``."""
+
+from __future__ import annotations
+
+import importlib.metadata
+import os
+import pathlib
+import re
+
+import pytest
+
+import grancd
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+#: Set by .ci/run to the wheel it installed into the test environment.
+WHEEL_ENV = "GRANCD_TEST_INSTALLED_WHEEL"
+
+
+def test_extension_is_built_for_the_stable_abi() -> None:
+    # one abi3 build serves every CPython >= 3.10; a build tagged cpython-311 serves only 3.11
+    name = pathlib.Path(grancd._core.__file__).name
+    assert name.split(".")[1] == "abi3", name
+
+
+def test_installed_metadata_is_complete() -> None:
+    meta = importlib.metadata.metadata("grancd")
+    assert meta["Version"] == grancd.__version__
+    assert meta["License-Expression"] == "MIT"
+    assert meta["Requires-Python"] == ">=3.10"
+    assert meta["Description-Content-Type"].startswith("text/markdown")
+    assert meta["Summary"] and meta["Author"]
+    urls = dict(u.split(", ", 1) for u in meta.get_all("Project-URL"))
+    assert set(urls) == {"Homepage", "Documentation", "Source", "Issues"}
+    classifiers = meta.get_all("Classifier")
+    version = re.compile(r"Programming Language :: Python :: 3\.\d+")
+    pythons = [c for c in classifiers if version.fullmatch(c)]
+    minors = sorted(int(c.rsplit(".", 1)[1]) for c in pythons)
+    # the listed versions start at requires-python and have no gap
+    assert minors == list(range(10, 10 + len(minors))) and len(minors) >= 4, pythons
+    assert "Typing :: Typed" in classifiers
+
+
+def test_tests_import_the_installed_wheel() -> None:
+    wheel = os.environ.get(WHEEL_ENV)
+    if not wheel:
+        pytest.skip(f"only under .ci/run, which installs the wheel and sets {WHEEL_ENV}")
+    assert pathlib.Path(wheel).name.startswith(f"grancd-{grancd.__version__}-cp310-abi3-"), wheel
+    package = pathlib.Path(grancd.__file__).resolve()
+    assert ROOT not in package.parents, f"grancd imported from the source tree: {package}"
+    dist = importlib.metadata.distribution("grancd")
+    installed = {pathlib.Path(str(dist.locate_file(f))).resolve() for f in dist.files or []}
+    assert package in installed
+    assert pathlib.Path(grancd._core.__file__).resolve() in installed
+    assert any(f.name == "LICENSE" for f in dist.files or [])
