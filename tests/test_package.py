@@ -4,10 +4,12 @@ source tree's ``python/grancd``."""
 
 from __future__ import annotations
 
+import ast
 import importlib.metadata
 import os
 import pathlib
 import re
+import sys
 
 import pytest
 
@@ -40,6 +42,34 @@ def test_installed_metadata_is_complete() -> None:
     # the listed versions start at requires-python and have no gap
     assert minors == list(range(10, 10 + len(minors))) and len(minors) >= 4, pythons
     assert "Typing :: Typed" in classifiers
+
+
+def _normalized(name: str) -> str:
+    return re.sub(r"[-_.]+", "-", name).lower()
+
+
+def _imported_top_level_modules(package: pathlib.Path) -> set[str]:
+    names: set[str] = set()
+    for source in package.glob("*.py"):
+        for node in ast.walk(ast.parse(source.read_text())):
+            if isinstance(node, ast.Import):
+                names |= {alias.name.split(".")[0] for alias in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+    return names
+
+
+def test_every_imported_distribution_is_declared() -> None:
+    # also the imports of other Python versions' branches (tomli below 3.11): a user installing
+    # the wheel gets only what Requires-Dist names
+    imported = _imported_top_level_modules(pathlib.Path(grancd.__file__).parent)
+    third_party = {m for m in imported if m not in sys.stdlib_module_names and m != "grancd"}
+    providers = importlib.metadata.packages_distributions()
+    needed = {_normalized(d) for m in third_party for d in providers.get(m, [m])}
+    requires = importlib.metadata.requires("grancd") or []
+    declared = {_normalized(re.match(r"[A-Za-z0-9._-]+", r).group()) for r in requires}
+    assert {"numpy", "tomli"} <= needed
+    assert needed <= declared, sorted(needed - declared)
 
 
 def test_tests_import_the_installed_wheel() -> None:
