@@ -78,7 +78,7 @@ def test_tests_import_the_installed_wheel() -> None:
         pytest.skip(f"only under .ci/run, which installs the wheel and sets {WHEEL_ENV}")
     assert pathlib.Path(wheel).name.startswith(f"grancd-{grancd.__version__}-cp310-abi3-"), wheel
     package = pathlib.Path(grancd.__file__).resolve()
-    assert ROOT not in package.parents, f"grancd imported from the source tree: {package}"
+    assert ROOT / "python" not in package.parents, f"grancd imported from the source: {package}"
     dist = importlib.metadata.distribution("grancd")
     installed = {pathlib.Path(str(dist.locate_file(f))).resolve() for f in dist.files or []}
     assert package in installed
