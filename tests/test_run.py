@@ -26,17 +26,21 @@ from grancd.simulation import SERIES_COLUMNS, StopNotReached, _Progress, read_se
 CLI = [sys.executable, "-m", "grancd.cli"]
 
 
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs") / "smoke"
+def _run_preset(name: str, out, timeout: float):
+    """`grancd run --preset NAME --out OUT --quiet` as a user runs it; the run directory."""
     done = subprocess.run(
-        [*CLI, "run", "--preset", "smoke", "--out", str(out), "--quiet"],
+        [*CLI, "run", "--preset", name, "--out", str(out), "--quiet"],
         capture_output=True,
         text=True,
-        timeout=600,
+        timeout=timeout,
     )
     assert done.returncode == 0, done.stderr
     return out
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    return _run_preset("smoke", tmp_path_factory.mktemp("runs") / "smoke", 600)
 
 
 def test_run_directory_contract(smoke_run) -> None:
@@ -111,14 +115,7 @@ def test_quick_preset_balances_energy_and_keeps_contacts_shallow(tmp_path) -> No
     """The quick preset (50 disks to Φ = 0.90): after jamming every output's energy budget closes
     to 1 % of its wall work (measured 1e-9), and no step leaves a node deeper than 1 % of the
     shortest boundary segment on the re-detected end-of-step geometry."""
-    out = tmp_path / "quick"
-    done = subprocess.run(
-        [*CLI, "run", "--preset", "quick", "--out", str(out), "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=3600,
-    )
-    assert done.returncode == 0, done.stderr
+    out = _run_preset("quick", tmp_path / "quick", 3600)
     run = grancd.load(out)
     s = run.series
     work, error = _energy_balance_error(s)
