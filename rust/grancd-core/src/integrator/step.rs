@@ -25,8 +25,8 @@ pub(super) struct StepScratch {
     impulses: Vec<[f64; 2]>,
     free_velocity: Vec<[f64; 2]>,
     compliance_changed: Vec<bool>,
-    /// Contacts re-detected on the end-of-step geometry (both directions of every pair), of this
-    /// step and of the previous one: the penetration measure and what the step added to it.
+    /// Contacts re-detected on the end-of-step geometry (with the step's detection rules), of
+    /// this step and of the previous one: the penetration measure and what the step added to it.
     end_contacts: Vec<Contact>,
     previous_end_contacts: Vec<Contact>,
     /// `previous_end_contacts` describe the current accepted state (false after the state was
