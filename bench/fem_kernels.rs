@@ -1,6 +1,6 @@
 //! FEM kernel benchmark (plain `main`, no harness): element throughput for f_int and f_int + K_T,
 //! and numeric Cholesky refactorisation / solves / boundary compliance of one particle body, for
-//! the plain AMD ordering and the boundary-last ordering (boundary compliance by 128-RHS solves,
+//! the plain AMD ordering (scalar, or of the nodes with 2 × 2 block solves) and the boundary-last ordering (boundary compliance by 128-RHS solves,
 //! option A, or from the trailing block of the factor, option B).
 //!
 //! Body: polar disk mesh, R = 0.012 m, 64 boundary nodes, 404 T3, 235 nodes (470 DOFs), E = 0.45
@@ -127,7 +127,14 @@ fn main() {
         // last); G by 128-RHS solves (option A) vs from the trailing block of L (option B).
         let trailing = sym.trailing().to_vec();
         for (order_label, last) in [("AMD", &[][..]), ("boundary-last", &trailing[..])] {
-            for variant in [FactorVariant::Simplicial, FactorVariant::Supernodal] {
+            for variant in [
+                FactorVariant::Simplicial,
+                FactorVariant::Supernodal,
+                FactorVariant::NodePaired,
+            ] {
+                if variant == FactorVariant::NodePaired && !last.is_empty() {
+                    continue; // node blocks are an ordering of their own
+                }
                 let sym_v = Arc::new(sym.with_ordering(variant, last).expect("symbolic"));
                 let auto = sym
                     .with_ordering(FactorVariant::Auto, last)

@@ -42,6 +42,75 @@ fn iteration_matrix(b: &Body, s: f64) -> Vec<f64> {
 }
 
 #[test]
+fn node_block_solves_match_the_dense_solve() {
+    for (kind, mass) in [
+        (ElementKind::T3, MassKind::Lumped),
+        (ElementKind::T3, MassKind::Consistent),
+        (ElementKind::AveragedNodalJ, MassKind::Lumped),
+    ] {
+        let b = disk_body(kind, mass);
+        assert!(b.symbolic().is_node_paired(), "{kind:?}/{mass:?}");
+        let a = iteration_matrix(&b, 0.25e-6);
+        let mut paired = CholeskyFactor::new(b.symbolic().clone());
+        paired.refactor(&a).unwrap();
+        let plain = b.symbolic().with_variant(FactorVariant::Auto).unwrap();
+        assert!(!plain.is_node_paired());
+        let mut reference = CholeskyFactor::new(Arc::new(plain));
+        reference.refactor(&a).unwrap();
+        let dense = b.symbolic().to_dense(&a);
+        let n = dense.nrows();
+        let rhs: Vec<f64> = (0..n).map(|i| ((i * 7919) % 101) as f64 - 50.0).collect();
+        let exact = dense
+            .clone()
+            .cholesky()
+            .expect("SPD")
+            .solve(&nalgebra::DVector::from_column_slice(&rhs));
+        let (mut x, mut y) = (rhs.clone(), rhs.clone());
+        paired.solve_in_place(&mut x).unwrap();
+        reference.solve_in_place(&mut y).unwrap();
+        let scale = exact.amax();
+        let err_paired = x
+            .iter()
+            .zip(exact.iter())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        let err_plain = y
+            .iter()
+            .zip(exact.iter())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            err_paired <= 1e-10 * scale,
+            "{kind:?}/{mass:?}: {err_paired:e} of {scale:e}"
+        );
+        assert!(
+            err_plain <= 1e-10 * scale,
+            "{kind:?}/{mass:?}: {err_plain:e} of {scale:e}"
+        );
+        // the same factor fill as the scalar AMD ordering, within a tenth
+        let (np, na) = (b.symbolic().factor_nnz(), reference.symbolic().factor_nnz());
+        assert!(
+            (np as f64) <= 1.1 * na as f64,
+            "{kind:?}: nnz(L) {np} against {na}"
+        );
+    }
+}
+
+#[test]
+fn node_pairing_needs_an_even_size() {
+    let col_ptr = vec![0, 1, 3, 5];
+    let row_idx = vec![0, 0, 1, 1, 2];
+    let err = grancd_core::fem::SymbolicFactor::from_upper_csc_with(
+        3,
+        col_ptr,
+        row_idx,
+        FactorVariant::NodePaired,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("even matrix size"), "{err}");
+}
+
+#[test]
 fn boundary_compliance_matches_dense_inverse() {
     for (kind, mass) in [
         (ElementKind::T3, MassKind::Lumped),

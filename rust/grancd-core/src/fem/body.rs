@@ -176,6 +176,9 @@ impl Topology {
                 }),
             )?,
         };
+        // Solves, two per particle and Newton iteration, are the hot loop of a contact step:
+        // ordered by nodes they run over 2 × 2 blocks.
+        let symbolic = symbolic.with_variant(FactorVariant::NodePaired)?;
         // The same pattern with the boundary DOFs eliminated last: the trailing block of its
         // factor gives the boundary compliance without solves, but its dense trailing block
         // makes solves about 3x dearer than with the plain fill-reducing ordering, so solves use

@@ -43,6 +43,11 @@ pub enum FactorVariant {
     Simplicial,
     /// Dense blocks of columns (best for larger fill).
     Supernodal,
+    /// Column by column, with an AMD ordering of the nodes (DOFs 2i, 2i + 1 of node i kept
+    /// together): the factor is made of 2 × 2 blocks, and solves run over node blocks (one row
+    /// index per four entries). For the iteration matrices of 2D meshes, whose solves dominate
+    /// a contact step.
+    NodePaired,
 }
 
 /// Sparsity pattern (upper triangle, CSC) of a symmetric matrix and its symbolic Cholesky
@@ -54,6 +59,8 @@ pub struct SymbolicFactor {
     symbolic: SymbolicCholesky<usize>,
     /// DOFs eliminated last, in this order (empty: plain AMD ordering of everything).
     trailing: Vec<usize>,
+    /// Simplicial factor of 2 × 2 node blocks ([`FactorVariant::NodePaired`]).
+    node_paired: bool,
 }
 
 fn factorisation_failed(detail: String) -> GrancdError {
@@ -124,6 +131,72 @@ fn trailing_last_ordering(
         inv[old] = new;
     }
     Ok((fwd, inv))
+}
+
+/// Elimination order (forward: new → old, inverse: old → new) of an AMD ordering of the node
+/// graph (node i owns DOFs 2i and 2i + 1; n even), each node's two DOFs consecutive.
+fn node_paired_ordering(
+    pattern: SymbolicSparseColMatRef<'_, usize>,
+) -> Result<(Vec<usize>, Vec<usize>)> {
+    let n = pattern.nrows();
+    if n % 2 != 0 {
+        return Err(GrancdError::InvalidInput(format!(
+            "a node-paired factor needs an even matrix size, got {n}"
+        )));
+    }
+    let nodes = n / 2;
+    let mut cols: Vec<Vec<usize>> = (0..nodes).map(|i| vec![i]).collect();
+    for c in 0..n {
+        for &r in &pattern.row_idx()[pattern.col_ptr()[c]..pattern.col_ptr()[c + 1]] {
+            let (lo, hi) = ((r / 2).min(c / 2), (r / 2).max(c / 2));
+            cols[hi].push(lo);
+        }
+    }
+    let mut col_ptr = Vec::with_capacity(nodes + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for col in &mut cols {
+        col.sort_unstable();
+        col.dedup();
+        row_idx.extend_from_slice(col);
+        col_ptr.push(row_idx.len());
+    }
+    let graph = SymbolicSparseColMatRef::new_checked(nodes, nodes, &col_ptr, None, &row_idx);
+    let (mut node_fwd, mut node_inv) = (vec![0usize; nodes], vec![0usize; nodes]);
+    let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nodes, row_idx.len()));
+    amd::order(
+        &mut node_fwd,
+        &mut node_inv,
+        graph,
+        amd::Control::default(),
+        MemStack::new(&mut mem),
+    )
+    .map_err(|e| factorisation_failed(format!("AMD ordering of the nodes failed: {e:?}")))?;
+    let fwd: Vec<usize> = node_fwd.iter().flat_map(|&i| [2 * i, 2 * i + 1]).collect();
+    let mut inv = vec![0usize; n];
+    for (new, &old) in fwd.iter().enumerate() {
+        inv[old] = new;
+    }
+    Ok((fwd, inv))
+}
+
+/// Whether a simplicial factor pattern is made of 2 × 2 node blocks: for every even column j,
+/// column j holds rows j, j + 1, then the rows of column j + 1 after its diagonal, and those come
+/// in pairs 2i, 2i + 1. The node-block solve relies on exactly this.
+fn is_node_paired(col_ptr: &[usize], row_idx: &[usize]) -> bool {
+    let n = col_ptr.len() - 1;
+    n % 2 == 0
+        && (0..n).step_by(2).all(|j| {
+            let (a, b, c) = (col_ptr[j], col_ptr[j + 1], col_ptr[j + 2]);
+            let (first, second) = (&row_idx[a..b], &row_idx[b..c]);
+            first.len() == second.len() + 1
+                && first[..2] == [j, j + 1]
+                && second[0] == j + 1
+                && first[2..] == second[1..]
+                && second[1..]
+                    .chunks(2)
+                    .all(|p| p.len() == 2 && p[0] % 2 == 0 && p[1] == p[0] + 1)
+        })
 }
 
 impl SymbolicFactor {
@@ -228,12 +301,27 @@ impl SymbolicFactor {
         let params = CholeskySymbolicParams {
             supernodal_flop_ratio_threshold: match variant {
                 FactorVariant::Auto => SupernodalThreshold::AUTO,
-                FactorVariant::Simplicial => SupernodalThreshold::FORCE_SIMPLICIAL,
+                FactorVariant::Simplicial | FactorVariant::NodePaired => {
+                    SupernodalThreshold::FORCE_SIMPLICIAL
+                }
                 FactorVariant::Supernodal => SupernodalThreshold::FORCE_SUPERNODAL,
             },
             ..Default::default()
         };
-        let symbolic = if trailing.is_empty() {
+        let symbolic = if variant == FactorVariant::NodePaired {
+            if !trailing.is_empty() {
+                return Err(GrancdError::InvalidInput(
+                    "a node-paired factor has no trailing DOFs".into(),
+                ));
+            }
+            let (fwd, inv) = node_paired_ordering(pattern.as_ref())?;
+            factorize_symbolic_cholesky(
+                pattern.as_ref(),
+                Side::Upper,
+                SymmetricOrdering::Custom(PermRef::new_checked(&fwd, &inv, n)),
+                params,
+            )
+        } else if trailing.is_empty() {
             factorize_symbolic_cholesky(
                 pattern.as_ref(),
                 Side::Upper,
@@ -250,11 +338,25 @@ impl SymbolicFactor {
             )
         }
         .map_err(|e| factorisation_failed(format!("symbolic analysis failed: {e:?}")))?;
+        let node_paired = match symbolic.raw() {
+            SymbolicCholeskyRaw::Simplicial(l) => {
+                variant == FactorVariant::NodePaired && is_node_paired(l.col_ptr(), l.row_idx())
+            }
+            SymbolicCholeskyRaw::Supernodal(_) => false,
+        };
+        if variant == FactorVariant::NodePaired && !node_paired {
+            return Err(factorisation_failed(
+                "the pattern's factor is not made of 2 × 2 node blocks (DOFs 2i, 2i + 1 of a \
+                 node must share their couplings)"
+                    .into(),
+            ));
+        }
         Ok(SymbolicFactor {
             pattern,
             diagonal_slots,
             symbolic,
             trailing: trailing.to_vec(),
+            node_paired,
         })
     }
 
@@ -266,6 +368,11 @@ impl SymbolicFactor {
     pub fn nnz(&self) -> usize {
         self.pattern.row_idx().len()
     }
+    /// Whether solves run over 2 × 2 node blocks ([`FactorVariant::NodePaired`]).
+    pub fn is_node_paired(&self) -> bool {
+        self.node_paired
+    }
+
     /// Whether the numeric factorisation is supernodal (otherwise simplicial).
     pub fn is_supernodal(&self) -> bool {
         matches!(self.symbolic.raw(), SymbolicCholeskyRaw::Supernodal(_))
@@ -346,6 +453,8 @@ impl SymbolicFactor {
 pub struct CholeskyFactor {
     symbolic: Arc<SymbolicFactor>,
     l_values: Vec<f64>,
+    /// 1 / L_jj of a node-paired factor (solves multiply instead of dividing).
+    inverse_diagonal: Vec<f64>,
     factored: bool,
     refactorisations: usize,
     factor_scratch: MemBuffer,
@@ -367,6 +476,7 @@ impl Clone for CholeskyFactor {
         CholeskyFactor {
             symbolic: Arc::clone(&self.symbolic),
             l_values: self.l_values.clone(),
+            inverse_diagonal: self.inverse_diagonal.clone(),
             factored: self.factored,
             refactorisations: self.refactorisations,
             factor_scratch: MemBuffer::new(Self::factor_scratch_req(&self.symbolic)),
@@ -385,6 +495,7 @@ impl CholeskyFactor {
         self.symbolic
             .symbolic
             .solve_in_place_scratch::<f64>(n_rhs, Par::Seq)
+            .or(StackReq::new::<f64>(self.symbolic.n()))
     }
 
     /// An empty (not yet factored) factor for matrices with the given pattern.
@@ -392,6 +503,7 @@ impl CholeskyFactor {
         let factor_scratch = MemBuffer::new(Self::factor_scratch_req(&symbolic));
         CholeskyFactor {
             l_values: vec![0.0; symbolic.factor_nnz()],
+            inverse_diagonal: Vec::new(),
             symbolic,
             factored: false,
             refactorisations: 0,
@@ -446,6 +558,12 @@ impl CholeskyFactor {
             .map_err(|e| {
                 factorisation_failed(format!("matrix is not positive definite ({e:?})"))
             })?;
+        if let (true, SymbolicCholeskyRaw::Simplicial(l)) = (sym.node_paired, sym.symbolic.raw()) {
+            let cp = l.col_ptr();
+            self.inverse_diagonal.clear();
+            self.inverse_diagonal
+                .extend((0..sym.n()).map(|j| 1.0 / self.l_values[cp[j]]));
+        }
         self.factored = true;
         self.refactorisations += 1;
         Ok(())
@@ -477,6 +595,11 @@ impl CholeskyFactor {
                 rhs.len()
             )));
         }
+        if self.symbolic.node_paired {
+            let (mut x, _) = stack.make_with::<f64>(n, |_| 0.0);
+            self.node_block_solve(rhs, &mut x);
+            return Ok(());
+        }
         let llt = LltRef::new(&self.symbolic.symbolic, &self.l_values);
         llt.solve_in_place_with_conj(
             Conj::No,
@@ -485,6 +608,62 @@ impl CholeskyFactor {
             stack,
         );
         Ok(())
+    }
+
+    /// rhs ← A⁻¹ rhs for a node-paired simplicial factor P A Pᵀ = L Lᵀ, with `x` (length n) as
+    /// the permuted work vector. Columns 2i, 2i + 1 of L share their rows below the 2 × 2
+    /// diagonal block, so each off-diagonal block is four multiply-adds for one row index.
+    fn node_block_solve(&self, rhs: &mut [f64], x: &mut [f64]) {
+        let SymbolicCholeskyRaw::Simplicial(sym) = self.symbolic.symbolic.raw() else {
+            unreachable!("node-paired factors are simplicial");
+        };
+        let (cp, ri, l) = (sym.col_ptr(), sym.row_idx(), &self.l_values[..]);
+        let fwd = self
+            .symbolic
+            .symbolic
+            .perm()
+            .map(|p| p.arrays().0)
+            .expect("a node-paired factor has its own ordering");
+        let n = x.len();
+        let d = &self.inverse_diagonal[..n];
+        for (xi, &old) in x.iter_mut().zip(fwd) {
+            *xi = rhs[old];
+        }
+        // L y = P rhs, by node columns
+        for j in (0..n).step_by(2) {
+            let (a, b, c) = (cp[j], cp[j + 1], cp[j + 2]);
+            let y0 = x[j] * d[j];
+            let y1 = (x[j + 1] - l[a + 1] * y0) * d[j + 1];
+            x[j] = y0;
+            x[j + 1] = y1;
+            let rows = ri[b + 1..c].chunks_exact(2);
+            let col0 = l[a + 2..b].chunks_exact(2);
+            let col1 = l[b + 1..c].chunks_exact(2);
+            for ((r, l0), l1) in rows.zip(col0).zip(col1) {
+                let pair = &mut x[r[0]..r[0] + 2];
+                pair[0] -= l0[0] * y0 + l1[0] * y1;
+                pair[1] -= l0[1] * y0 + l1[1] * y1;
+            }
+        }
+        // Lᵀ z = y, by node rows from the last
+        for j in (0..n).step_by(2).rev() {
+            let (a, b, c) = (cp[j], cp[j + 1], cp[j + 2]);
+            let (mut s0, mut s1) = (x[j], x[j + 1]);
+            let rows = ri[b + 1..c].chunks_exact(2);
+            let col0 = l[a + 2..b].chunks_exact(2);
+            let col1 = l[b + 1..c].chunks_exact(2);
+            for ((r, l0), l1) in rows.zip(col0).zip(col1) {
+                let pair = &x[r[0]..r[0] + 2];
+                s0 -= l0[0] * pair[0] + l0[1] * pair[1];
+                s1 -= l1[0] * pair[0] + l1[1] * pair[1];
+            }
+            let z1 = s1 * d[j + 1];
+            x[j + 1] = z1;
+            x[j] = (s0 - l[a + 1] * z1) * d[j];
+        }
+        for (&xi, &old) in x.iter().zip(fwd) {
+            rhs[old] = xi;
+        }
     }
 
     /// Overwrite `rhs` (length n) with A⁻¹ rhs.
