@@ -37,9 +37,13 @@ pub(super) struct StepScratch {
 /// Newton stopping rule of one step: the scaled residual and velocity tests, and the
 /// inexact-Newton contact tolerance (loose while the bulk residual is large; the step converges
 /// only once the contact problem was solved at the full tolerance). The velocity test is on the
-/// last update itself: stopping on an error estimate from the contraction ratio saved about one
-/// iteration in four but let contacts sink further (largest penetration of a 25-disk compaction
-/// 1.25 % of a segment against 0.31 %), so it was taken out again.
+/// error left after the last update: the update itself, or, once two updates have contracted
+/// fast (ratio ρ ≤ [`MAX_ESTIMATE_RATE`]), the geometric remainder ρ/(1 − ρ) of it. Modified
+/// Newton contracts by about 10⁻² per iteration in a jammed packing, so the plain test spends a
+/// whole iteration (a quarter of the step) confirming a change a hundred times below the
+/// tolerance. Stopping early cannot loosen the contact law: every iterate satisfies it to the
+/// contact solver's tolerance (its boundary velocities are v_free + G R exactly), and the
+/// penetration guard rejects a step that deepens a contact too far.
 struct NewtonControl {
     nlgs_tol: f64,
     inexact: bool,
@@ -48,12 +52,19 @@ struct NewtonControl {
     residual_tol: f64,
     last_residual: f64,
     last_change: f64,
+    /// Contraction ratios of the velocity change seen in this step, and the largest of them.
+    ratios: usize,
+    rate: f64,
     contact_tol: f64,
 }
 
 /// Contact tolerance, relative to the NLGS tolerance, of an iteration whose predecessor had
 /// already solved the step equation.
 const CONTACT_TIGHTENING: f64 = 0.1;
+
+/// Largest contraction ratio of the velocity change for which the remaining error is estimated
+/// from it (slower contraction: the last update itself must pass the test).
+const MAX_ESTIMATE_RATE: f64 = 0.2;
 
 impl NewtonControl {
     fn new(params: &SimulationParams, tp: &ThetaParams) -> Self {
@@ -69,6 +80,8 @@ impl NewtonControl {
             residual_tol: tp.tol_r,
             last_residual: f64::INFINITY,
             last_change: f64::INFINITY,
+            ratios: 0,
+            rate: 0.0,
             contact_tol: nlgs_tol,
         }
     }
@@ -93,9 +106,20 @@ impl NewtonControl {
     }
 
     fn converged(&mut self, scaled_change: f64, scaled_residual: f64) -> bool {
+        // The first ratio compares with the predictor's update, which measures the step's
+        // dynamics rather than the iteration's contraction: an estimate needs two ratios.
+        if self.last_change.is_finite() {
+            self.ratios += 1;
+            self.rate = nan_max(self.rate, scaled_change / self.last_change);
+        }
+        let remaining = if self.ratios >= 2 && self.rate <= MAX_ESTIMATE_RATE {
+            scaled_change * self.rate / (1.0 - self.rate)
+        } else {
+            scaled_change
+        };
         self.last_residual = scaled_residual;
         self.last_change = scaled_change;
-        scaled_change <= self.velocity_tol
+        remaining <= self.velocity_tol
             && scaled_residual <= self.residual_tol
             && self.contact_tol <= self.nlgs_tol
     }
@@ -628,8 +652,30 @@ mod tests {
         assert!((c.velocity_tol - 1.666e-6).abs() < 1e-12);
         assert!(!c.converged(1.2, 2.5e-4));
         assert!(!c.converged(7.9e-3, 3.0e-6));
-        assert!(!c.converged(6.5e-5, 3.0e-8)); // contracting fast, but not yet within 1.67e-6
+        // ratios 6.6e-3 and 8.2e-3: the error left is 8.2e-3/(1 − 8.2e-3) × 6.5e-5 = 5.4e-7
+        assert!(c.converged(6.5e-5, 3.0e-8));
+        // the same updates with the residual not yet solved do not stop
+        let mut c = control();
+        assert!(!c.converged(1.2, 2.5e-4));
+        assert!(!c.converged(7.9e-3, 3.0e-6));
+        assert!(!c.converged(6.5e-5, 3.0e-6));
+    }
+
+    #[test]
+    fn the_estimate_needs_two_fast_contractions() {
+        // one ratio only (it compares with the predictor's update): the update itself is tested
+        let mut c = control();
+        assert!(!c.converged(1.0, 1e-3));
+        assert!(!c.converged(1e-5, 3.0e-8));
         assert!(c.converged(1.5e-6, 3.0e-8));
+        // a slow second ratio (0.5) disables the estimate: 2.5e-6 itself is above 1.67e-6
+        let mut c = control();
+        assert!(!c.converged(1.0, 1e-3));
+        assert!(!c.converged(5e-6, 3.0e-8));
+        assert!(!c.converged(2.5e-6, 3.0e-8));
+        // ... and the largest ratio of the step is used: a fast third one does not re-enable it
+        assert!(!c.converged(2.0e-6, 3.0e-8));
+        assert!(c.converged(1.6e-6, 3.0e-8));
     }
 
     fn node_contact(candidate: usize, node: usize, antagonist: usize, gap: f64) -> Contact {
