@@ -5,8 +5,9 @@ today's code against a baseline series kept in /work/cache.
 
 Φ_J is :func:`grancd.analysis.jamming_point` on min(top, bottom) σ_yy/E* (``--threshold``,
 default 1e-4); E* is read from each run's config.toml when it sits beside the series (else
-``--e-star``). The stresses are compared on the Φ grid of the first series past both Φ_J
-(linear interpolation of log σ in Φ): median and largest relative difference.
+``--e-star``). The stresses are compared on the Φ grid of the first series from the later Φ_J
++ ``--past-jam`` (default 0.01) on (linear interpolation of log σ in Φ): median, signed median
+(a bias) and largest relative difference.
 """
 
 from __future__ import annotations
@@ -37,6 +38,12 @@ def main() -> None:
     ap.add_argument("other")
     ap.add_argument("--threshold", type=float, default=1e-4)
     ap.add_argument("--e-star", type=float, default=None)
+    ap.add_argument(
+        "--past-jam",
+        type=float,
+        default=0.01,
+        help="compare stresses for phi >= phi_J + this (default 0.01, the speed issue's rule)",
+    )
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args()
 
@@ -58,18 +65,20 @@ def main() -> None:
     (phi_a, sa, ja), (phi_b, sb, jb) = curves
     if ja is not None and jb is not None:
         out["delta_phi_j"] = jb - ja
-        lo, hi = max(ja, jb), min(phi_a[-1], phi_b[-1])
-        grid = phi_a[(phi_a > lo) & (phi_a <= hi) & (sa > 0)]
+        lo, hi = max(ja, jb) + args.past_jam, min(phi_a[-1], phi_b[-1])
+        grid = phi_a[(phi_a >= lo) & (phi_a <= hi) & (sa > 0)]
         order = np.argsort(phi_b)
         ok = sb[order] > 0
         if grid.size and ok.sum() >= 2:
             other = np.exp(np.interp(grid, phi_b[order][ok], np.log(sb[order][ok])))
             ref = sa[np.isin(phi_a, grid)]
-            rel = np.abs(other / ref - 1.0)
+            signed = other / ref - 1.0
+            rel = np.abs(signed)
             out["sigma_rel_diff"] = {
                 "phi_range": [float(grid[0]), float(grid[-1])],
                 "points": int(grid.size),
                 "median": float(np.median(rel)),
+                "signed_median": float(np.median(signed)),
                 "max": float(rel.max()),
             }
     print(json.dumps(out, indent=2))
