@@ -260,8 +260,10 @@ impl NlgsReport {
 const PARALLEL_MIN_PAIRS: usize = 8;
 
 /// A parallel colour is split recursively (by contact count) down to at most this many pairs
-/// per rayon task.
-const LEAF_PAIRS: usize = 2;
+/// per rayon task. Two pairs per task spent the sweep in task overhead (2 threads took as long as
+/// one); 16 cut the 2-thread contact solve of a 100-disk packing at Φ = 0.86 from 16.5 to
+/// 10–13 ms per step (48 leaves most colours of that packing unsplit: 12–14 ms).
+const LEAF_PAIRS: usize = 16;
 
 /// Read-only context of the pair kernels.
 #[derive(Clone, Copy)]
