@@ -807,8 +807,15 @@ impl NlgsSolver {
 
     /// Set only the tolerance (inexact Newton, §4.8: `tol_k = max(tol, 0.1 · ratio)`).
     pub fn set_tolerance(&mut self, tol: f64) -> Result<()> {
+        let check_every = self.params.check_every;
+        self.set_tolerance_and_checks(tol, check_every)
+    }
+
+    /// Set the tolerance and how often it is checked (an inexact solve is checked more often).
+    pub fn set_tolerance_and_checks(&mut self, tol: f64, check_every: usize) -> Result<()> {
         let params = NlgsParams {
             tol,
+            check_every,
             ..self.params.clone()
         };
         self.set_params(params)
