@@ -947,12 +947,37 @@ fn boundary_impulses_and_corrections() {
     let mut p2 = vec![[0.0, 0.0]; m];
     solver.solve(&s.problem(), &mut p2).unwrap();
     let cmax = c.iter().flatten().fold(0.0f64, |a, x| a.max(x.abs()));
-    for (cp, cs) in c.iter().zip(solver.boundary_corrections()) {
-        let dense = cp.clone();
-        for (x, y) in dense.iter().zip(cs) {
-            assert!((x - y).abs() <= 1e-12 * cmax, "{x} vs {y}");
+    // the solver keeps c_p on the DOFs of the boundary nodes some contact touches, zero elsewhere
+    let mut active: Vec<Vec<bool>> = sizes.iter().map(|&n| vec![false; n]).collect();
+    for ct in &s.contacts {
+        active[ct.candidate][2 * ct.node] = true;
+        if let Antagonist::Particle {
+            particle,
+            seg_start,
+            seg_end,
+            xi,
+        } = ct.antagonist
+        {
+            for (k, w) in [(seg_start, 1.0 - xi), (seg_end, xi)] {
+                if w != 0.0 {
+                    active[particle][2 * k] = true;
+                }
+            }
         }
     }
+    let mut n_active = 0;
+    for ((cp, cs), act) in c.iter().zip(solver.boundary_corrections()).zip(&active) {
+        assert_eq!(cs.len(), cp.len());
+        for (i, (x, y)) in cp.iter().zip(&cs).enumerate() {
+            if act[i - i % 2] {
+                n_active += 1;
+                assert!((x - y).abs() <= 1e-12 * cmax, "{x} vs {y}");
+            } else {
+                assert_eq!(*y, 0.0, "inactive DOF {i}");
+            }
+        }
+    }
+    assert!(n_active >= 2 * m, "{n_active} active DOFs for {m} contacts");
     // statuses in problem order: open contacts carry no impulse, sliding ones sit on the cone
     let st = solver.statuses();
     assert_eq!(st.len(), m);

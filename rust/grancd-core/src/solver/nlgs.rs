@@ -461,12 +461,12 @@ impl Kernel<'_> {
             let dg = d.global_impulse(dp);
             for e in d.entries() {
                 let (x, y) = (e.weight * dg[0], e.weight * dg[1]);
-                match touched.iter_mut().find(|t| t.0 == e.slot && t.1 == e.dof) {
+                match touched.iter_mut().find(|t| t.0 == e.slot && t.1 == e.cdof) {
                     Some(t) => {
                         t.2 += x;
                         t.3 += y;
                     }
-                    None => touched.push((e.slot, e.dof, x, y)),
+                    None => touched.push((e.slot, e.cdof, x, y)),
                 }
             }
         }
@@ -671,9 +671,9 @@ impl NlgsSolver {
             if params.parallel {
                 // one entry into the pool per solve: the colour splits below then run as
                 // worker-local joins instead of one injection (and allocation) per colour
-                rayon::scope(|_| self.sweeps(problem, &params, &mut report));
+                rayon::scope(|_| self.sweeps(&params, &mut report));
             } else {
-                self.sweeps(problem, &params, &mut report);
+                self.sweeps(&params, &mut report);
             }
         } else {
             report.converged = true;
@@ -684,7 +684,8 @@ impl NlgsSolver {
     }
 
     fn init_corrections(&mut self, problem: &ContactProblem) {
-        let g = problem.compliance;
+        debug_assert_eq!(self.prep.compact.len(), problem.compliance.len());
+        let g = &self.prep.compact;
         self.c.resize_with(g.len(), Vec::new);
         self.r.resize_with(g.len(), Vec::new);
         self.r_touched.clear();
@@ -705,8 +706,8 @@ impl NlgsSolver {
             for e in d.entries() {
                 let rp = &mut self.r[e.particle];
                 self.r_touched[e.particle] = true;
-                rp[e.dof] += e.weight * dg[0];
-                rp[e.dof + 1] += e.weight * dg[1];
+                rp[e.cdof] += e.weight * dg[0];
+                rp[e.cdof + 1] += e.weight * dg[1];
             }
         }
         for (i, cp) in self.c.iter_mut().enumerate() {
@@ -716,7 +717,7 @@ impl NlgsSolver {
         }
     }
 
-    fn sweeps(&mut self, problem: &ContactProblem, params: &NlgsParams, report: &mut NlgsReport) {
+    fn sweeps(&mut self, params: &NlgsParams, report: &mut NlgsReport) {
         self.schedule.reset(params.seed);
         let n_units = self.prep.n_units();
         let widest = (0..n_units)
@@ -733,7 +734,7 @@ impl NlgsSolver {
             variant: params.variant,
             tol: params.tol,
         };
-        let g = problem.compliance;
+        let g = &self.prep.compact;
         for sweep in 0..params.max_sweeps {
             let check = is_check_sweep(sweep, params.check_every, params.max_sweeps);
             let (order, reverse) =
@@ -798,11 +799,25 @@ impl NlgsSolver {
     }
 
     /// Boundary velocity corrections `c_p = G_p R_p` after the last solve (one vector of length
-    /// `G_p.nrows()` per particle, zero for particles without contact). Maintained incrementally;
-    /// equal to [`super::problem::boundary_velocity_corrections`] of the final impulses up to
-    /// round-off.
-    pub fn boundary_corrections(&self) -> &[Vec<f64>] {
-        &self.c
+    /// `G_p.nrows()` per particle, zero for particles without contact). Maintained incrementally
+    /// on the active DOFs only, and zero elsewhere here (no contact reads them); on the active
+    /// DOFs equal to [`super::problem::boundary_velocity_corrections`] of the final impulses up
+    /// to round-off.
+    pub fn boundary_corrections(&self) -> Vec<Vec<f64>> {
+        self.prep
+            .rows
+            .iter()
+            .zip(&self.prep.active)
+            .zip(&self.c)
+            .map(|((&n, active), cp)| {
+                let mut full = vec![0.0; n];
+                for (k, &d) in active.iter().enumerate() {
+                    full[d] = cp[2 * k];
+                    full[d + 1] = cp[2 * k + 1];
+                }
+                full
+            })
+            .collect()
     }
 
     /// Set only the tolerance (inexact Newton, §4.8: `tol_k = max(tol, 0.1 · ratio)`).

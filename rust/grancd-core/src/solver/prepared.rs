@@ -19,6 +19,9 @@ pub(crate) struct Entry {
     pub slot: usize,
     /// First boundary DOF (`2 · node`).
     pub dof: usize,
+    /// The same DOF among the particle's *active* boundary DOFs (those some contact of the
+    /// problem touches), the rows of its compact compliance and correction vector.
+    pub cdof: usize,
     pub weight: f64,
 }
 
@@ -71,8 +74,8 @@ impl ContactData {
         let mut vy = 0.0;
         for e in self.entries() {
             let cs = c_of(e);
-            vx += e.weight * cs[e.dof];
-            vy += e.weight * cs[e.dof + 1];
+            vx += e.weight * cs[e.cdof];
+            vy += e.weight * cs[e.cdof + 1];
         }
         [
             self.ufree[0] + self.t[0] * vx + self.t[1] * vy,
@@ -87,7 +90,7 @@ impl ContactData {
         for e in self.entries() {
             add_columns(
                 g[e.slot],
-                e.dof,
+                e.cdof,
                 e.weight * dg[0],
                 e.weight * dg[1],
                 &mut c[e.slot],
@@ -175,9 +178,16 @@ pub(crate) struct Prepared {
     pub blocks: Vec<f64>,
     /// `G_p.nrows()` per particle when the structure was built: the within-pair order depends
     /// on the number of boundary nodes.
-    rows: Vec<usize>,
+    pub rows: Vec<usize>,
     /// Particles with a changed compliance, for [`Self::update_numbers`].
     dirty: Vec<bool>,
+    /// Per particle, the first DOF of every boundary node some contact touches, ascending: the
+    /// solver works on `G_p` restricted to them (`compact`) and keeps `c_p` only there. A jammed
+    /// 64-node disk has about half its nodes in contact, so a contact update costs half the
+    /// multiply-adds, with the same products in the same order (bit-identical results).
+    pub active: Vec<Vec<usize>>,
+    /// `G_p` restricted to the active DOFs (column-major), per particle.
+    pub compact: Vec<DMatrix<f64>>,
     /// Buffers of [`Self::build_structure`], kept so that a rebuild does not allocate.
     scratch: StructureScratch,
 }
@@ -376,11 +386,38 @@ impl Prepared {
         }
         self.blocks.clear();
         self.blocks.resize(block_len, 0.0);
+        self.index_active_dofs(problem.compliance.len());
         self.rows.clear();
         self.rows
             .extend(problem.compliance.iter().map(|g| g.nrows()));
         self.dirty.clear();
         self.dirty.resize(problem.compliance.len(), false);
+    }
+
+    /// The active boundary DOFs of every particle and each entry's compact DOF.
+    fn index_active_dofs(&mut self, n_particles: usize) {
+        self.active.resize_with(n_particles, Vec::new);
+        self.active.iter_mut().for_each(Vec::clear);
+        for d in &self.data {
+            for e in d.entries() {
+                self.active[e.particle].push(e.dof);
+            }
+        }
+        for a in &mut self.active {
+            a.sort_unstable();
+            a.dedup();
+        }
+        for d in &mut self.data {
+            let n = d.n_entries;
+            for e in &mut d.entries[..n] {
+                let k = self.active[e.particle]
+                    .binary_search(&e.dof)
+                    .expect("every entry's DOF was indexed above");
+                e.cdof = 2 * k;
+            }
+        }
+        self.compact
+            .resize_with(n_particles, || DMatrix::zeros(0, 0));
     }
 
     /// Free velocities and gap terms of every contact (they change with every problem even
@@ -430,6 +467,11 @@ impl Prepared {
                 d.w = coupling(d, d, g);
             }
         }
+        for (p, (gc, active)) in self.compact.iter_mut().zip(&self.active).enumerate() {
+            if all || dirty[p] {
+                restrict(&g[p], active, gc);
+            }
+        }
     }
 
     /// Number of schedule units: colours, or pairs.
@@ -451,6 +493,25 @@ impl Prepared {
     }
 }
 
+/// `out = G[D, D]` for the DOFs `D` = {d, d + 1 : d in `first_dofs`}, in that order (resized
+/// only when its shape changes).
+fn restrict(g: &DMatrix<f64>, first_dofs: &[usize], out: &mut DMatrix<f64>) {
+    let m = 2 * first_dofs.len();
+    if out.shape() != (m, m) {
+        *out = DMatrix::zeros(m, m);
+    }
+    for (b, &db) in first_dofs.iter().enumerate() {
+        for (j, col) in [db, db + 1].into_iter().enumerate() {
+            let src = g.column(col);
+            let mut dst = out.column_mut(2 * b + j);
+            for (a, &da) in first_dofs.iter().enumerate() {
+                dst[2 * a] = src[da];
+                dst[2 * a + 1] = src[da + 1];
+            }
+        }
+    }
+}
+
 fn contact_data(problem: &ContactProblem, index: usize, bodies: &[usize]) -> ContactData {
     let c = &problem.contacts[index];
     let slot = |p: usize| bodies.iter().position(|&b| b == p).unwrap_or(0);
@@ -459,6 +520,7 @@ fn contact_data(problem: &ContactProblem, index: usize, bodies: &[usize]) -> Con
         particle: c.candidate,
         slot: slot(c.candidate),
         dof: 2 * c.node,
+        cdof: 0,
         weight: 1.0,
     };
     let mut n_entries = 1;
@@ -475,6 +537,7 @@ fn contact_data(problem: &ContactProblem, index: usize, bodies: &[usize]) -> Con
                     particle,
                     slot: slot(particle),
                     dof: 2 * k,
+                    cdof: 0,
                     weight: -w,
                 };
                 n_entries += 1;
