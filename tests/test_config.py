@@ -491,7 +491,7 @@ def _integer_keys() -> list[str]:
 
 def test_every_count_has_an_upper_bound_with_its_reason() -> None:
     keys = _integer_keys()
-    assert len(keys) == 15 and {"packing.n", "mesh.n_triangles", "solver.nlgs_seed"} <= set(keys)
+    assert len(keys) == 16 and {"packing.n", "mesh.n_triangles", "solver.nlgs_seed"} <= set(keys)
     base = Config.preset("smoke")
     for key in keys:
         high, why = COUNTS[key]

@@ -124,7 +124,13 @@ def test_reference_rows_quote_the_validators(reference) -> None:
 
 def test_reference_refuses_a_key_without_unit(reference, monkeypatch) -> None:
     module, _ = reference
-    monkeypatch.delitem(module.KEYS, "solver.penetration_guard")
+    monkeypatch.delitem(module.KEYS, "output.every")
+    with pytest.raises(RuntimeError, match="output.every"):
+        module.render()
+    monkeypatch.undo()
+    # `[solver]` units and meanings are the native schema's, not a second copy here
+    assert not [k for k in module.KEYS if k.startswith("solver.")]
+    monkeypatch.setattr(module, "solver_entries", lambda: {})
     with pytest.raises(RuntimeError, match="solver.penetration_guard"):
         module.render()
 

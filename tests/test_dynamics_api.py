@@ -30,16 +30,33 @@ def two_disks(**params) -> ContactSystem:
     )
 
 
-def test_solver_params_twin_matches_native_defaults() -> None:
-    native = grancd._core.solver_param_defaults()
-    python = SolverParams().to_dict()
-    assert set(native) == set(python) == set(grancd._core.solver_param_names())
-    for key, value in native.items():
-        assert (
-            python[key] == pytest.approx(value)
-            if isinstance(value, float)
-            else (python[key] == value)
-        ), key
+def test_solver_params_are_the_native_schema() -> None:
+    schema = grancd._core.solver_param_schema()
+    fields = dataclasses.fields(SolverParams)
+    assert [f.name for f in fields] == [s["name"] for s in schema]
+    defaults = SolverParams().to_dict()
+    types = {"float": float, "count": int, "flag": bool, "choice": str, "vector2": tuple}
+    for spec in schema:
+        value = defaults[spec["name"]]
+        assert type(value) is types[spec["kind"]], spec["name"]
+        assert value == (tuple(spec["default"]) if spec["kind"] == "vector2" else spec["default"])
+        assert spec["unit"] and spec["doc"], spec["name"]
+        assert (spec["kind"] == "choice") == bool(spec["choices"]), spec["name"]
+        if spec["kind"] == "choice":
+            assert value in spec["choices"]
+        assert spec["name"] in SolverParams.__doc__
+    # the knob added through the schema alone reaches the step (docs/method.md#nlgs)
+    assert defaults["nlgs_inexact_check_every"] == 4
+
+
+def test_solver_params_are_checked_without_a_simulation() -> None:
+    grancd._core.check_solver_params(SolverParams().to_dict())
+    with pytest.raises(ConfigError, match=r"`solver.nlgs_norm`: l2 \(allowed: one of \"quad\""):
+        grancd._core.check_solver_params({"nlgs_norm": "l2"})
+    with pytest.raises(ConfigError, match="`solver.newton_max_iter`: True"):
+        grancd._core.check_solver_params({"newton_max_iter": True})
+    with pytest.raises(ConfigError, match="`solver.nlgs_inexact_check_every`: 0"):
+        grancd._core.check_solver_params({"nlgs_inexact_check_every": 0})
 
 
 @pytest.mark.parametrize(

@@ -3,8 +3,10 @@
 Keys, types and defaults come from the section dataclasses of :mod:`grancd.config` and from
 :class:`grancd.SolverParams`; the allowed values come from the validators themselves: every key
 is given a few out-of-range values and the page quotes what the error message says is allowed.
-Only the unit and a one-line meaning are written here, in :data:`KEYS`; the build fails if a key
-of the schema has no entry there, or an entry names a key that no longer exists.
+The `[solver]` keys' units and meanings come with them from the native schema
+(``grancd._core.solver_param_schema``, where each knob is declared once); for the keys that only
+the Python side reads, the unit and a one-line meaning are written here, in :data:`KEYS`. The
+build fails if a key has no unit and meaning, or an entry names a key that no longer exists.
 
 ``render()`` returns the page text (the docs test checks it); mkdocs adds it to the site as
 ``configuration.md`` without writing it into the source tree.
@@ -25,7 +27,7 @@ PAGE = "configuration.md"
 #: Base of the probes: ranges that depend on another key are those of this preset.
 PROBE_PRESET = "paper"
 
-#: key -> (unit, meaning). "—" for dimensionless values.
+#: key -> (unit, meaning) of the keys outside `[solver]`. "—" for dimensionless values.
 KEYS: dict[str, tuple[str, str]] = {
     "packing.n": ("—", "number of disks (with `phi0`; not with `particles`)"),
     "packing.phi0": ("—", "initial packing fraction Φ0 of the meshed disks"),
@@ -54,40 +56,6 @@ KEYS: dict[str, tuple[str, str]] = {
     "loading.stop_strain": ("—", "stop when the cumulative strain −ln(H/H0) reaches this"),
     "loading.stop_wall_displacement": ("m", "stop when the top wall has moved this far"),
     "loading.max_strain": ("—", "a run still short of its stop criteria at this strain fails"),
-    "solver.dt": ("s", "time step h"),
-    "solver.theta": ("—", "θ of the Moreau–Jean scheme"),
-    "solver.newton_tol_v": ("—", "Newton: scaled velocity-change tolerance"),
-    "solver.newton_tol_r": ("—", "Newton: scaled residual tolerance"),
-    "solver.newton_max_iter": ("—", "Newton iterations before the step is cut"),
-    "solver.newton_v_ref": ("m/s", "velocity scale of the velocity test; 0: the wall speed"),
-    "solver.j_min": ("—", "smallest element J a Newton update may produce (backtracking)"),
-    "solver.full_newton": ("—", "refactorise every particle at every iteration (reference)"),
-    "solver.refresh_delta_f": ("—", "refresh when max |F − F_ref| over elements exceeds this"),
-    "solver.refresh_every": ("steps", "refresh an iteration matrix at least this often"),
-    "solver.refresh_contraction": ("—", "refresh a particle whose update contracts less"),
-    "solver.inexact_newton": ("—", "loose contact tolerance while the bulk residual is large"),
-    "solver.contact_law": ("—", "how the gap enters the normal velocity (see Method)"),
-    "solver.gap_scale": ("—", "multiplier of the gap term g/h"),
-    "solver.alert_distance": ("m", "detection alert distance; 0: ¼ shortest boundary segment"),
-    "solver.symmetric_detection": ("—", "detect both directions of every particle pair"),
-    "solver.dt_min_factor": ("—", "smallest step as a fraction of dt"),
-    "solver.dt_regrow_after": ("steps", "good steps before a cut step grows; 0: whole intervals"),
-    "solver.dt_regrow_factor": ("—", "growth factor of a cut step"),
-    "solver.max_velocity_ratio": ("—", "free-velocity blow-up limit, relative to the speeds"),
-    "solver.penetration_guard": ("—", "largest penetration a step may add / shortest segment"),
-    "solver.gravity": ("m/s²", "body force per unit mass, (g_x, g_y)"),
-    "solver.nlgs_tol": ("—", "tolerance of the contact solver's convergence norm"),
-    "solver.nlgs_max_sweeps": ("sweeps", "Gauss–Seidel sweeps per contact solve"),
-    "solver.nlgs_check_every": ("sweeps", "convergence is checked every this many sweeps"),
-    "solver.nlgs_relaxation": ("—", "relaxation ω of the Gauss–Seidel update"),
-    "solver.nlgs_norm": ("—", "convergence norm of the contact solver"),
-    "solver.nlgs_shuffle": ("—", "shuffle the order of the pairs at every sweep"),
-    "solver.nlgs_seed": ("—", "seed of the shuffle (re-seeded at every solve)"),
-    "solver.nlgs_direction": ("—", "sweep direction"),
-    "solver.nlgs_variant": ("—", "plain contact-by-contact or pair-block Gauss–Seidel"),
-    "solver.nlgs_max_inner_sweeps": ("sweeps", "pair-block: inner sweeps per pair"),
-    "solver.nlgs_inner_tol_factor": ("—", "pair-block: inner tolerance / nlgs_tol"),
-    "solver.nlgs_parallel": ("—", "colour the pair graph and solve each colour in parallel"),
     "output.every": ("m", "wall travel between outputs (rounded to whole steps)"),
     "output.frames": ("—", "write VTU frames and frames.pvd"),
     "output.frames_every": ("outputs", "a frame every this many outputs"),
@@ -194,10 +162,23 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
+def solver_entries() -> dict[str, tuple[str, str]]:
+    """(unit, meaning) of every `[solver]` key, from the native schema."""
+    from grancd import _core
+
+    return {f"solver.{s['name']}": (s["unit"], s["doc"]) for s in _core.solver_param_schema()}
+
+
+def entries() -> dict[str, tuple[str, str]]:
+    """(unit, meaning) of every key: :data:`KEYS` and the native schema's."""
+    return {**KEYS, **solver_entries()}
+
+
 def check_keys() -> None:
-    """Every schema key has a unit and a meaning in :data:`KEYS`, and every entry is a key."""
+    """Every schema key has a unit and a meaning, and every entry of :data:`KEYS` is a key."""
     keys = [k for k, _ in schema()]
-    missing = [k for k in keys if k not in KEYS]
+    known = entries()
+    missing = [k for k in keys if k not in known]
     stale = [k for k in KEYS if k not in keys]
     if missing or stale:
         raise RuntimeError(
@@ -232,6 +213,7 @@ def render() -> str:
         "",
     ]
     rows = schema()
+    known = entries()
     for section in SECTIONS:
         out += [f"## [{section}]", ""]
         out += ["| key | type | default | allowed | unit | meaning |", "|---|---|---|---|---|---|"]
@@ -239,7 +221,7 @@ def render() -> str:
             if not key.startswith(section + "."):
                 continue
             kind = _kind(key, field)
-            unit, meaning = KEYS[key]
+            unit, meaning = known[key]
             out.append(
                 f"| `{key}` | {_TYPE_NAMES[kind]} | {_cell(_fmt(_default(field)))} | "
                 f"{_cell(allowed(key, kind))} | {unit} | {_cell(meaning)} |"

@@ -1,5 +1,5 @@
 # Type stub of the native module, checked against the binary by `mypy.stubtest grancd._core`.
-from typing import Any, final
+from typing import Any, Literal, TypedDict, final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -8,9 +8,9 @@ __all__ = [
     "NeoHookean",
     "Simulation",
     "__version__",
+    "check_solver_params",
     "init_threads",
-    "solver_param_defaults",
-    "solver_param_names",
+    "solver_param_schema",
 ]
 
 __version__: str
@@ -84,5 +84,13 @@ class Simulation:
     def set_state_all(self, state: dict[str, NDArray[Any]]) -> None: ...
 
 def init_threads(n: int) -> int: ...
-def solver_param_names() -> list[str]: ...
-def solver_param_defaults() -> dict[str, Any]: ...
+class _SolverParamSpec(TypedDict):
+    name: str
+    kind: Literal["float", "count", "flag", "choice", "vector2"]
+    choices: list[str]
+    default: float | int | bool | str | tuple[float, float]
+    unit: str
+    doc: str
+
+def solver_param_schema() -> list[_SolverParamSpec]: ...
+def check_solver_params(params: dict[str, Any]) -> None: ...

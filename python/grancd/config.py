@@ -146,6 +146,7 @@ COUNTS: dict[str, tuple[int, str]] = {
     ),
     "solver.nlgs_check_every": (1_000_000, "as solver.nlgs_max_sweeps"),
     "solver.nlgs_max_inner_sweeps": (10_000, "sweeps of one contact pair per outer sweep"),
+    "solver.nlgs_inexact_check_every": (1_000_000, "as solver.nlgs_max_sweeps"),
     "solver.nlgs_seed": (2**64 - 1, "the native core's seed is a 64-bit unsigned integer"),
 }
 
@@ -666,27 +667,12 @@ def _coerce_solver(params: SolverParams | Mapping[str, Any]) -> SolverParams:
 
 @functools.lru_cache(maxsize=256)
 def _native_check(params: SolverParams) -> None:
-    """Validate the solver parameters with the native core (the single source of their ranges)
-    by building a one-disk simulation; raises the core's :class:`ConfigError`, which names the
-    key as ``solver.<name>``."""
+    """Validate the solver parameters with the native core (the single source of their kinds,
+    spellings and ranges); raises the core's :class:`ConfigError`, which names the key as
+    ``solver.<name>``. No simulation is built."""
     from . import _core
 
-    tri, bnd, nodes = _probe_mesh()
-    _core.Simulation(
-        [(tri, bnd)], [(0, nodes)], 1.0, 0.3, 1.0, [], 0.0, params.to_dict(), "t3", "lumped"
-    )
-
-
-@functools.lru_cache(maxsize=1)
-def _probe_mesh() -> tuple[Any, Any, Any]:
-    from .mesh import disk_mesh
-
-    m = disk_mesh(0.5, 8).translated((1.0, 1.0))
-    return (
-        np.ascontiguousarray(m.triangles),
-        np.ascontiguousarray(m.boundary),
-        np.ascontiguousarray(m.nodes),
-    )
+    _core.check_solver_params(params.to_dict())
 
 
 # ------------------------------------------------------------------------------ TOML writing

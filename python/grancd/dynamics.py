@@ -29,65 +29,55 @@ BOTTOM, TOP, LEFT, RIGHT = 0, 1, 2, 3
 OPEN, STICK, SLIDE, FALLBACK = 0, 1, 2, 3
 
 
-@dataclass(frozen=True)
-class SolverParams:
-    """Every knob of the integrator, detection and contact solver (docs/configuration.md#solver).
+#: Python type of each kind of the native schema.
+_KIND_TYPES: dict[str, Any] = {
+    "float": float,
+    "count": int,
+    "flag": bool,
+    "choice": str,
+    "vector2": tuple[float, float],
+}
 
-    The defaults are those of the native core (a test checks that they agree); validation is done
-    by the core, which names the offending key (``solver.<name>``).
-    """
 
-    dt: float = 1.0179e-4
-    theta: float = 0.5
-    newton_tol_v: float = 1e-6
-    newton_tol_r: float = 1e-6
-    newton_max_iter: int = 15
-    #: Velocity scale of the Newton test (m/s); 0 = the wall speed.
-    newton_v_ref: float = 0.0
-    j_min: float = 0.05
-    full_newton: bool = False
-    refresh_delta_f: float = 0.02
-    refresh_every: int = 50
-    refresh_contraction: float = 0.25
-    inexact_newton: bool = True
-    #: "gap_sgr" (e = g/h, default) or "iqs" (e = max(0, g)/h).
-    contact_law: str = "gap_sgr"
-    gap_scale: float = 1.0
-    #: Alert distance (m); 0 = a quarter of the shortest boundary segment.
-    alert_distance: float = 0.0
-    symmetric_detection: bool = False
-    dt_min_factor: float = 1.0 / 16.0
-    dt_regrow_after: int = 20
-    dt_regrow_factor: float = 1.5
-    max_velocity_ratio: float = 1e4
-    #: A step that pushes a node deeper by more than this fraction of the shortest boundary
-    #: segment, or further in to more than twice it (end-of-step geometry, re-detected), is
-    #: rejected and cut; 0 = off.
-    penetration_guard: float = 0.005
-    gravity: tuple[float, float] = (0.0, 0.0)
-    nlgs_tol: float = 1.666e-5
-    nlgs_max_sweeps: int = 2000
-    nlgs_check_every: int = 10
-    nlgs_relaxation: float = 1.0
-    #: "quad", "maxm" or "qm16".
-    nlgs_norm: str = "quad"
-    nlgs_shuffle: bool = True
-    nlgs_seed: int = 0x5EED6CD0
-    #: "forward", "backward" or "alternating".
-    nlgs_direction: str = "alternating"
-    #: "pair_block" or "plain".
-    nlgs_variant: str = "pair_block"
-    nlgs_max_inner_sweeps: int = 10
-    nlgs_inner_tol_factor: float = 0.1
-    nlgs_parallel: bool = True
+def _solver_params_class() -> type:
+    """``SolverParams`` from the native schema (``_core.solver_param_schema``): one frozen
+    dataclass field per knob, with the core's default; the schema is the only declaration."""
+    fields = []
+    lines = []
+    for spec in _core.solver_param_schema():
+        default = spec["default"]
+        if spec["kind"] == "vector2":
+            default = tuple(float(x) for x in default)
+        fields.append((spec["name"], _KIND_TYPES[spec["kind"]], field(default=default)))
+        allowed = f" ({', '.join(repr(c) for c in spec['choices'])})" if spec["choices"] else ""
+        unit = "" if spec["unit"] == "—" else f" [{spec['unit']}]"
+        lines.append(f"    {spec['name']} = {default!r}{unit}: {spec['doc']}{allowed}")
 
-    def to_dict(self) -> dict[str, Any]:
+    def to_dict(self: Any) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["gravity"] = tuple(float(g) for g in self.gravity)
         return d
 
-    def replace(self, **changes: Any) -> SolverParams:
+    def replace(self: Any, **changes: Any) -> Any:
         return dataclasses.replace(self, **changes)
+
+    doc = (
+        "Every knob of the integrator, detection and contact solver "
+        "(docs/configuration.md#solver), generated from the native schema: the fields, their "
+        "defaults and meanings are the core's, and the core validates the values (an error names "
+        "the key as ``solver.<name>``).\n\nFields::\n\n" + "\n".join(lines) + "\n"
+    )
+    cls = dataclasses.make_dataclass(
+        "SolverParams",
+        fields,
+        frozen=True,
+        namespace={"to_dict": to_dict, "replace": replace, "__doc__": doc},
+    )
+    cls.__module__ = __name__  # pickling and the API reference find it here
+    return cls
+
+
+SolverParams: Any = _solver_params_class()
 
 
 @dataclass(frozen=True)

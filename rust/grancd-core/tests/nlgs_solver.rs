@@ -777,10 +777,9 @@ fn pair_block_and_plain_agree_on_strongly_coupled_pair() {
             ..NlgsParams::plain()
         };
         let block = NlgsParams {
-            variant: NlgsVariant::PairBlock {
-                max_inner_sweeps: 50,
-                inner_tol_factor: 0.1,
-            },
+            variant: NlgsVariant::PairBlock,
+            max_inner_sweeps: 50,
+            inner_tol_factor: 0.1,
             ..plain.clone()
         };
         let (pp, rp) = solve_condensed(&s, plain, &zero);
@@ -1242,10 +1241,8 @@ fn invalid_input_is_an_error_not_a_panic() {
             ..Default::default()
         },
         NlgsParams {
-            variant: NlgsVariant::PairBlock {
-                max_inner_sweeps: 0,
-                inner_tol_factor: 0.1,
-            },
+            variant: NlgsVariant::PairBlock,
+            max_inner_sweeps: 0,
             ..Default::default()
         },
     ] {

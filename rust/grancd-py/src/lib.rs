@@ -25,7 +25,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<material::NeoHookean>()?;
     m.add_class::<simulation::Simulation>()?;
     m.add_function(wrap_pyfunction!(init_threads, m)?)?;
-    m.add_function(wrap_pyfunction!(simulation::solver_param_names, m)?)?;
-    m.add_function(wrap_pyfunction!(simulation::solver_param_defaults, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::solver_param_schema, m)?)?;
+    m.add_function(wrap_pyfunction!(simulation::check_solver_params, m)?)?;
     Ok(())
 }

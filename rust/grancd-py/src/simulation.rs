@@ -7,15 +7,16 @@ use std::sync::Arc;
 use grancd_core::contact::{Antagonist, ContactKey, Wall};
 use grancd_core::fem::{Body, ElementKind, MassKind, Mesh, Topology};
 use grancd_core::integrator::{
-    self, EnergyBalance, ParticleState, RefreshState, SimulationParams, SimulationState, StepReport,
+    self, param_spec, EnergyBalance, ParamKind, ParamSpec, ParamValue, ParticleState, RefreshState,
+    SimulationParams, SimulationState, StepReport, SOLVER_PARAMS,
 };
 use grancd_core::material::NeoHookean;
-use grancd_core::solver::{ContactLaw, ConvergenceNorm, LocalStatus, NlgsVariant, SweepDirection};
+use grancd_core::solver::LocalStatus;
 use grancd_core::GrancdError;
 use numpy::PyUntypedArrayMethods;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict, PyTuple};
 
 use crate::errors::{config_error, run_detached, to_py_err};
 
@@ -23,165 +24,57 @@ fn bad(name: &str, value: impl std::fmt::Display, allowed: &str) -> GrancdError 
     GrancdError::invalid_parameter(name, value, allowed)
 }
 
-fn as_f64(name: &str, v: &Bound<'_, PyAny>) -> Result<f64, GrancdError> {
-    v.extract::<f64>()
-        .map_err(|_| bad(name, v.to_string(), "a number"))
+/// The Python value of a knob as the schema's kind says, or an error naming the key.
+fn param_value(spec: &ParamSpec, v: &Bound<'_, PyAny>) -> Result<ParamValue, GrancdError> {
+    let wrong = || bad(&spec.key(), v.to_string(), &spec.allowed());
+    Ok(match spec.kind {
+        // bool is an int in Python: not a number here
+        ParamKind::Float if !v.is_instance_of::<PyBool>() => {
+            ParamValue::Float(v.extract::<f64>().map_err(|_| wrong())?)
+        }
+        ParamKind::Count if !v.is_instance_of::<PyBool>() => {
+            ParamValue::Count(v.extract::<u64>().map_err(|_| wrong())?)
+        }
+        ParamKind::Flag => ParamValue::Flag(v.extract::<bool>().map_err(|_| wrong())?),
+        ParamKind::Vector2 => ParamValue::Vector2(v.extract::<[f64; 2]>().map_err(|_| wrong())?),
+        ParamKind::Choice(names) => {
+            let text = v.extract::<String>().map_err(|_| wrong())?;
+            let name = names.iter().find(|&&n| n == text).ok_or_else(wrong)?;
+            ParamValue::Choice(name)
+        }
+        _ => return Err(wrong()),
+    })
 }
 
-fn as_u64(name: &str, v: &Bound<'_, PyAny>) -> Result<u64, GrancdError> {
-    v.extract::<u64>()
-        .map_err(|_| bad(name, v.to_string(), "a non-negative integer"))
+fn value_object<'py>(py: Python<'py>, v: ParamValue) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        ParamValue::Float(x) => x.into_pyobject(py)?.into_any(),
+        ParamValue::Count(n) => n.into_pyobject(py)?.into_any(),
+        ParamValue::Flag(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        ParamValue::Choice(s) => s.into_pyobject(py)?.into_any(),
+        ParamValue::Vector2(g) => PyTuple::new(py, g)?.into_any(),
+    })
 }
 
-fn as_bool(name: &str, v: &Bound<'_, PyAny>) -> Result<bool, GrancdError> {
-    v.extract::<bool>()
-        .map_err(|_| bad(name, v.to_string(), "true or false"))
-}
-
-fn as_str(name: &str, v: &Bound<'_, PyAny>) -> Result<String, GrancdError> {
-    v.extract::<String>()
-        .map_err(|_| bad(name, v.to_string(), "a string"))
-}
-
-/// Names of every key accepted by [`params_from_dict`] (the fields of `grancd.SolverParams`).
-pub const PARAM_KEYS: &[&str] = &[
-    "dt",
-    "theta",
-    "newton_tol_v",
-    "newton_tol_r",
-    "newton_max_iter",
-    "newton_v_ref",
-    "j_min",
-    "full_newton",
-    "refresh_delta_f",
-    "refresh_every",
-    "refresh_contraction",
-    "inexact_newton",
-    "contact_law",
-    "gap_scale",
-    "alert_distance",
-    "symmetric_detection",
-    "dt_min_factor",
-    "dt_regrow_after",
-    "dt_regrow_factor",
-    "max_velocity_ratio",
-    "penetration_guard",
-    "gravity",
-    "nlgs_tol",
-    "nlgs_max_sweeps",
-    "nlgs_check_every",
-    "nlgs_relaxation",
-    "nlgs_norm",
-    "nlgs_shuffle",
-    "nlgs_seed",
-    "nlgs_direction",
-    "nlgs_variant",
-    "nlgs_max_inner_sweeps",
-    "nlgs_inner_tol_factor",
-    "nlgs_parallel",
-];
-
-/// Build the core parameter struct from a `{name: value}` dictionary; unknown names and values of
-/// the wrong type are errors naming the key.
+/// Build the core parameter struct from a `{name: value}` dictionary by the schema
+/// ([`SOLVER_PARAMS`]); unknown names and values of the wrong kind are errors naming the key,
+/// ranges are the core's [`SimulationParams::validate`].
 fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SimulationParams, GrancdError> {
     let mut p = SimulationParams::default();
-    let mut inner_sweeps = 10usize;
-    let mut inner_tol = 0.1f64;
-    let mut variant = "pair_block".to_string();
     for (k, v) in d.iter() {
         let key: String = k.extract().map_err(|_| {
             GrancdError::InvalidInput(format!("parameter name {k} is not a string"))
         })?;
-        let name = format!("solver.{key}");
-        let n = name.as_str();
-        match key.as_str() {
-            "dt" => p.dt = as_f64(n, &v)?,
-            "theta" => p.theta = as_f64(n, &v)?,
-            "newton_tol_v" => p.newton_tol_v = as_f64(n, &v)?,
-            "newton_tol_r" => p.newton_tol_r = as_f64(n, &v)?,
-            "newton_max_iter" => p.newton_max_iter = as_u64(n, &v)? as usize,
-            "newton_v_ref" => p.newton_v_ref = as_f64(n, &v)?,
-            "j_min" => p.j_min = as_f64(n, &v)?,
-            "full_newton" => p.full_newton = as_bool(n, &v)?,
-            "refresh_delta_f" => p.refresh_delta_f = as_f64(n, &v)?,
-            "refresh_every" => p.refresh_every = as_u64(n, &v)?,
-            "refresh_contraction" => p.refresh_contraction = as_f64(n, &v)?,
-            "inexact_newton" => p.inexact_newton = as_bool(n, &v)?,
-            "contact_law" => {
-                p.contact_law = match as_str(n, &v)?.as_str() {
-                    "gap_sgr" => ContactLaw::GapSgr,
-                    "iqs" => ContactLaw::Iqs,
-                    other => return Err(bad(n, other, "\"gap_sgr\" or \"iqs\"")),
-                }
-            }
-            "gap_scale" => p.gap_scale = as_f64(n, &v)?,
-            "alert_distance" => p.alert_distance = as_f64(n, &v)?,
-            "symmetric_detection" => p.symmetric_detection = as_bool(n, &v)?,
-            "dt_min_factor" => p.dt_min_factor = as_f64(n, &v)?,
-            "dt_regrow_after" => p.dt_regrow_after = as_u64(n, &v)?,
-            "dt_regrow_factor" => p.dt_regrow_factor = as_f64(n, &v)?,
-            "max_velocity_ratio" => p.max_velocity_ratio = as_f64(n, &v)?,
-            "penetration_guard" => p.penetration_guard = as_f64(n, &v)?,
-            "gravity" => {
-                p.gravity = v
-                    .extract::<[f64; 2]>()
-                    .map_err(|_| bad(n, v.to_string(), "a pair of numbers (m/s²)"))?
-            }
-            "nlgs_tol" => p.nlgs.tol = as_f64(n, &v)?,
-            "nlgs_max_sweeps" => p.nlgs.max_sweeps = as_u64(n, &v)? as usize,
-            "nlgs_check_every" => p.nlgs.check_every = as_u64(n, &v)? as usize,
-            "nlgs_relaxation" => p.nlgs.relaxation = as_f64(n, &v)?,
-            "nlgs_norm" => {
-                p.nlgs.norm = match as_str(n, &v)?.as_str() {
-                    "quad" => ConvergenceNorm::Quad,
-                    "maxm" => ConvergenceNorm::Maxm,
-                    "qm16" => ConvergenceNorm::QuadMaxm16,
-                    other => return Err(bad(n, other, "\"quad\", \"maxm\" or \"qm16\"")),
-                }
-            }
-            "nlgs_shuffle" => p.nlgs.shuffle = as_bool(n, &v)?,
-            "nlgs_seed" => p.nlgs.seed = as_u64(n, &v)?,
-            "nlgs_direction" => {
-                p.nlgs.direction = match as_str(n, &v)?.as_str() {
-                    "forward" => SweepDirection::Forward,
-                    "backward" => SweepDirection::Backward,
-                    "alternating" => SweepDirection::Alternating,
-                    other => {
-                        return Err(bad(
-                            n,
-                            other,
-                            "\"forward\", \"backward\" or \"alternating\"",
-                        ))
-                    }
-                }
-            }
-            "nlgs_variant" => variant = as_str(n, &v)?,
-            "nlgs_max_inner_sweeps" => inner_sweeps = as_u64(n, &v)? as usize,
-            "nlgs_inner_tol_factor" => inner_tol = as_f64(n, &v)?,
-            "nlgs_parallel" => p.nlgs.parallel = as_bool(n, &v)?,
-            _ => {
-                return Err(bad(
-                    n,
-                    "(unknown key)",
-                    &format!("one of {}", PARAM_KEYS.join(", ")),
-                ))
-            }
-        }
+        let spec = param_spec(&key).ok_or_else(|| {
+            let names: Vec<&str> = SOLVER_PARAMS.iter().map(|s| s.name).collect();
+            bad(
+                &format!("solver.{key}"),
+                "(unknown key)",
+                &format!("one of {}", names.join(", ")),
+            )
+        })?;
+        spec.set(&mut p, param_value(spec, &v)?)?;
     }
-    p.nlgs.variant = match variant.as_str() {
-        "plain" => NlgsVariant::Plain,
-        "pair_block" => NlgsVariant::PairBlock {
-            max_inner_sweeps: inner_sweeps,
-            inner_tol_factor: inner_tol,
-        },
-        other => {
-            return Err(bad(
-                "solver.nlgs_variant",
-                other,
-                "\"plain\" or \"pair_block\"",
-            ))
-        }
-    };
     p.validate()?;
     Ok(p)
 }
@@ -884,78 +777,37 @@ impl Simulation {
     }
 }
 
-/// The names of every solver parameter the native constructor accepts.
+/// Every solver knob as a dict: `name`, `kind` ("float", "count", "flag", "choice" or
+/// "vector2"), `choices` (the spellings of a choice, else empty), `default`, `unit`, `doc`. The
+/// schema `grancd.SolverParams`, the TOML reader and the configuration reference are built from.
 #[pyfunction]
-pub fn solver_param_names() -> Vec<&'static str> {
-    PARAM_KEYS.to_vec()
+pub fn solver_param_schema(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    SOLVER_PARAMS
+        .iter()
+        .map(|spec| {
+            let d = PyDict::new(py);
+            let (kind, choices): (&str, &[&str]) = match spec.kind {
+                ParamKind::Float => ("float", &[]),
+                ParamKind::Count => ("count", &[]),
+                ParamKind::Flag => ("flag", &[]),
+                ParamKind::Choice(names) => ("choice", names),
+                ParamKind::Vector2 => ("vector2", &[]),
+            };
+            d.set_item("name", spec.name)?;
+            d.set_item("kind", kind)?;
+            d.set_item("choices", choices.to_vec())?;
+            d.set_item("default", value_object(py, spec.default_value())?)?;
+            d.set_item("unit", spec.unit)?;
+            d.set_item("doc", spec.doc)?;
+            Ok(d)
+        })
+        .collect()
 }
 
-/// The native defaults of every solver parameter, as a dict (the source of truth for
-/// `grancd.SolverParams`).
+/// Validate a `{name: value}` dictionary of solver knobs (no simulation is built); raises
+/// `ConfigError` naming the first bad key.
 #[pyfunction]
-pub fn solver_param_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
-    let p = SimulationParams::default();
-    let d = PyDict::new(py);
-    d.set_item("dt", p.dt)?;
-    d.set_item("theta", p.theta)?;
-    d.set_item("newton_tol_v", p.newton_tol_v)?;
-    d.set_item("newton_tol_r", p.newton_tol_r)?;
-    d.set_item("newton_max_iter", p.newton_max_iter)?;
-    d.set_item("newton_v_ref", p.newton_v_ref)?;
-    d.set_item("j_min", p.j_min)?;
-    d.set_item("full_newton", p.full_newton)?;
-    d.set_item("refresh_delta_f", p.refresh_delta_f)?;
-    d.set_item("refresh_every", p.refresh_every)?;
-    d.set_item("refresh_contraction", p.refresh_contraction)?;
-    d.set_item("inexact_newton", p.inexact_newton)?;
-    d.set_item(
-        "contact_law",
-        match p.contact_law {
-            ContactLaw::GapSgr => "gap_sgr",
-            ContactLaw::Iqs => "iqs",
-        },
-    )?;
-    d.set_item("gap_scale", p.gap_scale)?;
-    d.set_item("alert_distance", p.alert_distance)?;
-    d.set_item("symmetric_detection", p.symmetric_detection)?;
-    d.set_item("dt_min_factor", p.dt_min_factor)?;
-    d.set_item("dt_regrow_after", p.dt_regrow_after)?;
-    d.set_item("dt_regrow_factor", p.dt_regrow_factor)?;
-    d.set_item("max_velocity_ratio", p.max_velocity_ratio)?;
-    d.set_item("penetration_guard", p.penetration_guard)?;
-    d.set_item("gravity", (p.gravity[0], p.gravity[1]))?;
-    d.set_item("nlgs_tol", p.nlgs.tol)?;
-    d.set_item("nlgs_max_sweeps", p.nlgs.max_sweeps)?;
-    d.set_item("nlgs_check_every", p.nlgs.check_every)?;
-    d.set_item("nlgs_relaxation", p.nlgs.relaxation)?;
-    d.set_item(
-        "nlgs_norm",
-        match p.nlgs.norm {
-            ConvergenceNorm::Quad => "quad",
-            ConvergenceNorm::Maxm => "maxm",
-            ConvergenceNorm::QuadMaxm16 => "qm16",
-        },
-    )?;
-    d.set_item("nlgs_shuffle", p.nlgs.shuffle)?;
-    d.set_item("nlgs_seed", p.nlgs.seed)?;
-    d.set_item(
-        "nlgs_direction",
-        match p.nlgs.direction {
-            SweepDirection::Forward => "forward",
-            SweepDirection::Backward => "backward",
-            SweepDirection::Alternating => "alternating",
-        },
-    )?;
-    let (variant, inner_sweeps, inner_tol) = match p.nlgs.variant {
-        NlgsVariant::Plain => ("plain", 10, 0.1),
-        NlgsVariant::PairBlock {
-            max_inner_sweeps,
-            inner_tol_factor,
-        } => ("pair_block", max_inner_sweeps, inner_tol_factor),
-    };
-    d.set_item("nlgs_variant", variant)?;
-    d.set_item("nlgs_max_inner_sweeps", inner_sweeps)?;
-    d.set_item("nlgs_inner_tol_factor", inner_tol)?;
-    d.set_item("nlgs_parallel", p.nlgs.parallel)?;
-    Ok(d)
+pub fn check_solver_params(py: Python<'_>, params: &Bound<'_, PyDict>) -> PyResult<()> {
+    params_from_dict(params).map_err(|e| to_py_err(py, e))?;
+    Ok(())
 }

@@ -15,6 +15,7 @@
 mod params;
 mod particle;
 mod report;
+pub mod schema;
 mod step;
 
 pub use params::SimulationParams;
@@ -22,6 +23,7 @@ pub use particle::RefreshState;
 pub use report::{
     EnergyBalance, IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce,
 };
+pub use schema::{param_spec, ParamKind, ParamSpec, ParamValue, SOLVER_PARAMS};
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;

@@ -1,5 +1,7 @@
-//! Every knob of a contact-dynamics run in one struct (its Python twin is
-//! `grancd.SolverParams`). Defaults: docs/configuration.md#solver.
+//! Every knob of a contact-dynamics run in one struct, with its defaults and its validation.
+//! Each knob is named, typed and documented once in [`super::schema::SOLVER_PARAMS`], from which
+//! the binding builds `grancd.SolverParams` and the configuration reference
+//! (docs/configuration.md#solver) is generated.
 
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, NlgsParams};
@@ -32,6 +34,14 @@ pub struct SimulationParams {
     pub nlgs: NlgsParams,
     /// Inexact Newton: loose contact tolerance while the bulk residual is large (§4.8).
     pub inexact_newton: bool,
+    /// An inexact contact solve (tolerance looser than `nlgs.tol`) is checked every this many
+    /// sweeps instead of every `nlgs.check_every`: its tolerance is loose by design and the step
+    /// converges only after a solve at the full tolerance, checked at the usual cadence, so an
+    /// early stop costs nothing, while checking only after ten sweeps made the loose tolerance
+    /// moot (every solve of a jammed packing stopped at its first check). 4 took a 100-disk
+    /// packing at Φ = 0.86 from 35 to 23 sweeps per step with the same Newton iterations (2: 22
+    /// sweeps but 3.8 instead of 3.5 iterations).
+    pub inexact_check_every: usize,
     /// Velocity-level interaction law and gap multiplier.
     pub contact_law: ContactLaw,
     pub gap_scale: f64,
@@ -82,6 +92,7 @@ impl Default for SimulationParams {
             refresh_contraction: 0.25,
             nlgs: NlgsParams::default(),
             inexact_newton: true,
+            inexact_check_every: 4,
             contact_law: ContactLaw::GapSgr,
             gap_scale: 1.0,
             alert_distance: 0.0,
@@ -184,6 +195,12 @@ impl SimulationParams {
             },
             other => other,
         })?;
+        check(
+            self.inexact_check_every >= 1,
+            "solver.nlgs_inexact_check_every",
+            self.inexact_check_every,
+            ">= 1",
+        )?;
         check(
             positive(self.gap_scale),
             "solver.gap_scale",

@@ -62,13 +62,6 @@ struct NewtonControl {
 /// already solved the step equation.
 const CONTACT_TIGHTENING: f64 = 0.1;
 
-/// An inexact contact solve (tolerance looser than `nlgs_tol`) is checked every this many
-/// sweeps instead of every `nlgs_check_every`: its tolerance is loose by design and the step
-/// converges only after a solve at the full tolerance, checked at the usual cadence, so an early
-/// stop costs nothing, while checking only after ten sweeps made the loose tolerance moot (every
-/// solve of a jammed packing stopped at its first check).
-const INEXACT_CHECK_EVERY: usize = 4;
-
 /// Largest contraction ratio of the velocity change for which the remaining error is estimated
 /// from it (slower contraction: the last update itself must pass the test).
 const MAX_ESTIMATE_RATE: f64 = 0.2;
@@ -352,7 +345,7 @@ impl Simulation {
         }));
         let nlgs = &self.params.nlgs;
         let check_every = if tol > nlgs.tol {
-            INEXACT_CHECK_EVERY.min(nlgs.check_every)
+            self.params.inexact_check_every.min(nlgs.check_every)
         } else {
             nlgs.check_every
         };

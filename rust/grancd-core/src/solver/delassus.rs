@@ -53,7 +53,7 @@ impl DelassusSolver {
         if params.variant != NlgsVariant::Plain {
             return Err(GrancdError::invalid_parameter(
                 "nlgs.variant",
-                "PairBlock",
+                "pair_block",
                 "Plain (the stored-Delassus reference has no pair-block variant)",
             ));
         }

@@ -44,26 +44,15 @@ pub enum SweepDirection {
 }
 
 /// Plain or pair-block Gauss–Seidel.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum NlgsVariant {
     /// One local solve per contact, `c` updated after each.
     Plain,
     /// Per pair: assemble `W_PP`, run at most `max_inner_sweeps` inner GS sweeps (stopping when
     /// the inner velocity change `‖ΔU‖ / ‖W P‖` is below `inner_tol_factor · tol`), then apply
     /// the pair's net `ΔR` to `c_p`, `c_q` once.
-    PairBlock {
-        max_inner_sweeps: usize,
-        inner_tol_factor: f64,
-    },
-}
-
-impl Default for NlgsVariant {
-    fn default() -> Self {
-        NlgsVariant::PairBlock {
-            max_inner_sweeps: 10,
-            inner_tol_factor: 0.1,
-        }
-    }
+    #[default]
+    PairBlock,
 }
 
 /// Every knob of the contact solver. Defaults: docs/method.md#nlgs and §9.
@@ -84,6 +73,9 @@ pub struct NlgsParams {
     pub seed: u64,
     pub direction: SweepDirection,
     pub variant: NlgsVariant,
+    /// Pair-block variant: inner sweeps per pair update, and their tolerance relative to `tol`.
+    pub max_inner_sweeps: usize,
+    pub inner_tol_factor: f64,
     /// Colour the pair graph and process the pairs of one colour concurrently with rayon.
     /// Changes the update order (colour by colour) but the result does not depend on the
     /// number of threads.
@@ -102,6 +94,8 @@ impl Default for NlgsParams {
             seed: 0x5EED_6CD0,
             direction: SweepDirection::Alternating,
             variant: NlgsVariant::default(),
+            max_inner_sweeps: 10,
+            inner_tol_factor: 0.1,
             parallel: true,
         }
     }
@@ -142,11 +136,9 @@ impl NlgsParams {
                 "0 < relaxation < 2",
             ));
         }
-        if let NlgsVariant::PairBlock {
-            max_inner_sweeps,
-            inner_tol_factor,
-        } = self.variant
-        {
+        if self.variant == NlgsVariant::PairBlock {
+            let (max_inner_sweeps, inner_tol_factor) =
+                (self.max_inner_sweeps, self.inner_tol_factor);
             if max_inner_sweeps == 0 {
                 return Err(GrancdError::invalid_parameter(
                     "nlgs.max_inner_sweeps",
@@ -272,6 +264,8 @@ pub(crate) struct Kernel<'a> {
     pub blocks: &'a [f64],
     pub omega: f64,
     pub variant: NlgsVariant,
+    /// Pair-block inner sweeps and inner tolerance factor.
+    pub inner: (usize, f64),
     pub tol: f64,
 }
 
@@ -317,19 +311,9 @@ impl Kernel<'_> {
         scratch: &mut PairScratch,
     ) -> PairOutcome {
         match self.variant {
-            NlgsVariant::PairBlock {
-                max_inner_sweeps,
-                inner_tol_factor,
-            } if pair.len() > 1 => self.pair_block(
-                pair,
-                p,
-                status,
-                c,
-                g,
-                (reverse, check),
-                (max_inner_sweeps, inner_tol_factor),
-                scratch,
-            ),
+            NlgsVariant::PairBlock if pair.len() > 1 => {
+                self.pair_block(pair, p, status, c, g, (reverse, check), self.inner, scratch)
+            }
             _ => self.pair_plain(pair, p, status, c, g, reverse, check),
         }
     }
@@ -550,7 +534,7 @@ impl NlgsSolver {
     fn layout(&self) -> (bool, bool) {
         (
             self.params.parallel,
-            matches!(self.params.variant, NlgsVariant::PairBlock { .. }),
+            self.params.variant == NlgsVariant::PairBlock,
         )
     }
 
@@ -732,6 +716,7 @@ impl NlgsSolver {
             blocks: &self.prep.blocks,
             omega: params.relaxation,
             variant: params.variant,
+            inner: (params.max_inner_sweeps, params.inner_tol_factor),
             tol: params.tol,
         };
         let g = &self.prep.compact;

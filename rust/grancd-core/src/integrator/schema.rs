@@ -1,0 +1,518 @@
+//! The solver knobs, each declared once: name, kind, unit, one-line meaning, and how it is read
+//! from and written into [`SimulationParams`]. The default of a knob is its value in
+//! `SimulationParams::default()`, its allowed range is what [`SimulationParams::validate`]
+//! accepts. The Python binding builds `grancd.SolverParams`, reads configuration dictionaries
+//! and checks them from this table, and the documentation's configuration reference is generated
+//! from it: adding a knob is one entry here plus its use.
+
+use super::SimulationParams;
+use crate::error::{GrancdError, Result};
+use crate::solver::{ContactLaw, ConvergenceNorm, NlgsVariant, SweepDirection};
+
+/// What values a knob takes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamKind {
+    /// A real number.
+    Float,
+    /// A non-negative integer.
+    Count,
+    /// true or false.
+    Flag,
+    /// One of these spellings.
+    Choice(&'static [&'static str]),
+    /// A pair of real numbers.
+    Vector2,
+}
+
+/// A knob's value.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ParamValue {
+    Float(f64),
+    Count(u64),
+    Flag(bool),
+    Choice(&'static str),
+    Vector2([f64; 2]),
+}
+
+/// One knob of [`SimulationParams`].
+pub struct ParamSpec {
+    /// Key in the `[solver]` section and field of `grancd.SolverParams`.
+    pub name: &'static str,
+    pub kind: ParamKind,
+    /// SI unit, "—" for dimensionless values.
+    pub unit: &'static str,
+    /// One-line meaning.
+    pub doc: &'static str,
+    get: fn(&SimulationParams) -> ParamValue,
+    /// Writes a value of the right kind (a `Choice` already checked against the spellings).
+    put: fn(&mut SimulationParams, ParamValue),
+}
+
+impl std::fmt::Debug for ParamSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ParamSpec")
+            .field("name", &self.name)
+            .field("kind", &self.kind)
+            .finish()
+    }
+}
+
+impl ParamSpec {
+    /// The knob's value in `params`.
+    pub fn get(&self, params: &SimulationParams) -> ParamValue {
+        (self.get)(params)
+    }
+
+    /// The knob's default (its value in `SimulationParams::default()`).
+    pub fn default_value(&self) -> ParamValue {
+        self.get(&SimulationParams::default())
+    }
+
+    /// Write `value` into `params`; a value of another kind or an unknown spelling is an error
+    /// naming the key (ranges are [`SimulationParams::validate`]'s).
+    pub fn set(&self, params: &mut SimulationParams, value: ParamValue) -> Result<()> {
+        let value = match (self.kind, value) {
+            (ParamKind::Float, ParamValue::Float(_))
+            | (ParamKind::Count, ParamValue::Count(_))
+            | (ParamKind::Flag, ParamValue::Flag(_))
+            | (ParamKind::Vector2, ParamValue::Vector2(_)) => value,
+            (ParamKind::Float, ParamValue::Count(n)) => ParamValue::Float(n as f64),
+            (ParamKind::Choice(names), ParamValue::Choice(s)) => {
+                let name = names
+                    .iter()
+                    .find(|&&n| n == s)
+                    .ok_or_else(|| GrancdError::invalid_parameter(self.key(), s, self.allowed()))?;
+                ParamValue::Choice(name)
+            }
+            (_, other) => {
+                return Err(GrancdError::invalid_parameter(
+                    self.key(),
+                    format!("{other:?}"),
+                    self.allowed(),
+                ))
+            }
+        };
+        (self.put)(params, value);
+        Ok(())
+    }
+
+    /// `solver.<name>`, as errors name it.
+    pub fn key(&self) -> String {
+        format!("solver.{}", self.name)
+    }
+
+    /// What the kind admits, in words (the range is the validator's).
+    pub fn allowed(&self) -> String {
+        match self.kind {
+            ParamKind::Float => "a number".into(),
+            ParamKind::Count => "a non-negative integer".into(),
+            ParamKind::Flag => "true or false".into(),
+            ParamKind::Vector2 => "a pair of numbers".into(),
+            ParamKind::Choice(names) => {
+                let quoted: Vec<String> = names.iter().map(|n| format!("\"{n}\"")).collect();
+                format!("one of {}", quoted.join(", "))
+            }
+        }
+    }
+}
+
+/// The knob called `name`, if any.
+pub fn param_spec(name: &str) -> Option<&'static ParamSpec> {
+    SOLVER_PARAMS.iter().find(|s| s.name == name)
+}
+
+/// An option with fixed spellings.
+trait Named: Sized + Copy + 'static {
+    const NAMES: &'static [&'static str];
+    fn name(self) -> &'static str;
+    fn from_name(name: &str) -> Self;
+}
+
+impl Named for ContactLaw {
+    const NAMES: &'static [&'static str] = &["gap_sgr", "iqs"];
+    fn name(self) -> &'static str {
+        match self {
+            ContactLaw::GapSgr => "gap_sgr",
+            ContactLaw::Iqs => "iqs",
+        }
+    }
+    fn from_name(name: &str) -> Self {
+        match name {
+            "iqs" => ContactLaw::Iqs,
+            _ => ContactLaw::GapSgr,
+        }
+    }
+}
+
+impl Named for ConvergenceNorm {
+    const NAMES: &'static [&'static str] = &["quad", "maxm", "qm16"];
+    fn name(self) -> &'static str {
+        match self {
+            ConvergenceNorm::Quad => "quad",
+            ConvergenceNorm::Maxm => "maxm",
+            ConvergenceNorm::QuadMaxm16 => "qm16",
+        }
+    }
+    fn from_name(name: &str) -> Self {
+        match name {
+            "maxm" => ConvergenceNorm::Maxm,
+            "qm16" => ConvergenceNorm::QuadMaxm16,
+            _ => ConvergenceNorm::Quad,
+        }
+    }
+}
+
+impl Named for SweepDirection {
+    const NAMES: &'static [&'static str] = &["forward", "backward", "alternating"];
+    fn name(self) -> &'static str {
+        match self {
+            SweepDirection::Forward => "forward",
+            SweepDirection::Backward => "backward",
+            SweepDirection::Alternating => "alternating",
+        }
+    }
+    fn from_name(name: &str) -> Self {
+        match name {
+            "forward" => SweepDirection::Forward,
+            "backward" => SweepDirection::Backward,
+            _ => SweepDirection::Alternating,
+        }
+    }
+}
+
+impl Named for NlgsVariant {
+    const NAMES: &'static [&'static str] = &["pair_block", "plain"];
+    fn name(self) -> &'static str {
+        match self {
+            NlgsVariant::PairBlock => "pair_block",
+            NlgsVariant::Plain => "plain",
+        }
+    }
+    fn from_name(name: &str) -> Self {
+        match name {
+            "plain" => NlgsVariant::Plain,
+            _ => NlgsVariant::PairBlock,
+        }
+    }
+}
+
+macro_rules! float {
+    ($name:literal, $unit:literal, $doc:literal, $($f:ident).+) => {
+        ParamSpec {
+            name: $name,
+            kind: ParamKind::Float,
+            unit: $unit,
+            doc: $doc,
+            get: |p| ParamValue::Float(p.$($f).+),
+            put: |p, v| if let ParamValue::Float(x) = v { p.$($f).+ = x },
+        }
+    };
+}
+
+macro_rules! count {
+    ($name:literal, $unit:literal, $doc:literal, $($f:ident).+) => {
+        ParamSpec {
+            name: $name,
+            kind: ParamKind::Count,
+            unit: $unit,
+            doc: $doc,
+            get: |p| ParamValue::Count(p.$($f).+ as u64),
+            put: |p, v| if let ParamValue::Count(n) = v { p.$($f).+ = n as _ },
+        }
+    };
+}
+
+macro_rules! flag {
+    ($name:literal, $doc:literal, $($f:ident).+) => {
+        ParamSpec {
+            name: $name,
+            kind: ParamKind::Flag,
+            unit: "—",
+            doc: $doc,
+            get: |p| ParamValue::Flag(p.$($f).+),
+            put: |p, v| if let ParamValue::Flag(b) = v { p.$($f).+ = b },
+        }
+    };
+}
+
+macro_rules! choice {
+    ($name:literal, $doc:literal, $ty:ty, $($f:ident).+) => {
+        ParamSpec {
+            name: $name,
+            kind: ParamKind::Choice(<$ty as Named>::NAMES),
+            unit: "—",
+            doc: $doc,
+            get: |p| ParamValue::Choice(p.$($f).+.name()),
+            put: |p, v| if let ParamValue::Choice(s) = v { p.$($f).+ = <$ty>::from_name(s) },
+        }
+    };
+}
+
+/// Every solver knob, in the order of `grancd.SolverParams`.
+pub static SOLVER_PARAMS: &[ParamSpec] = &[
+    float!("dt", "s", "time step h", dt),
+    float!("theta", "—", "θ of the Moreau–Jean scheme", theta),
+    float!(
+        "newton_tol_v",
+        "—",
+        "Newton: scaled velocity-change tolerance",
+        newton_tol_v
+    ),
+    float!(
+        "newton_tol_r",
+        "—",
+        "Newton: scaled residual tolerance",
+        newton_tol_r
+    ),
+    count!(
+        "newton_max_iter",
+        "—",
+        "Newton iterations before the step is cut",
+        newton_max_iter
+    ),
+    float!(
+        "newton_v_ref",
+        "m/s",
+        "velocity scale of the velocity test; 0: the wall speed",
+        newton_v_ref
+    ),
+    float!(
+        "j_min",
+        "—",
+        "smallest element J a Newton update may produce (backtracking)",
+        j_min
+    ),
+    flag!(
+        "full_newton",
+        "refactorise every particle at every iteration (reference)",
+        full_newton
+    ),
+    float!(
+        "refresh_delta_f",
+        "—",
+        "refresh when max |F − F_ref| over elements exceeds this",
+        refresh_delta_f
+    ),
+    count!(
+        "refresh_every",
+        "steps",
+        "refresh an iteration matrix at least this often",
+        refresh_every
+    ),
+    float!(
+        "refresh_contraction",
+        "—",
+        "refresh a particle whose update contracts less",
+        refresh_contraction
+    ),
+    flag!(
+        "inexact_newton",
+        "loose contact tolerance while the bulk residual is large",
+        inexact_newton
+    ),
+    choice!(
+        "contact_law",
+        "how the gap enters the normal velocity (see Method)",
+        ContactLaw,
+        contact_law
+    ),
+    float!(
+        "gap_scale",
+        "—",
+        "multiplier of the gap term g/h",
+        gap_scale
+    ),
+    float!(
+        "alert_distance",
+        "m",
+        "detection alert distance; 0: ¼ shortest boundary segment",
+        alert_distance
+    ),
+    flag!(
+        "symmetric_detection",
+        "detect both directions of every particle pair",
+        symmetric_detection
+    ),
+    float!(
+        "dt_min_factor",
+        "—",
+        "smallest step as a fraction of dt",
+        dt_min_factor
+    ),
+    count!(
+        "dt_regrow_after",
+        "steps",
+        "good steps before a cut step grows; 0: whole intervals",
+        dt_regrow_after
+    ),
+    float!(
+        "dt_regrow_factor",
+        "—",
+        "growth factor of a cut step",
+        dt_regrow_factor
+    ),
+    float!(
+        "max_velocity_ratio",
+        "—",
+        "free-velocity blow-up limit, relative to the speeds",
+        max_velocity_ratio
+    ),
+    float!(
+        "penetration_guard",
+        "—",
+        "largest penetration a step may add / shortest segment",
+        penetration_guard
+    ),
+    ParamSpec {
+        name: "gravity",
+        kind: ParamKind::Vector2,
+        unit: "m/s²",
+        doc: "body force per unit mass, (g_x, g_y)",
+        get: |p| ParamValue::Vector2(p.gravity),
+        put: |p, v| {
+            if let ParamValue::Vector2(g) = v {
+                p.gravity = g
+            }
+        },
+    },
+    float!(
+        "nlgs_tol",
+        "—",
+        "tolerance of the contact solver's convergence norm",
+        nlgs.tol
+    ),
+    count!(
+        "nlgs_max_sweeps",
+        "sweeps",
+        "Gauss–Seidel sweeps per contact solve",
+        nlgs.max_sweeps
+    ),
+    count!(
+        "nlgs_check_every",
+        "sweeps",
+        "convergence is checked every this many sweeps",
+        nlgs.check_every
+    ),
+    float!(
+        "nlgs_relaxation",
+        "—",
+        "relaxation ω of the Gauss–Seidel update",
+        nlgs.relaxation
+    ),
+    choice!(
+        "nlgs_norm",
+        "convergence norm of the contact solver",
+        ConvergenceNorm,
+        nlgs.norm
+    ),
+    flag!(
+        "nlgs_shuffle",
+        "shuffle the order of the pairs at every sweep",
+        nlgs.shuffle
+    ),
+    count!(
+        "nlgs_seed",
+        "—",
+        "seed of the shuffle (re-seeded at every solve)",
+        nlgs.seed
+    ),
+    choice!(
+        "nlgs_direction",
+        "sweep direction",
+        SweepDirection,
+        nlgs.direction
+    ),
+    choice!(
+        "nlgs_variant",
+        "one local solve per contact, or per particle pair with inner sweeps",
+        NlgsVariant,
+        nlgs.variant
+    ),
+    count!(
+        "nlgs_max_inner_sweeps",
+        "sweeps",
+        "pair-block variant: inner sweeps per pair update",
+        nlgs.max_inner_sweeps
+    ),
+    float!(
+        "nlgs_inner_tol_factor",
+        "—",
+        "pair-block variant: inner tolerance relative to nlgs_tol",
+        nlgs.inner_tol_factor
+    ),
+    count!(
+        "nlgs_inexact_check_every",
+        "sweeps",
+        "a solve looser than nlgs_tol is checked every this many sweeps",
+        inexact_check_every
+    ),
+    flag!(
+        "nlgs_parallel",
+        "colour the pair graph and sweep each colour in parallel",
+        nlgs.parallel
+    ),
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_knob_reads_back_what_was_written() {
+        let mut p = SimulationParams::default();
+        for spec in SOLVER_PARAMS {
+            let v = match spec.kind {
+                ParamKind::Float => ParamValue::Float(0.375),
+                ParamKind::Count => ParamValue::Count(7),
+                ParamKind::Flag => {
+                    ParamValue::Flag(!matches!(spec.default_value(), ParamValue::Flag(true)))
+                }
+                ParamKind::Choice(names) => {
+                    let default = spec.default_value();
+                    let other = names.iter().find(|&&n| ParamValue::Choice(n) != default);
+                    ParamValue::Choice(other.expect("a choice has two spellings"))
+                }
+                ParamKind::Vector2 => ParamValue::Vector2([0.5, -9.81]),
+            };
+            spec.set(&mut p, v).unwrap();
+            assert_eq!(spec.get(&p), v, "{}", spec.name);
+            assert_ne!(
+                spec.get(&p),
+                spec.default_value(),
+                "{} is not wired",
+                spec.name
+            );
+        }
+    }
+
+    #[test]
+    fn names_are_unique_and_wrong_kinds_are_named() {
+        for (i, a) in SOLVER_PARAMS.iter().enumerate() {
+            assert!(
+                SOLVER_PARAMS[i + 1..].iter().all(|b| b.name != a.name),
+                "{}",
+                a.name
+            );
+        }
+        let mut p = SimulationParams::default();
+        let err = param_spec("contact_law")
+            .unwrap()
+            .set(&mut p, ParamValue::Choice("sticky"))
+            .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "invalid value for `solver.contact_law`: sticky (allowed: one of \"gap_sgr\", \"iqs\")"
+        );
+        let err = param_spec("dt")
+            .unwrap()
+            .set(&mut p, ParamValue::Flag(true))
+            .unwrap_err();
+        assert!(err.to_string().contains("solver.dt"), "{err}");
+        // an integer is a number
+        param_spec("dt")
+            .unwrap()
+            .set(&mut p, ParamValue::Count(1))
+            .unwrap();
+        assert_eq!(p.dt, 1.0);
+    }
+}
