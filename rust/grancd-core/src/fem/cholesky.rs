@@ -133,6 +133,20 @@ fn trailing_last_ordering(
     Ok((fwd, inv))
 }
 
+/// Column pointers and row indices of per-column row lists (sorted and deduplicated in place).
+fn compress_columns(cols: &mut [Vec<usize>]) -> (Vec<usize>, Vec<usize>) {
+    let mut col_ptr = Vec::with_capacity(cols.len() + 1);
+    let mut row_idx = Vec::new();
+    col_ptr.push(0);
+    for col in cols {
+        col.sort_unstable();
+        col.dedup();
+        row_idx.extend_from_slice(col);
+        col_ptr.push(row_idx.len());
+    }
+    (col_ptr, row_idx)
+}
+
 /// Elimination order (forward: new → old, inverse: old → new) of an AMD ordering of the node
 /// graph (node i owns DOFs 2i and 2i + 1; n even), each node's two DOFs consecutive.
 fn node_paired_ordering(
@@ -152,15 +166,7 @@ fn node_paired_ordering(
             cols[hi].push(lo);
         }
     }
-    let mut col_ptr = Vec::with_capacity(nodes + 1);
-    let mut row_idx = Vec::new();
-    col_ptr.push(0);
-    for col in &mut cols {
-        col.sort_unstable();
-        col.dedup();
-        row_idx.extend_from_slice(col);
-        col_ptr.push(row_idx.len());
-    }
+    let (col_ptr, row_idx) = compress_columns(&mut cols);
     let graph = SymbolicSparseColMatRef::new_checked(nodes, nodes, &col_ptr, None, &row_idx);
     let (mut node_fwd, mut node_inv) = (vec![0usize; nodes], vec![0usize; nodes]);
     let mut mem = MemBuffer::new(amd::order_scratch::<usize>(nodes, row_idx.len()));
@@ -227,15 +233,7 @@ impl SymbolicFactor {
             let (lo, hi) = if r <= c { (r, c) } else { (c, r) };
             cols[hi].push(lo);
         }
-        let mut col_ptr = Vec::with_capacity(n + 1);
-        let mut row_idx = Vec::new();
-        col_ptr.push(0);
-        for col in &mut cols {
-            col.sort_unstable();
-            col.dedup();
-            row_idx.extend_from_slice(col);
-            col_ptr.push(row_idx.len());
-        }
+        let (col_ptr, row_idx) = compress_columns(&mut cols);
         Self::from_upper_csc_ordered(n, col_ptr, row_idx, FactorVariant::Auto, trailing)
     }
 
