@@ -679,7 +679,7 @@ mod tests {
         assert!(!c.converged(1.0, 1e-3));
         assert!(!c.converged(5e-6, 3.0e-8));
         assert!(!c.converged(2.5e-6, 3.0e-8));
-        // ... and the largest ratio of the step is used: a fast third one does not re-enable it
+        // ... and stays disabled: the largest ratio of the step (now 0.8) decides
         assert!(!c.converged(2.0e-6, 3.0e-8));
         assert!(c.converged(1.6e-6, 3.0e-8));
     }
