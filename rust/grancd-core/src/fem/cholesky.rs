@@ -616,16 +616,13 @@ impl CholeskyFactor {
             unreachable!("node-paired factors are simplicial");
         };
         let (cp, ri, l) = (sym.col_ptr(), sym.row_idx(), &self.l_values[..]);
-        let fwd = self
-            .symbolic
-            .symbolic
-            .perm()
-            .map(|p| p.arrays().0)
-            .expect("a node-paired factor has its own ordering");
+        // no stored permutation is the identity ordering
+        let fwd = self.symbolic.symbolic.perm().map(|p| p.arrays().0);
         let n = x.len();
         let d = &self.inverse_diagonal[..n];
-        for (xi, &old) in x.iter_mut().zip(fwd) {
-            *xi = rhs[old];
+        match fwd {
+            Some(fwd) => x.iter_mut().zip(fwd).for_each(|(xi, &old)| *xi = rhs[old]),
+            None => x.copy_from_slice(rhs),
         }
         // L y = P rhs, by node columns
         for j in (0..n).step_by(2) {
@@ -659,8 +656,9 @@ impl CholeskyFactor {
             x[j + 1] = z1;
             x[j] = (s0 - l[a + 1] * z1) * d[j];
         }
-        for (&xi, &old) in x.iter().zip(fwd) {
-            rhs[old] = xi;
+        match fwd {
+            Some(fwd) => x.iter().zip(fwd).for_each(|(&xi, &old)| rhs[old] = xi),
+            None => rhs.copy_from_slice(x),
         }
     }
 
