@@ -16,6 +16,13 @@ use std::sync::Arc;
 
 const R: f64 = 0.012;
 
+/// Element and mass kinds whose iteration matrices are checked.
+const BODY_KINDS: [(ElementKind, MassKind); 3] = [
+    (ElementKind::T3, MassKind::Lumped),
+    (ElementKind::T3, MassKind::Consistent),
+    (ElementKind::AveragedNodalJ, MassKind::Lumped),
+];
+
 fn disk_body(kind: ElementKind, mass: MassKind) -> Body {
     Body::new(
         Mesh::polar_disk(R, 64).unwrap(),
@@ -43,11 +50,7 @@ fn iteration_matrix(b: &Body, s: f64) -> Vec<f64> {
 
 #[test]
 fn node_block_solves_match_the_dense_solve() {
-    for (kind, mass) in [
-        (ElementKind::T3, MassKind::Lumped),
-        (ElementKind::T3, MassKind::Consistent),
-        (ElementKind::AveragedNodalJ, MassKind::Lumped),
-    ] {
+    for (kind, mass) in BODY_KINDS {
         let b = disk_body(kind, mass);
         assert!(b.symbolic().is_node_paired(), "{kind:?}/{mass:?}");
         let a = iteration_matrix(&b, 0.25e-6);
@@ -112,11 +115,7 @@ fn node_pairing_needs_an_even_size() {
 
 #[test]
 fn boundary_compliance_matches_dense_inverse() {
-    for (kind, mass) in [
-        (ElementKind::T3, MassKind::Lumped),
-        (ElementKind::T3, MassKind::Consistent),
-        (ElementKind::AveragedNodalJ, MassKind::Lumped),
-    ] {
+    for (kind, mass) in BODY_KINDS {
         let b = disk_body(kind, mass);
         // θ²h² with θ = 0.5 and h = 1e-3 (larger than production, so K matters)
         let a = iteration_matrix(&b, 0.25e-6);
