@@ -4,12 +4,14 @@ counters, and failures reported as grancd errors rather than crashes."""
 from __future__ import annotations
 
 import dataclasses
+import types
+import typing
 
 import numpy as np
 import pytest
 
 import grancd
-from grancd import ConfigError, ContactSystem, SolverParams, box_walls
+from grancd import ConfigError, ContactSystem, SolverParams, box_walls, reports
 
 MAT = grancd.NeoHookean(E=0.45e6, nu=0.34)
 
@@ -230,3 +232,65 @@ def test_interval_counters_sum_the_steps_since_the_last_call() -> None:
     empty = system.take_interval()  # a new interval has begun
     assert empty["steps"] == 0 and empty["duration"] == 0.0
     assert not np.any(empty["wall_normal_impulse"])
+
+
+def _conforms(value: object, hint: object) -> bool:
+    """Whether ``value`` has the type ``hint`` of a report TypedDict (the forms they use)."""
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if typing.is_typeddict(hint):
+        return isinstance(value, dict) and _mismatches(value, hint) == []
+    if hint is float:
+        return type(value) is float
+    if hint is int:
+        return type(value) is int
+    if hint is str:
+        return type(value) is str
+    if origin in (typing.Union, types.UnionType):
+        return any(_conforms(value, a) for a in args)
+    if hint is type(None):
+        return value is None
+    if origin is list:
+        return isinstance(value, list) and all(_conforms(v, args[0]) for v in value)
+    if origin is tuple:
+        return (
+            isinstance(value, tuple)
+            and len(value) == len(args)
+            and all(_conforms(v, a) for v, a in zip(value, args, strict=True))
+        )
+    if origin is np.ndarray:
+        dtype = typing.get_args(args[1])[0]
+        return isinstance(value, np.ndarray) and value.dtype == np.dtype(dtype)
+    raise AssertionError(f"no check for the annotation {hint!r}")
+
+
+def _mismatches(d: dict, cls: type) -> list[str]:
+    hints = typing.get_type_hints(cls)
+    wrong = [f"{cls.__name__} lacks {k!r}" for k in sorted(set(d) - set(hints))]
+    wrong += [f"{k!r} of {cls.__name__} missing" for k in sorted(set(hints) - set(d))]
+    wrong += [
+        f"{cls.__name__}[{k!r}] = {d[k]!r} is not {hints[k]}"
+        for k in hints
+        if k in d and not _conforms(d[k], hints[k])
+    ]
+    return wrong
+
+
+def test_native_dicts_have_exactly_the_typed_keys_and_types() -> None:
+    system = two_disks(dt=1e-3, theta=1.0)
+    system.advance(30)
+    checked = {
+        "last_report": (system.last_report(), reports.StepReport),
+        "take_interval": (system.take_interval(), reports.Interval),
+        "totals": (system.totals(), reports.Totals),
+        "native contacts": (system._native.contacts(), reports.NativeContacts),
+        "contacts": (system.contacts(), reports.Contacts),
+        "get_state": (system.get_state(), reports.CheckpointState),
+    }
+    assert len(system.contacts()["candidate"]) > 0  # the contact arrays are not empty
+    wrong = [f"{name}: {m}" for name, (d, cls) in checked.items() for m in _mismatches(d, cls)]
+    assert wrong == []
+    # the check itself sees a missing key, an extra key and a wrong type
+    report = dict(system.last_report())
+    report["extra"] = report.pop("dt")
+    report["step"] = 1.0
+    assert len(_mismatches(report, reports.StepReport)) == 3

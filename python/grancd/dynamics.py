@@ -10,9 +10,9 @@ between chunks of steps.
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,6 +21,7 @@ from . import _core
 from .errors import ConfigError, check_range
 from .material import NeoHookean
 from .mesh import Mesh
+from .reports import CheckpointState, Contacts, Interval, StepReport, Totals
 
 #: Wall indices of a box: bottom, top, left, right.
 BOTTOM, TOP, LEFT, RIGHT = 0, 1, 2, 3
@@ -255,47 +256,45 @@ class ContactSystem:
         k, e = self._native.energies()
         return float(k), float(e)
 
-    def contacts(self) -> dict[str, NDArray[Any]]:
+    def contacts(self) -> Contacts:
         """Contacts of the last step: ``candidate``, ``node`` (boundary-local), ``antagonist``
         (particle, −1 for a wall), ``wall`` (−1 for a particle), ``segment`` (n, 2), ``xi``,
         ``normal`` (n, 2), ``gap``, ``impulse_t``, ``impulse_n`` (N·s/m over the step),
         ``force_t``, ``force_n`` (impulse / dt, N/m) and ``status`` (0 open, 1 stick, 2 slide)."""
         c = self._native.contacts()
         h = float(self.last_report()["dt"]) if self.step > 0 else float("nan")
-        c["force_t"] = c["impulse_t"] / h
-        c["force_n"] = c["impulse_n"] / h
-        return c
+        return Contacts(**c, force_t=c["impulse_t"] / h, force_n=c["impulse_n"] / h)
 
     def wall_forces(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Force of the particles on every wall over the last step: vectors (n_walls, 2) and
         normal (compressive) magnitudes (n_walls,), N per metre of thickness."""
         return self._native.wall_forces()
 
-    def last_report(self) -> dict[str, Any]:
+    def last_report(self) -> StepReport:
         """Counters of the last accepted step (Newton iterations, NLGS sweeps, residuals,
         penetration, time per stage, …)."""
-        return dict(self._native.last_report())
+        return self._native.last_report()
 
-    def get_state(self) -> dict[str, NDArray[Any]]:
+    def get_state(self) -> CheckpointState:
         """The complete state (positions, velocities, where each iteration matrix was
         assembled, warm-start impulses, walls, clock) as a flat dict of arrays; a system built
         from the same inputs and given it with :meth:`set_state_all` continues bit for bit."""
-        return dict(self._native.get_state())
+        return self._native.get_state()
 
-    def set_state_all(self, state: dict[str, NDArray[Any]]) -> None:
+    def set_state_all(self, state: Mapping[str, ArrayLike]) -> None:
         """Continue from a state returned by :meth:`get_state` (for example loaded from an
         ``.npz`` checkpoint)."""
         arrays = {k: np.ascontiguousarray(v) for k, v in state.items()}
-        self._native.set_state_all(arrays)
+        self._native.set_state_all(cast(CheckpointState, arrays))
 
-    def totals(self) -> dict[str, float]:
+    def totals(self) -> Totals:
         """Counters summed over the run."""
-        return dict(self._native.totals())
+        return self._native.totals()
 
-    def take_interval(self) -> dict[str, Any]:
+    def take_interval(self) -> Interval:
         """Counters of the steps since the previous call (or since the system was built or its
         state set), and start a new interval: ``steps``, ``duration`` (s), ``rejections``,
         ``newton_iterations``, ``nlgs_sweeps``, ``refactorisations`` (sums),
         ``max_penetration`` (m, the worst step), ``wall_impulse`` (n_walls, 2) and
         ``wall_normal_impulse`` (n_walls,) (N·s/m, impulse of the particles on each wall)."""
-        return dict(self._native.take_interval())
+        return self._native.take_interval()
