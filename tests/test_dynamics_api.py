@@ -203,6 +203,23 @@ def test_corrupt_checkpoint_is_a_config_error() -> None:
         system.set_state_all({k: v for k, v in system.get_state().items() if k != "clock"})
 
 
+def test_checkpoint_of_another_format_is_refused() -> None:
+    system = two_disks(dt=1e-3)
+    system.advance(3)
+    state = system.get_state()
+    assert state["format"].tolist() == [1]
+    old = {k: v for k, v in state.items() if k != "format"}
+    with pytest.raises(ConfigError, match="no format version.*start the run again"):
+        system.set_state_all(old)
+    newer = dict(state, format=np.array([2], dtype=np.int64))
+    with pytest.raises(ConfigError, match=r"checkpoint format \[2\]; this grancd reads format 1"):
+        system.set_state_all(newer)
+    # refused before anything changed: the system continues from where it was
+    assert system.step == 3
+    system.set_state_all(state)
+    assert system.step == 3
+
+
 def test_interval_counters_sum_the_steps_since_the_last_call() -> None:
     """``take_interval`` returns the wall impulses, solver work and worst penetration of the
     steps since the previous call, and starts a new interval (what an output reports)."""

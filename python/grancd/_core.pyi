@@ -86,6 +86,7 @@ class Simulation:
     def set_state_all(self, state: CheckpointState) -> None: ...
 
 def init_threads(n: int) -> int: ...
+
 class _SolverParamSpec(TypedDict):
     name: str
     kind: Literal["float", "count", "flag", "choice", "vector2"]

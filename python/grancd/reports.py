@@ -147,12 +147,14 @@ class Contacts(NativeContacts):
 
 class CheckpointState(TypedDict):
     """The complete state of a system (:meth:`~grancd.ContactSystem.get_state`), flat arrays
-    ready for :func:`numpy.savez`: nodal positions and velocities of every particle (sliced by
-    ``dof_offsets``), where each iteration matrix was assembled (``refresh_*``, sliced by
-    ``refresh_offsets``), warm-start impulses by contact key (candidate, node, antagonist
-    particle or −1, wall or −1), walls (point, normal, velocity, friction), clock (time, dt)
-    and counters (step, good steps since the last cut)."""
+    ready for :func:`numpy.savez`: the checkpoint format version (``format``, one entry; a
+    checkpoint of another version is refused), nodal positions and velocities of every
+    particle (sliced by ``dof_offsets``), where each iteration matrix was assembled
+    (``refresh_*``, sliced by ``refresh_offsets``), warm-start impulses by contact key
+    (candidate, node, antagonist particle or −1, wall or −1), walls (point, normal, velocity,
+    friction), clock (time, dt) and counters (step, good steps since the last cut)."""
 
+    format: NDArray[np.int64]
     positions: NDArray[np.float64]
     velocities: NDArray[np.float64]
     dof_offsets: NDArray[np.int64]

@@ -4,11 +4,11 @@
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use grancd_core::contact::{Antagonist, ContactKey, Wall};
+use grancd_core::contact::{Antagonist, Wall};
 use grancd_core::fem::{Body, ElementKind, MassKind, Mesh, Topology};
 use grancd_core::integrator::{
-    self, param_spec, EnergyBalance, ParamKind, ParamSpec, ParamValue, ParticleState, RefreshState,
-    SimulationParams, SimulationState, StepReport, SOLVER_PARAMS,
+    self, param_spec, EnergyBalance, FlatState, ParamKind, ParamSpec, ParamValue, SimulationParams,
+    SimulationState, StepReport, SOLVER_PARAMS, WALL_COLUMNS, WARM_KEY_COLUMNS,
 };
 use grancd_core::material::NeoHookean;
 use grancd_core::solver::LocalStatus;
@@ -521,88 +521,45 @@ impl Simulation {
         ))
     }
 
-    /// The complete state (checkpoint) as a flat dict of arrays, ready for `numpy.savez`.
+    /// The complete state (checkpoint) as a flat dict of arrays, ready for `numpy.savez`; the
+    /// arrays and their format version are the core's [`FlatState`].
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let st = self.inner.state();
-        let n = st.particles.len();
-        let mut positions = Vec::new();
-        let mut velocities = Vec::new();
-        let mut dof_offsets = vec![0i64];
-        let mut refresh_positions = Vec::new();
-        let mut refresh_offsets = vec![0i64];
-        let mut refresh_h = vec![0.0; n];
-        let mut refresh_theta = vec![0.0; n];
-        let mut refresh_step = vec![0i64; n];
-        let mut refresh_valid = vec![0i8; n];
-        for (p, ps) in st.particles.iter().enumerate() {
-            positions.extend_from_slice(&ps.positions);
-            velocities.extend_from_slice(&ps.velocities);
-            dof_offsets.push(positions.len() as i64);
-            if let Some(r) = &ps.refresh {
-                refresh_positions.extend_from_slice(&r.positions);
-                refresh_h[p] = r.h;
-                refresh_theta[p] = r.theta;
-                refresh_step[p] = r.step as i64;
-                refresh_valid[p] = 1;
-            }
-            refresh_offsets.push(refresh_positions.len() as i64);
-        }
-        let m = st.warm_start.len();
-        let mut keys = Vec::with_capacity(4 * m);
-        let mut imp: Vec<f64> = Vec::with_capacity(2 * m);
-        for (k, g) in &st.warm_start {
-            keys.extend([
-                k.candidate as i64,
-                k.node as i64,
-                k.antagonist_particle.map_or(-1, |a| a as i64),
-                k.wall.map_or(-1, |w| w as i64),
-            ]);
-            imp.extend(g);
-        }
-        let walls: Vec<f64> = st
-            .walls
-            .iter()
-            .flat_map(|w| {
-                [
-                    w.point[0],
-                    w.point[1],
-                    w.normal[0],
-                    w.normal[1],
-                    w.velocity[0],
-                    w.velocity[1],
-                    w.friction,
-                ]
-            })
-            .collect();
-        let nw = st.walls.len();
+        let f = self.inner.state().to_flat();
         let d = PyDict::new(py);
-        d.set_item("positions", PyArray1::from_vec(py, positions))?;
-        d.set_item("velocities", PyArray1::from_vec(py, velocities))?;
-        d.set_item("dof_offsets", PyArray1::from_vec(py, dof_offsets))?;
+        d.set_item("format", PyArray1::from_vec(py, f.format))?;
+        d.set_item("positions", PyArray1::from_vec(py, f.positions))?;
+        d.set_item("velocities", PyArray1::from_vec(py, f.velocities))?;
+        d.set_item("dof_offsets", PyArray1::from_vec(py, f.dof_offsets))?;
         d.set_item(
             "refresh_positions",
-            PyArray1::from_vec(py, refresh_positions),
+            PyArray1::from_vec(py, f.refresh_positions),
         )?;
-        d.set_item("refresh_offsets", PyArray1::from_vec(py, refresh_offsets))?;
-        d.set_item("refresh_h", PyArray1::from_vec(py, refresh_h))?;
-        d.set_item("refresh_theta", PyArray1::from_vec(py, refresh_theta))?;
-        d.set_item("refresh_step", PyArray1::from_vec(py, refresh_step))?;
-        d.set_item("refresh_valid", PyArray1::from_vec(py, refresh_valid))?;
-        d.set_item("warm_keys", PyArray1::from_vec(py, keys).reshape([m, 4])?)?;
+        d.set_item("refresh_offsets", PyArray1::from_vec(py, f.refresh_offsets))?;
+        d.set_item("refresh_h", PyArray1::from_vec(py, f.refresh_h))?;
+        d.set_item("refresh_theta", PyArray1::from_vec(py, f.refresh_theta))?;
+        d.set_item("refresh_step", PyArray1::from_vec(py, f.refresh_step))?;
+        d.set_item("refresh_valid", PyArray1::from_vec(py, f.refresh_valid))?;
+        let m = f.warm_keys.len() / WARM_KEY_COLUMNS;
+        d.set_item(
+            "warm_keys",
+            PyArray1::from_vec(py, f.warm_keys).reshape([m, WARM_KEY_COLUMNS])?,
+        )?;
         d.set_item(
             "warm_impulses",
-            PyArray1::from_vec(py, imp).reshape([m, 2])?,
+            PyArray1::from_vec(py, f.warm_impulses).reshape([m, 2])?,
         )?;
-        d.set_item("walls", PyArray1::from_vec(py, walls).reshape([nw, 7])?)?;
-        d.set_item("clock", PyArray1::from_vec(py, vec![st.time, st.dt]))?;
+        let nw = f.walls.len() / WALL_COLUMNS;
         d.set_item(
-            "counters",
-            PyArray1::from_vec(py, vec![st.step as i64, st.good_steps_since_cut as i64]),
+            "walls",
+            PyArray1::from_vec(py, f.walls).reshape([nw, WALL_COLUMNS])?,
         )?;
+        d.set_item("clock", PyArray1::from_vec(py, f.clock))?;
+        d.set_item("counters", PyArray1::from_vec(py, f.counters))?;
         Ok(d)
     }
 
-    /// Continue from a dict produced by `get_state` (for the same particles, walls, params).
+    /// Continue from a dict produced by `get_state` (for the same particles, walls, params); a
+    /// checkpoint of another format, or a corrupt one, is a `ConfigError` that says which.
     fn set_state_all(&mut self, py: Python<'_>, state: &Bound<'_, PyDict>) -> PyResult<()> {
         fn get<'py, T: numpy::Element + Copy>(
             py: Python<'py>,
@@ -618,91 +575,32 @@ impl Simulation {
             let ro = arr.readonly();
             Ok(ro.as_array().iter().copied().collect())
         }
-        let positions: Vec<f64> = get(py, state, "positions")?;
-        let velocities: Vec<f64> = get(py, state, "velocities")?;
-        let dof_offsets: Vec<i64> = get(py, state, "dof_offsets")?;
-        let refresh_positions: Vec<f64> = get(py, state, "refresh_positions")?;
-        let refresh_offsets: Vec<i64> = get(py, state, "refresh_offsets")?;
-        let refresh_h: Vec<f64> = get(py, state, "refresh_h")?;
-        let refresh_theta: Vec<f64> = get(py, state, "refresh_theta")?;
-        let refresh_step: Vec<i64> = get(py, state, "refresh_step")?;
-        let refresh_valid: Vec<i8> = get(py, state, "refresh_valid")?;
-        let keys: Vec<i64> = get(py, state, "warm_keys")?;
-        let imp: Vec<f64> = get(py, state, "warm_impulses")?;
-        let walls: Vec<f64> = get(py, state, "walls")?;
-        let clock: Vec<f64> = get(py, state, "clock")?;
-        let counters: Vec<i64> = get(py, state, "counters")?;
-        let n = refresh_h.len();
-        let consistent = dof_offsets.len() == n + 1
-            && refresh_offsets.len() == n + 1
-            && refresh_theta.len() == n
-            && refresh_step.len() == n
-            && refresh_valid.len() == n
-            && positions.len() == velocities.len()
-            && keys.len() % 4 == 0
-            && imp.len() * 2 == keys.len()
-            && walls.len() % 7 == 0
-            && clock.len() == 2
-            && counters.len() == 2;
-        if !consistent {
-            return Err(config_error(
-                py,
-                "checkpoint arrays have inconsistent sizes",
-            ));
-        }
-        let range = |o: &[i64], p: usize, len: usize| -> PyResult<std::ops::Range<usize>> {
-            let (a, b) = (o[p], o[p + 1]);
-            if a < 0 || b < a || b as usize > len {
-                return Err(config_error(py, "checkpoint offsets out of range"));
-            }
-            Ok(a as usize..b as usize)
+        // a checkpoint from before format versions has no `format`: the core says so
+        let format = match state.get_item("format")? {
+            Some(_) => get(py, state, "format")?,
+            None => Vec::new(),
         };
-        let mut particles = Vec::with_capacity(n);
-        for p in 0..n {
-            let r = range(&dof_offsets, p, positions.len())?;
-            let rr = range(&refresh_offsets, p, refresh_positions.len())?;
-            particles.push(ParticleState {
-                positions: positions[r.clone()].to_vec(),
-                velocities: velocities[r].to_vec(),
-                refresh: (refresh_valid[p] != 0).then(|| RefreshState {
-                    positions: refresh_positions[rr].to_vec(),
-                    h: refresh_h[p],
-                    theta: refresh_theta[p],
-                    step: refresh_step[p].max(0) as u64,
-                }),
-            });
-        }
-        let warm_start = keys
-            .chunks(4)
-            .zip(imp.chunks(2))
-            .map(|(k, g)| {
-                (
-                    ContactKey {
-                        candidate: k[0].max(0) as usize,
-                        node: k[1].max(0) as usize,
-                        antagonist_particle: (k[2] >= 0).then_some(k[2] as usize),
-                        wall: (k[3] >= 0).then_some(k[3] as usize),
-                    },
-                    [g[0], g[1]],
-                )
-            })
-            .collect();
-        let walls = walls
-            .chunks(7)
-            .map(|w| Wall::new([w[0], w[1]], [w[2], w[3]], [w[4], w[5]])?.with_friction(w[6]))
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(|e| to_py_err(py, e))?;
-        let st = SimulationState {
-            particles,
-            warm_start,
-            walls,
-            time: clock[0],
-            step: counters[0].max(0) as u64,
-            dt: clock[1],
-            good_steps_since_cut: counters[1].max(0) as u64,
+        let flat = FlatState {
+            format,
+            positions: get(py, state, "positions")?,
+            velocities: get(py, state, "velocities")?,
+            dof_offsets: get(py, state, "dof_offsets")?,
+            refresh_positions: get(py, state, "refresh_positions")?,
+            refresh_offsets: get(py, state, "refresh_offsets")?,
+            refresh_h: get(py, state, "refresh_h")?,
+            refresh_theta: get(py, state, "refresh_theta")?,
+            refresh_step: get(py, state, "refresh_step")?,
+            refresh_valid: get(py, state, "refresh_valid")?,
+            warm_keys: get(py, state, "warm_keys")?,
+            warm_impulses: get(py, state, "warm_impulses")?,
+            walls: get(py, state, "walls")?,
+            clock: get(py, state, "clock")?,
+            counters: get(py, state, "counters")?,
         };
         let inner = &mut self.inner;
-        run_detached(py, move || inner.restore(&st))
+        run_detached(py, move || {
+            inner.restore(&SimulationState::from_flat(&flat)?)
+        })
     }
 
     /// Counters of the last accepted step.

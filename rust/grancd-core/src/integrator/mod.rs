@@ -12,12 +12,14 @@
 //! with half the time step, down to `dt · dt_min_factor`; after `dt_regrow_after` good steps the
 //! step grows back by `dt_regrow_factor`.
 
+mod checkpoint;
 mod params;
 mod particle;
 mod report;
 pub mod schema;
 mod step;
 
+pub use checkpoint::{FlatState, CHECKPOINT_FORMAT, WALL_COLUMNS, WARM_KEY_COLUMNS};
 pub use params::SimulationParams;
 pub use particle::RefreshState;
 pub use report::{
