@@ -301,7 +301,7 @@ def test_native_dicts_have_exactly_the_typed_keys_and_types() -> None:
         "totals": (system.totals(), reports.Totals),
         "native contacts": (system._native.contacts(), reports.NativeContacts),
         "contacts": (system.contacts(), reports.Contacts),
-        "get_state": (system.get_state(), reports.CheckpointState),
+        "get_state": (system.get_state(), reports.Checkpoint),
     }
     assert len(system.contacts()["candidate"]) > 0  # the contact arrays are not empty
     wrong = [f"{name}: {m}" for name, (d, cls) in checked.items() for m in _mismatches(d, cls)]

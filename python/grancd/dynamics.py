@@ -21,7 +21,7 @@ from . import _core
 from .errors import ConfigError, check_range
 from .material import NeoHookean
 from .mesh import Mesh
-from .reports import CheckpointState, Contacts, Interval, StepReport, Totals
+from .reports import Checkpoint, Contacts, Interval, StepReport, Totals
 
 #: Wall indices of a box: bottom, top, left, right.
 BOTTOM, TOP, LEFT, RIGHT = 0, 1, 2, 3
@@ -170,7 +170,7 @@ class ContactSystem:
         templates = _Templates()
         particles = [(templates.index(m), np.ascontiguousarray(m.nodes)) for m in meshes]
         self._meshes = list(meshes)
-        self._native = _core.Simulation(
+        self._native = _core.ContactSystem(
             templates.arrays,
             particles,
             material.E,
@@ -275,7 +275,7 @@ class ContactSystem:
         penetration, time per stage, …)."""
         return self._native.last_report()
 
-    def get_state(self) -> CheckpointState:
+    def get_state(self) -> Checkpoint:
         """The complete state (positions, velocities, where each iteration matrix was
         assembled, warm-start impulses, walls, clock) as a flat dict of arrays; a system built
         from the same inputs and given it with :meth:`set_state_all` continues bit for bit."""
@@ -285,7 +285,7 @@ class ContactSystem:
         """Continue from a state returned by :meth:`get_state` (for example loaded from an
         ``.npz`` checkpoint)."""
         arrays = {k: np.ascontiguousarray(v) for k, v in state.items()}
-        self._native.set_state_all(cast(CheckpointState, arrays))
+        self._native.set_state_all(cast(Checkpoint, arrays))
 
     def totals(self) -> Totals:
         """Counters summed over the run."""

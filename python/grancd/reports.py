@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
-    "CheckpointState",
+    "Checkpoint",
     "Contacts",
     "EnergyBalance",
     "Interval",
@@ -145,7 +145,7 @@ class Contacts(NativeContacts):
     force_n: NDArray[np.float64]
 
 
-class CheckpointState(TypedDict):
+class Checkpoint(TypedDict):
     """The complete state of a system (:meth:`~grancd.ContactSystem.get_state`), flat arrays
     ready for :func:`numpy.savez`: the checkpoint format version (``format``, one entry; a
     checkpoint of another version is refused), nodal positions and velocities of every

@@ -1,7 +1,7 @@
 //! Contact dynamics of meshed disks between rigid walls.
 
 use grancd_core::contact::{box_walls, Wall};
-use grancd_core::integrator::{Simulation, SimulationParams};
+use grancd_core::integrator::{ContactSystem, SolverParams};
 
 mod common;
 use common::disk_body;
@@ -61,12 +61,12 @@ fn disk_between_plates_quasi_static() {
     let e_star = 0.45e6 / (1.0 - nu * nu);
     let speed = 0.002;
     let walls = box_walls(4.0 * r, 2.0 * r + 2e-6, [0.0, -speed]).unwrap();
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: 2e-3,
         theta: 1.0,
         ..Default::default()
     };
-    let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
+    let mut sim = ContactSystem::new(vec![body], walls, 0.0, params).unwrap();
     let mut resolved = 0;
     for _ in 0..70 {
         sim.advance(1).unwrap();
@@ -106,7 +106,7 @@ fn disk_between_plates_quasi_static() {
     assert_eq!(resolved, 39);
 }
 
-fn three_disks() -> Simulation {
+fn three_disks() -> ContactSystem {
     let r = 0.005;
     let bodies = vec![
         disk_body(r, 24, [0.012, r + 1e-6], 0.34),
@@ -114,11 +114,11 @@ fn three_disks() -> Simulation {
         disk_body(0.8 * r, 24, [0.0175, 2.2 * r], 0.34),
     ];
     let walls = box_walls(0.035, 0.021, [0.0, -0.05]).unwrap();
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: 2e-4,
         ..Default::default()
     };
-    Simulation::new(bodies, walls, 0.3, params).unwrap()
+    ContactSystem::new(bodies, walls, 0.3, params).unwrap()
 }
 
 /// A run resumed from a checkpoint continues bit for bit like the uninterrupted run.
@@ -148,7 +148,7 @@ fn restored_state_continues_identically() {
 
 /// A disk (R = 5 mm, 24 boundary nodes) flying at 30 m/s into the right wall of a fixed box:
 /// an impact the first steps cannot resolve at dt = 5e-4.
-fn impact(params: SimulationParams) -> Simulation {
+fn impact(params: SolverParams) -> ContactSystem {
     let r = 0.005;
     let mut body = disk_body(r, 24, [0.02, 0.02], 0.34);
     let v: Vec<f64> = (0..body.n_dofs())
@@ -156,7 +156,7 @@ fn impact(params: SimulationParams) -> Simulation {
         .collect();
     body.set_velocities(&v).unwrap();
     let walls = box_walls(0.0251 + r, 0.04, [0.0, 0.0]).unwrap();
-    Simulation::new(vec![body], walls, 0.0, params).unwrap()
+    ContactSystem::new(vec![body], walls, 0.0, params).unwrap()
 }
 
 /// An impact the step cannot resolve is rejected and the step halved; after `dt_regrow_after`
@@ -164,7 +164,7 @@ fn impact(params: SimulationParams) -> Simulation {
 #[test]
 fn step_is_cut_at_an_impact_and_grows_back() {
     let r = 0.005;
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: 5e-4,
         theta: 1.0,
         dt_regrow_after: 5,
@@ -191,7 +191,7 @@ fn step_is_cut_at_an_impact_and_grows_back() {
 /// more steps are taken than intervals plus rejections.
 #[test]
 fn cut_step_is_completed_within_its_interval() {
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: 5e-4,
         theta: 1.0,
         dt_regrow_after: 0,

@@ -13,7 +13,7 @@
 //! Protocol of every run. (1) Pre-settling: 40 steps of θ = 1, h = 1e-3 s, for the stick runs
 //! under the normal component of gravity only, (0, −g cos α), so that the contact pressure is
 //! established without the tangential load (for the slide runs see below). (2) At t = 0 gravity
-//! is switched to the tilted one (a new `Simulation` from the settled bodies; a run's gravity is
+//! is switched to the tilted one (a new `ContactSystem` from the settled bodies; a run's gravity is
 //! fixed) and the run continues with θ = 0.6, h = 1e-3 s. θ = 0.6 rather than 0.5 because the
 //! elastic vibrations excited by the sudden loading must decay: with θ = 0.5 (no numerical
 //! damping) they never do, and the oscillating normal force lets the block creep down the slope
@@ -38,7 +38,7 @@ mod common;
 use common::block_mesh;
 use grancd_core::contact::Wall;
 use grancd_core::fem::{Body, BodyOptions};
-use grancd_core::integrator::{Simulation, SimulationParams};
+use grancd_core::integrator::{ContactSystem, SolverParams};
 use grancd_core::material::NeoHookean;
 use grancd_core::solver::LocalStatus;
 
@@ -133,7 +133,7 @@ fn tilted_gravity(alpha_deg: f64) -> [f64; 2] {
     [G * a.sin(), -G * a.cos()]
 }
 
-fn simulation(support: Support, bodies: Vec<Body>, gravity: [f64; 2], theta: f64) -> Simulation {
+fn simulation(support: Support, bodies: Vec<Body>, gravity: [f64; 2], theta: f64) -> ContactSystem {
     let (walls, friction) = match support {
         Support::Plane => (
             vec![Wall::new([0.0, 0.0], [0.0, 1.0], [0.0, 0.0])
@@ -151,13 +151,13 @@ fn simulation(support: Support, bodies: Vec<Body>, gravity: [f64; 2], theta: f64
             MU,
         ),
     };
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: DT,
         theta,
         gravity,
         ..Default::default()
     };
-    Simulation::new(bodies, walls, friction, params).unwrap()
+    ContactSystem::new(bodies, walls, friction, params).unwrap()
 }
 
 /// Pre-settle with gravity `settle_gravity` (θ = 1), then switch to `gravity` and run `duration`
@@ -173,7 +173,7 @@ fn run(support: Support, settle_gravity: [f64; 2], gravity: [f64; 2], duration: 
     let settled: Vec<Body> = settle.bodies().cloned().collect();
     let mut sim = simulation(support, settled, gravity, THETA);
     let mass = sim.body(block_index).unwrap().total_mass();
-    let sample = |sim: &Simulation| {
+    let sample = |sim: &ContactSystem| {
         let b = sim.body(block_index).unwrap();
         let h = sim.last_report().dt;
         let mut s = Sample {

@@ -30,7 +30,7 @@
 
 use grancd_core::contact::{Antagonist, Wall};
 use grancd_core::fem::{Body, BodyOptions, Mesh};
-use grancd_core::integrator::{Simulation, SimulationParams};
+use grancd_core::integrator::{ContactSystem, SolverParams};
 use grancd_core::material::NeoHookean;
 use std::sync::OnceLock;
 
@@ -188,7 +188,7 @@ fn run_stack(cfg: Config) -> StackRun {
         Wall::new([-STOP, 0.0], [1.0, 0.0], [0.0; 2]).unwrap(),
         Wall::new([2.0 * R + STOP, 0.0], [-1.0, 0.0], [0.0; 2]).unwrap(),
     ];
-    let mut params = SimulationParams {
+    let mut params = SolverParams {
         dt: DT,
         theta: 1.0,
         symmetric_detection: cfg.symmetric_detection,
@@ -199,7 +199,7 @@ fn run_stack(cfg: Config) -> StackRun {
         // tolerance (the Newton velocity test is never tighter than the NLGS tolerance).
         params.nlgs.tol = 1e-7;
     }
-    let mut sim = Simulation::new(bodies, walls, MU, params).unwrap();
+    let mut sim = ContactSystem::new(bodies, walls, MU, params).unwrap();
     let diameters = 2.0 * n_disks as f64 * R;
     // time at which the mean strain reaches s (the plates close the gaps first)
     let time_at = |s: f64| (s * diameters + (n_disks as f64 + 1.0) * GAP) / SPEED;
@@ -467,13 +467,13 @@ fn disk_dropped_on_floor() {
     let disk = body(disk_mesh([0.0, R + drop]));
     let mass = disk.total_mass();
     let floor = vec![Wall::new([0.0, 0.0], [0.0, 1.0], [0.0, 0.0]).unwrap()];
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: h,
         theta: 1.0,
         gravity: [0.0, -g],
         ..Default::default()
     };
-    let mut sim = Simulation::new(vec![disk], floor, 0.0, params).unwrap();
+    let mut sim = ContactSystem::new(vec![disk], floor, 0.0, params).unwrap();
     let y0 = com(sim.body(0).unwrap())[1];
     let mut v_prev = 0.0;
     let mut free_steps = 0u64;

@@ -4,7 +4,7 @@
 //! penetration it creates, which the penetration guard bounds.
 
 use grancd_core::contact::box_walls;
-use grancd_core::integrator::{EnergyBalance, Simulation, SimulationParams};
+use grancd_core::integrator::{ContactSystem, EnergyBalance, SolverParams};
 
 mod common;
 use common::disk_body;
@@ -12,10 +12,10 @@ use common::disk_body;
 /// Two disks side by side between the side walls of the box, and a smaller one in the groove
 /// between them, 0.1 mm clear of its neighbours and 0.5 mm below the top wall, which comes down
 /// at 2 cm/s; Coulomb coefficient `mu` between the disks.
-fn squeezed_disks(mu: f64, theta: f64) -> Simulation {
+fn squeezed_disks(mu: f64, theta: f64) -> ContactSystem {
     squeezed_disks_with(
         mu,
-        SimulationParams {
+        SolverParams {
             dt: 2e-4,
             theta,
             ..Default::default()
@@ -23,7 +23,7 @@ fn squeezed_disks(mu: f64, theta: f64) -> Simulation {
     )
 }
 
-fn squeezed_disks_with(mu: f64, params: SimulationParams) -> Simulation {
+fn squeezed_disks_with(mu: f64, params: SolverParams) -> ContactSystem {
     let r: f64 = 0.005;
     let c = 1e-6;
     let top_y = r + c + ((1.8 * r + 1e-4).powi(2) - (r + c).powi(2)).sqrt();
@@ -33,10 +33,10 @@ fn squeezed_disks_with(mu: f64, params: SimulationParams) -> Simulation {
         disk_body(0.8 * r, 24, [2.0 * r + 2.0 * c, top_y], 0.34),
     ];
     let walls = box_walls(4.0 * r + 4.0 * c, top_y + 0.8 * r + 5e-4, [0.0, -0.02]).unwrap();
-    Simulation::new(bodies, walls, mu, params).unwrap()
+    ContactSystem::new(bodies, walls, mu, params).unwrap()
 }
 
-fn budget(sim: &mut Simulation, steps: u64) -> EnergyBalance {
+fn budget(sim: &mut ContactSystem, steps: u64) -> EnergyBalance {
     sim.take_interval();
     sim.advance(steps).unwrap();
     sim.take_interval().energy
@@ -102,11 +102,11 @@ fn an_inelastic_impact_takes_kinetic_energy() {
     body.set_velocities(&v).unwrap();
     let kinetic0 = body.kinetic_energy(body.v());
     let walls = box_walls(0.0251 + r, 0.04, [0.0, 0.0]).unwrap();
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: 1e-4,
         ..Default::default()
     };
-    let mut sim = Simulation::new(vec![body], walls, 0.0, params).unwrap();
+    let mut sim = ContactSystem::new(vec![body], walls, 0.0, params).unwrap();
     let e = budget(&mut sim, 60);
     assert_eq!(e.wall_work, 0.0);
     assert!(e.kinetic_change < -0.1 * kinetic0, "{e:?}");
@@ -124,7 +124,7 @@ fn the_penetration_guard_cuts_the_steps_that_sink_contacts() {
     let run = |guard: f64| {
         let mut sim = squeezed_disks_with(
             0.3,
-            SimulationParams {
+            SolverParams {
                 dt: 2e-4,
                 penetration_guard: guard,
                 ..Default::default()

@@ -8,7 +8,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use grancd_core::contact::box_walls;
-use grancd_core::integrator::{Simulation, SimulationParams};
+use grancd_core::integrator::{ContactSystem, SolverParams};
 
 mod common;
 use common::disk_body;
@@ -34,7 +34,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn three_disks(params: SimulationParams) -> Simulation {
+fn three_disks(params: SolverParams) -> ContactSystem {
     let r = 0.005;
     let bodies = vec![
         disk_body(r, 24, [0.012, r + 1e-6], 0.34),
@@ -42,11 +42,11 @@ fn three_disks(params: SimulationParams) -> Simulation {
         disk_body(0.8 * r, 24, [0.0175, 2.2 * r], 0.34),
     ];
     let walls = box_walls(0.035, 0.021, [0.0, -0.05]).unwrap();
-    Simulation::new(bodies, walls, 0.3, params).unwrap()
+    ContactSystem::new(bodies, walls, 0.3, params).unwrap()
 }
 
 /// Allocations and Newton iterations of one step.
-fn counted_step(sim: &mut Simulation) -> (u64, u32) {
+fn counted_step(sim: &mut ContactSystem) -> (u64, u32) {
     let before = ALLOCATIONS.load(Ordering::SeqCst);
     sim.advance(1).unwrap();
     let after = ALLOCATIONS.load(Ordering::SeqCst);
@@ -57,7 +57,7 @@ fn counted_step(sim: &mut Simulation) -> (u64, u32) {
 
 #[test]
 fn newton_iterations_do_not_allocate() {
-    let params = SimulationParams {
+    let params = SolverParams {
         dt: 2e-4,
         ..Default::default()
     };
@@ -69,7 +69,7 @@ fn newton_iterations_do_not_allocate() {
     );
     let state = warm_up.state();
 
-    let tight = SimulationParams {
+    let tight = SolverParams {
         newton_tol_r: 1e-9,
         ..params.clone()
     };

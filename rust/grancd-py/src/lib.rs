@@ -3,7 +3,7 @@
 
 mod errors;
 mod material;
-mod simulation;
+mod system;
 
 use pyo3::prelude::*;
 
@@ -23,9 +23,9 @@ fn init_threads(n: usize) -> usize {
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<material::NeoHookean>()?;
-    m.add_class::<simulation::Simulation>()?;
+    m.add_class::<system::ContactSystem>()?;
     m.add_function(wrap_pyfunction!(init_threads, m)?)?;
-    m.add_function(wrap_pyfunction!(simulation::solver_param_schema, m)?)?;
-    m.add_function(wrap_pyfunction!(simulation::check_solver_params, m)?)?;
+    m.add_function(wrap_pyfunction!(system::solver_param_schema, m)?)?;
+    m.add_function(wrap_pyfunction!(system::check_solver_params, m)?)?;
     Ok(())
 }

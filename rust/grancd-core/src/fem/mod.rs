@@ -8,14 +8,14 @@
 
 pub mod body;
 pub mod cholesky;
-pub mod dynamics;
 pub mod element;
 pub mod mesh;
 pub mod newton;
+pub mod stepper;
 
 pub use body::{Body, BodyOptions, ElementKind, MassKind, Topology};
 pub use cholesky::{CholeskyFactor, FactorVariant, SymbolicFactor};
-pub use dynamics::{BodyStepper, ResidualNorms, StepEnergy, ThetaParams, ThetaReport};
 pub use element::{Matrix6, ReferenceTriangle};
 pub use mesh::Mesh;
 pub use newton::{solve_static, StaticParams, StaticReport};
+pub use stepper::{BodyStepper, ResidualNorms, StepEnergy, ThetaParams, ThetaReport};

@@ -1,9 +1,9 @@
-//! The checkpoint format: a [`SimulationState`] as named flat arrays (what an `.npz` file or
+//! The checkpoint format: a [`SystemState`] as named flat arrays (what an `.npz` file or
 //! any array store holds) with a format version, and back. The version changes whenever the
 //! arrays change meaning, so that a checkpoint written by another grancd is refused with a
 //! message instead of being resumed wrongly.
 
-use super::{ParticleState, RefreshState, SimulationState};
+use super::{ParticleState, RefreshState, SystemState};
 use crate::contact::{ContactKey, Wall};
 use crate::error::{GrancdError, Result};
 
@@ -17,10 +17,10 @@ pub const WARM_KEY_COLUMNS: usize = 4;
 /// Columns of a wall row: point (2), inward normal (2), velocity (2), friction.
 pub const WALL_COLUMNS: usize = 7;
 
-/// A [`SimulationState`] as flat arrays. Per-particle arrays are concatenated and sliced by
+/// A [`SystemState`] as flat arrays. Per-particle arrays are concatenated and sliced by
 /// their offsets (`n_particles + 1` entries); row arrays are row-major.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct FlatState {
+pub struct Checkpoint {
     /// `[CHECKPOINT_FORMAT]` of the grancd that wrote it (empty: written before versions).
     pub format: Vec<i64>,
     pub positions: Vec<f64>,
@@ -65,11 +65,11 @@ fn non_negative(x: i64, name: &str) -> Result<u64> {
     u64::try_from(x).map_err(|_| corrupt(&format!("negative `{name}` ({x})")))
 }
 
-impl SimulationState {
+impl SystemState {
     /// The state as flat arrays, stamped with [`CHECKPOINT_FORMAT`].
-    pub fn to_flat(&self) -> FlatState {
+    pub fn to_flat(&self) -> Checkpoint {
         let n = self.particles.len();
-        let mut f = FlatState {
+        let mut f = Checkpoint {
             format: vec![CHECKPOINT_FORMAT],
             dof_offsets: vec![0],
             refresh_offsets: vec![0],
@@ -117,9 +117,9 @@ impl SimulationState {
         f
     }
 
-    /// The state of flat arrays written by [`SimulationState::to_flat`] of this format;
+    /// The state of flat arrays written by [`SystemState::to_flat`] of this format;
     /// another format, or arrays whose sizes disagree, are an error that says so.
-    pub fn from_flat(f: &FlatState) -> Result<Self> {
+    pub fn from_flat(f: &Checkpoint) -> Result<Self> {
         match f.format.as_slice() {
             [CHECKPOINT_FORMAT] => {}
             [] => {
@@ -205,7 +205,7 @@ impl SimulationState {
             .chunks(WALL_COLUMNS)
             .map(|w| Wall::new([w[0], w[1]], [w[2], w[3]], [w[4], w[5]])?.with_friction(w[6]))
             .collect::<Result<Vec<_>>>()?;
-        Ok(SimulationState {
+        Ok(SystemState {
             particles,
             warm_start,
             walls,
@@ -221,8 +221,8 @@ impl SimulationState {
 mod tests {
     use super::*;
 
-    fn state() -> SimulationState {
-        SimulationState {
+    fn state() -> SystemState {
+        SystemState {
             particles: vec![
                 ParticleState {
                     positions: vec![0.0, 1.0, 2.0, 3.0],
@@ -280,17 +280,17 @@ mod tests {
         assert_eq!(f.refresh_offsets, vec![0, 4, 4]);
         assert_eq!(f.warm_keys, vec![1, 0, 0, -1, 0, 1, -1, 3]);
         assert_eq!(f.walls.len(), WALL_COLUMNS);
-        assert_eq!(SimulationState::from_flat(&f).unwrap(), s);
+        assert_eq!(SystemState::from_flat(&f).unwrap(), s);
     }
 
     #[test]
     fn another_format_is_refused_with_its_version() {
         let mut f = state().to_flat();
         f.format.clear();
-        let e = SimulationState::from_flat(&f).unwrap_err().to_string();
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
         assert!(e.contains("no format version"), "{e}");
         f.format = vec![CHECKPOINT_FORMAT + 1];
-        let e = SimulationState::from_flat(&f).unwrap_err().to_string();
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
         assert!(e.contains("checkpoint format [2]"), "{e}");
         assert!(e.contains("reads format 1"), "{e}");
     }
@@ -299,18 +299,18 @@ mod tests {
     fn corrupt_arrays_are_named() {
         let mut f = state().to_flat();
         f.dof_offsets[1] = 40;
-        let e = SimulationState::from_flat(&f).unwrap_err().to_string();
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
         assert!(
             e.contains("`dof_offsets` out of range at particle 0"),
             "{e}"
         );
         let mut f = state().to_flat();
         f.warm_keys[0] = -2;
-        let e = SimulationState::from_flat(&f).unwrap_err().to_string();
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
         assert!(e.contains("negative `warm_keys candidate` (-2)"), "{e}");
         let mut f = state().to_flat();
         f.clock.push(1.0);
-        let e = SimulationState::from_flat(&f).unwrap_err().to_string();
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
         assert!(e.contains("inconsistent sizes"), "{e}");
     }
 }

@@ -19,8 +19,8 @@ mod report;
 pub mod schema;
 mod step;
 
-pub use checkpoint::{FlatState, CHECKPOINT_FORMAT, WALL_COLUMNS, WARM_KEY_COLUMNS};
-pub use params::SimulationParams;
+pub use checkpoint::{Checkpoint, CHECKPOINT_FORMAT, WALL_COLUMNS, WARM_KEY_COLUMNS};
+pub use params::SolverParams;
 pub use particle::RefreshState;
 pub use report::{
     EnergyBalance, IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce,
@@ -37,8 +37,8 @@ use crate::solver::{LocalStatus, NlgsSolver};
 use particle::Particle;
 
 /// A box of deformable particles with rigid walls, advanced by Moreau–Jean steps.
-pub struct Simulation {
-    params: SimulationParams,
+pub struct ContactSystem {
+    params: SolverParams,
     particles: Vec<Particle>,
     /// `G_p` of every particle (0 × 0 until the particle first touches something).
     compliances: Vec<DMatrix<f64>>,
@@ -70,14 +70,14 @@ pub struct Simulation {
     scratch: step::StepScratch,
 }
 
-impl Simulation {
+impl ContactSystem {
     /// A simulation of `bodies` (their current positions and velocities are the initial state)
     /// inside `walls`, with Coulomb coefficient `friction` between particles.
     pub fn new(
         bodies: Vec<Body>,
         walls: Vec<Wall>,
         friction: f64,
-        params: SimulationParams,
+        params: SolverParams,
     ) -> Result<Self> {
         params.validate()?;
         if !(friction.is_finite() && friction >= 0.0) {
@@ -89,7 +89,7 @@ impl Simulation {
         }
         if bodies.is_empty() {
             return Err(GrancdError::InvalidInput(
-                "a simulation needs at least one particle".into(),
+                "a contact system needs at least one particle".into(),
             ));
         }
         for (i, w) in walls.iter().enumerate() {
@@ -117,7 +117,7 @@ impl Simulation {
                 .map_err(|e| e.in_particle(p))?;
         }
         let n = particles.len();
-        Ok(Simulation {
+        Ok(ContactSystem {
             solver: NlgsSolver::new(params.nlgs.clone())?,
             h: params.dt,
             params,
@@ -144,7 +144,7 @@ impl Simulation {
         })
     }
 
-    pub fn params(&self) -> &SimulationParams {
+    pub fn params(&self) -> &SolverParams {
         &self.params
     }
     pub fn time(&self) -> f64 {
@@ -376,8 +376,8 @@ impl Simulation {
     }
 
     /// Everything a resumed run needs to continue exactly as this one would.
-    pub fn state(&self) -> SimulationState {
-        SimulationState {
+    pub fn state(&self) -> SystemState {
+        SystemState {
             particles: self
                 .particles
                 .iter()
@@ -396,13 +396,13 @@ impl Simulation {
         }
     }
 
-    /// Continue from a state returned by [`Simulation::state`] of a simulation built from the
+    /// Continue from a state returned by [`ContactSystem::state`] of a system built from the
     /// same bodies, walls and parameters: positions, velocities, the iteration matrices (refactorised
     /// where they were assembled), warm-start impulses, walls and clock.
-    pub fn restore(&mut self, state: &SimulationState) -> Result<()> {
+    pub fn restore(&mut self, state: &SystemState) -> Result<()> {
         if state.particles.len() != self.particles.len() || state.walls.len() != self.walls.len() {
             return Err(GrancdError::InvalidInput(format!(
-                "checkpoint has {} particles and {} walls, the simulation {} and {}",
+                "checkpoint has {} particles and {} walls, the system {} and {}",
                 state.particles.len(),
                 state.walls.len(),
                 self.particles.len(),
@@ -469,9 +469,9 @@ pub struct ParticleState {
     pub refresh: Option<RefreshState>,
 }
 
-/// A complete checkpoint of a [`Simulation`] (plain data; the Python side stores it).
+/// A complete checkpoint of a [`ContactSystem`] (plain data; the Python side stores it).
 #[derive(Debug, Clone, PartialEq)]
-pub struct SimulationState {
+pub struct SystemState {
     pub particles: Vec<ParticleState>,
     pub warm_start: Vec<(ContactKey, [f64; 2])>,
     pub walls: Vec<Wall>,

@@ -8,7 +8,7 @@ use crate::solver::{ContactLaw, NlgsParams};
 
 /// Parameters of the Moreau–Jean integrator, the Newton loop, detection and the contact solver.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SimulationParams {
+pub struct SolverParams {
     /// Time step h (s).
     pub dt: f64,
     /// θ of the Moreau–Jean scheme, in [0.5, 1].
@@ -59,7 +59,7 @@ pub struct SimulationParams {
     /// Step-size control: smallest step as a fraction of `dt`, and regrowth. With
     /// `dt_regrow_after = 0` a rejected step is completed in halved sub-steps
     /// within its own interval of `dt` and the next step starts at `dt` again, so that
-    /// [`super::Simulation::advance`] always covers whole intervals (outputs stay on the dt grid
+    /// [`super::ContactSystem::advance`] always covers whole intervals (outputs stay on the dt grid
     /// and a rejection costs one extra sub-step, not a run of short steps). Otherwise (the
     /// default, 20) the step stays cut and grows by `dt_regrow_factor` after every
     /// `dt_regrow_after` good steps: retrying dt right after a hard impact lost one run of the
@@ -76,9 +76,9 @@ pub struct SimulationParams {
     pub gravity: [f64; 2],
 }
 
-impl Default for SimulationParams {
+impl Default for SolverParams {
     fn default() -> Self {
-        SimulationParams {
+        SolverParams {
             dt: 1.0179e-4,
             theta: 0.5,
             newton_tol_v: 1e-5,
@@ -119,7 +119,7 @@ fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
 }
 
-impl SimulationParams {
+impl SolverParams {
     /// Every value in range, else an error naming the parameter, its value and the range.
     pub fn validate(&self) -> Result<()> {
         check(
@@ -253,7 +253,7 @@ mod tests {
 
     #[test]
     fn defaults_are_valid_and_match_the_spec() {
-        let p = SimulationParams::default();
+        let p = SolverParams::default();
         p.validate().unwrap();
         assert_eq!(p.dt, 1.0179e-4);
         assert_eq!(p.theta, 0.5);
@@ -262,7 +262,7 @@ mod tests {
 
     #[test]
     fn out_of_range_values_are_named() {
-        let p = SimulationParams {
+        let p = SolverParams {
             theta: 0.4,
             ..Default::default()
         };
@@ -270,7 +270,7 @@ mod tests {
             p.validate().unwrap_err().to_string(),
             "invalid value for `solver.theta`: 0.4 (allowed: 0.5 <= theta <= 1)"
         );
-        let p = SimulationParams {
+        let p = SolverParams {
             dt: -1.0,
             ..Default::default()
         };

@@ -169,7 +169,7 @@ impl RunCounters {
     }
 }
 
-/// Sums and maxima over the accepted steps since the last [`super::Simulation::take_interval`]:
+/// Sums and maxima over the accepted steps since the last [`super::ContactSystem::take_interval`]:
 /// what an output that stands for a whole interval reports (wall stresses as impulse over
 /// duration, the worst penetration of any step, the solver work done).
 #[derive(Debug, Clone, PartialEq, Default)]

@@ -1,11 +1,11 @@
 //! The solver knobs, each declared once: name, kind, unit, one-line meaning, and how it is read
-//! from and written into [`SimulationParams`]. The default of a knob is its value in
-//! `SimulationParams::default()`, its allowed range is what [`SimulationParams::validate`]
+//! from and written into [`SolverParams`]. The default of a knob is its value in
+//! `SolverParams::default()`, its allowed range is what [`SolverParams::validate`]
 //! accepts. The Python binding builds `grancd.SolverParams`, reads configuration dictionaries
 //! and checks them from this table, and the documentation's configuration reference is generated
 //! from it: adding a knob is one entry here plus its use.
 
-use super::SimulationParams;
+use super::SolverParams;
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, ConvergenceNorm, NlgsVariant, SweepDirection};
 
@@ -34,7 +34,7 @@ pub enum ParamValue {
     Vector2([f64; 2]),
 }
 
-/// One knob of [`SimulationParams`].
+/// One knob of [`SolverParams`].
 pub struct ParamSpec {
     /// Key in the `[solver]` section and field of `grancd.SolverParams`.
     pub name: &'static str,
@@ -43,9 +43,9 @@ pub struct ParamSpec {
     pub unit: &'static str,
     /// One-line meaning.
     pub doc: &'static str,
-    get: fn(&SimulationParams) -> ParamValue,
+    get: fn(&SolverParams) -> ParamValue,
     /// Writes a value of the right kind (a `Choice` already checked against the spellings).
-    put: fn(&mut SimulationParams, ParamValue),
+    put: fn(&mut SolverParams, ParamValue),
 }
 
 impl std::fmt::Debug for ParamSpec {
@@ -59,18 +59,18 @@ impl std::fmt::Debug for ParamSpec {
 
 impl ParamSpec {
     /// The knob's value in `params`.
-    pub fn get(&self, params: &SimulationParams) -> ParamValue {
+    pub fn get(&self, params: &SolverParams) -> ParamValue {
         (self.get)(params)
     }
 
-    /// The knob's default (its value in `SimulationParams::default()`).
+    /// The knob's default (its value in `SolverParams::default()`).
     pub fn default_value(&self) -> ParamValue {
-        self.get(&SimulationParams::default())
+        self.get(&SolverParams::default())
     }
 
     /// Write `value` into `params`; a value of another kind or an unknown spelling is an error
-    /// naming the key (ranges are [`SimulationParams::validate`]'s).
-    pub fn set(&self, params: &mut SimulationParams, value: ParamValue) -> Result<()> {
+    /// naming the key (ranges are [`SolverParams::validate`]'s).
+    pub fn set(&self, params: &mut SolverParams, value: ParamValue) -> Result<()> {
         let value = match (self.kind, value) {
             (ParamKind::Float, ParamValue::Float(_))
             | (ParamKind::Count, ParamValue::Count(_))
@@ -459,7 +459,7 @@ mod tests {
 
     #[test]
     fn every_knob_reads_back_what_was_written() {
-        let mut p = SimulationParams::default();
+        let mut p = SolverParams::default();
         for spec in SOLVER_PARAMS {
             let v = match spec.kind {
                 ParamKind::Float => ParamValue::Float(0.375),
@@ -494,7 +494,7 @@ mod tests {
                 a.name
             );
         }
-        let mut p = SimulationParams::default();
+        let mut p = SolverParams::default();
         let err = param_spec("contact_law")
             .unwrap()
             .set(&mut p, ParamValue::Choice("sticky"))

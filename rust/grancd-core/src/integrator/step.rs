@@ -10,7 +10,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use super::particle::{Particle, RefreshPolicy};
-use super::{EnergyBalance, NewtonIteration, Simulation, SimulationParams, StepReport, WallForce};
+use super::{ContactSystem, EnergyBalance, NewtonIteration, SolverParams, StepReport, WallForce};
 use crate::contact::{Antagonist, Contact, DetectionParams, Wall};
 use crate::error::{GrancdError, Result};
 use crate::fem::ThetaParams;
@@ -67,7 +67,7 @@ const CONTACT_TIGHTENING: f64 = 0.1;
 const MAX_ESTIMATE_RATE: f64 = 0.2;
 
 impl NewtonControl {
-    fn new(params: &SimulationParams, tp: &ThetaParams) -> Self {
+    fn new(params: &SolverParams, tp: &ThetaParams) -> Self {
         let nlgs_tol = params.nlgs.tol;
         NewtonControl {
             nlgs_tol,
@@ -159,7 +159,7 @@ fn two_mut(particles: &mut [Particle], a: usize, b: usize) -> (&mut Particle, &m
     }
 }
 
-impl Simulation {
+impl ContactSystem {
     /// One step of size `h` from the accepted state; on error the state at t_n is untouched.
     pub(super) fn try_step(&mut self, h: f64) -> Result<StepReport> {
         let t_start = Instant::now();
@@ -458,7 +458,7 @@ impl Simulation {
     }
 }
 
-impl Simulation {
+impl ContactSystem {
     /// Penetration on the geometry at t_{n+1} = q(v) of the converged iterate, re-detected with
     /// the step's rules (the step's own gaps are those of the detection configuration, and
     /// their linearised end values miss what the frozen geometry does not see, such as a node
@@ -533,7 +533,7 @@ impl Simulation {
     }
 }
 
-impl Simulation {
+impl ContactSystem {
     /// A converged contact solution whose last update of some contact found no consistent
     /// branch of the local law (it kept a projected fixed point instead) is not a solution of
     /// the law: the step is rejected and cut.
@@ -639,8 +639,12 @@ fn penetration_measures(
 mod tests {
     use super::*;
 
+    /// A control whose velocity tolerance is the floor: a tenth of the contact tolerance.
     fn control() -> NewtonControl {
-        let params = SimulationParams::default();
+        let params = SolverParams {
+            newton_tol_v: 1e-6,
+            ..Default::default()
+        };
         let tp = ThetaParams {
             tol_v: params.newton_tol_v,
             tol_r: params.newton_tol_r,
@@ -650,6 +654,17 @@ mod tests {
         let mut c = NewtonControl::new(&params, &tp);
         c.contact_tolerance(14); // the last iteration always solves at the full tolerance
         c
+    }
+
+    #[test]
+    fn the_velocity_tolerance_is_never_below_a_tenth_of_the_contact_tolerance() {
+        let params = SolverParams::default();
+        let tp = |tol_v| ThetaParams {
+            tol_v,
+            ..Default::default()
+        };
+        assert_eq!(NewtonControl::new(&params, &tp(1e-5)).velocity_tol, 1e-5);
+        assert!((NewtonControl::new(&params, &tp(1e-8)).velocity_tol - 1.666e-6).abs() < 1e-12);
     }
 
     #[test]

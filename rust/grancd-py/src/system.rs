@@ -1,4 +1,4 @@
-//! `grancd._core.Simulation`: the native contact-dynamics handle. Converts arrays and parameter
+//! `grancd._core.ContactSystem`: the native contact-dynamics handle. Converts arrays and parameter
 //! dictionaries; every step runs in the core with the interpreter released.
 
 use std::collections::HashMap;
@@ -7,8 +7,8 @@ use std::sync::Arc;
 use grancd_core::contact::{Antagonist, Wall};
 use grancd_core::fem::{Body, ElementKind, MassKind, Mesh, Topology};
 use grancd_core::integrator::{
-    self, param_spec, EnergyBalance, FlatState, ParamKind, ParamSpec, ParamValue, SimulationParams,
-    SimulationState, StepReport, SOLVER_PARAMS, WALL_COLUMNS, WARM_KEY_COLUMNS,
+    self, param_spec, Checkpoint, EnergyBalance, ParamKind, ParamSpec, ParamValue, SolverParams,
+    StepReport, SystemState, SOLVER_PARAMS, WALL_COLUMNS, WARM_KEY_COLUMNS,
 };
 use grancd_core::material::NeoHookean;
 use grancd_core::solver::LocalStatus;
@@ -58,9 +58,9 @@ fn value_object<'py>(py: Python<'py>, v: ParamValue) -> PyResult<Bound<'py, PyAn
 
 /// Build the core parameter struct from a `{name: value}` dictionary by the schema
 /// ([`SOLVER_PARAMS`]); unknown names and values of the wrong kind are errors naming the key,
-/// ranges are the core's [`SimulationParams::validate`].
-fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SimulationParams, GrancdError> {
-    let mut p = SimulationParams::default();
+/// ranges are the core's [`SolverParams::validate`].
+fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SolverParams, GrancdError> {
+    let mut p = SolverParams::default();
     for (k, v) in d.iter() {
         let key: String = k.extract().map_err(|_| {
             GrancdError::InvalidInput(format!("parameter name {k} is not a string"))
@@ -159,11 +159,11 @@ type Arr2<'py> = Bound<'py, PyArray2<f64>>;
 type WallSpec = ([f64; 2], [f64; 2], [f64; 2], f64);
 
 #[pyclass(module = "grancd._core")]
-pub struct Simulation {
-    inner: integrator::Simulation,
+pub struct ContactSystem {
+    inner: integrator::ContactSystem,
 }
 
-impl Simulation {
+impl ContactSystem {
     fn body(&self, py: Python<'_>, p: usize) -> PyResult<&Body> {
         self.inner.body(p).ok_or_else(|| {
             config_error(
@@ -178,7 +178,7 @@ impl Simulation {
 }
 
 #[pymethods]
-impl Simulation {
+impl ContactSystem {
     /// `templates`: list of `(triangles (m, 3), boundary (n_b,))` connectivities;
     /// `particles`: list of `(template index, reference nodes (n, 2))`; `walls`: list of
     /// `(point, inward normal, velocity, friction)`; `params`: dict of `SolverParams` fields.
@@ -301,9 +301,9 @@ impl Simulation {
             .collect::<Result<Vec<_>, _>>()
             .map_err(err)?;
         let inner = run_detached(py, move || {
-            integrator::Simulation::new(bodies, walls, friction, params)
+            integrator::ContactSystem::new(bodies, walls, friction, params)
         })?;
-        Ok(Simulation { inner })
+        Ok(ContactSystem { inner })
     }
 
     /// Advance `n` accepted steps (the interpreter is released meanwhile).
@@ -522,7 +522,7 @@ impl Simulation {
     }
 
     /// The complete state (checkpoint) as a flat dict of arrays, ready for `numpy.savez`; the
-    /// arrays and their format version are the core's [`FlatState`].
+    /// arrays and their format version are the core's [`Checkpoint`].
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let f = self.inner.state().to_flat();
         let d = PyDict::new(py);
@@ -580,7 +580,7 @@ impl Simulation {
             Some(_) => get(py, state, "format")?,
             None => Vec::new(),
         };
-        let flat = FlatState {
+        let flat = Checkpoint {
             format,
             positions: get(py, state, "positions")?,
             velocities: get(py, state, "velocities")?,
@@ -598,9 +598,7 @@ impl Simulation {
             counters: get(py, state, "counters")?,
         };
         let inner = &mut self.inner;
-        run_detached(py, move || {
-            inner.restore(&SimulationState::from_flat(&flat)?)
-        })
+        run_detached(py, move || inner.restore(&SystemState::from_flat(&flat)?))
     }
 
     /// Counters of the last accepted step.
