@@ -94,6 +94,8 @@ class _SolverParamSpec(TypedDict):
     default: float | int | bool | str | tuple[float, float]
     unit: str
     doc: str
+    max: int | None
+    max_reason: str | None
 
 def solver_param_schema() -> list[_SolverParamSpec]: ...
 def check_solver_params(params: dict[str, Any]) -> None: ...

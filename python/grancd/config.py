@@ -57,6 +57,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from . import _core
 from .dynamics import ContactSystem, SolverParams, WallSpec, box_walls
 from .errors import ConfigError, check_range
 from .material import NeoHookean
@@ -106,8 +107,6 @@ MAX_OUTPUTS = 1_000_000
 #: even for a few disks, most likely output.every, loading.wall_speed and solver.dt in
 #: mismatched units.
 MAX_STEPS_PER_OUTPUT = 1_000_000
-#: Time steps of a run (the paper's ≈ 10^5): 10^9 steps at ≥ 1 ms each are ≥ 11 days of computing.
-MAX_STEPS = 1_000_000_000
 
 _OUTPUTS_WHY = f"a run writes at most {MAX_OUTPUTS} outputs (grancd.config.MAX_OUTPUTS)"
 
@@ -134,20 +133,12 @@ COUNTS: dict[str, tuple[int, str]] = {
         "a disk can touch at most π/asin(1/(1 + d_max/d_min)) others: 100 needs d_max/d_min > 30",
     ),
     "analysis.nonaffine_map_phi": (1000, "each entry stores a nodal map in results.h5"),
-    "solver.newton_max_iter": (
-        1000,
-        "Newton takes about 5 iterations per step here; a step needing 1000 does not converge",
-    ),
-    "solver.refresh_every": (MAX_STEPS, "a count of steps; no run has 10^9 of them"),
-    "solver.dt_regrow_after": (MAX_STEPS, "a count of steps; no run has 10^9 of them"),
-    "solver.nlgs_max_sweeps": (
-        1_000_000,
-        "a sweep visits every contact: 10^6 sweeps are minutes per step for a few disks",
-    ),
-    "solver.nlgs_check_every": (1_000_000, "as solver.nlgs_max_sweeps"),
-    "solver.nlgs_max_inner_sweeps": (10_000, "sweeps of one contact pair per outer sweep"),
-    "solver.nlgs_inexact_check_every": (1_000_000, "as solver.nlgs_max_sweeps"),
-    "solver.nlgs_seed": (2**64 - 1, "the native core's seed is a 64-bit unsigned integer"),
+    # the solver's counts carry their bounds in the native schema
+    **{
+        f"solver.{spec['name']}": (spec["max"], spec["max_reason"])
+        for spec in _core.solver_param_schema()
+        if spec["max"] is not None and spec["max_reason"] is not None
+    },
 }
 
 # ------------------------------------------------------------------------------ value checks

@@ -674,7 +674,8 @@ impl ContactSystem {
 }
 
 /// Every solver knob as a dict: `name`, `kind` ("float", "count", "flag", "choice" or
-/// "vector2"), `choices` (the spellings of a choice, else empty), `default`, `unit`, `doc`. The
+/// "vector2"), `choices` (the spellings of a choice, else empty), `default`, `unit`, `doc`,
+/// `max` and `max_reason` (a count's upper bound and why, else None). The
 /// schema `grancd.SolverParams`, the TOML reader and the configuration reference are built from.
 #[pyfunction]
 pub fn solver_param_schema(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
@@ -695,6 +696,8 @@ pub fn solver_param_schema(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
             d.set_item("default", value_object(py, spec.default_value())?)?;
             d.set_item("unit", spec.unit)?;
             d.set_item("doc", spec.doc)?;
+            d.set_item("max", spec.bound.map(|b| b.max))?;
+            d.set_item("max_reason", spec.bound.map(|b| b.why))?;
             Ok(d)
         })
         .collect()

@@ -25,7 +25,7 @@ pub use particle::RefreshState;
 pub use report::{
     EnergyBalance, IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce,
 };
-pub use schema::{param_spec, ParamKind, ParamSpec, ParamValue, SOLVER_PARAMS};
+pub use schema::{param_spec, CountBound, ParamKind, ParamSpec, ParamValue, SOLVER_PARAMS};
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;

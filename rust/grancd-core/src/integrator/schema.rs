@@ -34,6 +34,13 @@ pub enum ParamValue {
     Vector2([f64; 2]),
 }
 
+/// The upper bound of a count knob, with its reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CountBound {
+    pub max: u64,
+    pub why: &'static str,
+}
+
 /// One knob of [`SolverParams`].
 pub struct ParamSpec {
     /// Key in the `[solver]` section and field of `grancd.SolverParams`.
@@ -43,6 +50,9 @@ pub struct ParamSpec {
     pub unit: &'static str,
     /// One-line meaning.
     pub doc: &'static str,
+    /// A count's largest value and why: a slip (three zeros too many, a value in the wrong unit)
+    /// is then an error naming the key, not an allocation that fails or a run that never ends.
+    pub bound: Option<CountBound>,
     get: fn(&SolverParams) -> ParamValue,
     /// Writes a value of the right kind (a `Choice` already checked against the spellings).
     put: fn(&mut SolverParams, ParamValue),
@@ -68,9 +78,24 @@ impl ParamSpec {
         self.get(&SolverParams::default())
     }
 
-    /// Write `value` into `params`; a value of another kind or an unknown spelling is an error
-    /// naming the key (ranges are [`SolverParams::validate`]'s).
+    /// Write `value` into `params`; a value of another kind, an unknown spelling or a count
+    /// above its bound is an error naming the key (the other ranges are
+    /// [`SolverParams::validate`]'s).
     pub fn set(&self, params: &mut SolverParams, value: ParamValue) -> Result<()> {
+        if let (Some(b), ParamValue::Count(n)) = (self.bound, value) {
+            if n > b.max {
+                return Err(GrancdError::invalid_parameter(
+                    self.key(),
+                    n,
+                    format!(
+                        "integer 0 <= {} <= {}; the upper bound: {}",
+                        self.key(),
+                        b.max,
+                        b.why
+                    ),
+                ));
+            }
+        }
         let value = match (self.kind, value) {
             (ParamKind::Float, ParamValue::Float(_))
             | (ParamKind::Count, ParamValue::Count(_))
@@ -203,6 +228,7 @@ macro_rules! float {
             kind: ParamKind::Float,
             unit: $unit,
             doc: $doc,
+            bound: None,
             get: |p| ParamValue::Float(p.$($f).+),
             put: |p, v| if let ParamValue::Float(x) = v { p.$($f).+ = x },
         }
@@ -210,12 +236,13 @@ macro_rules! float {
 }
 
 macro_rules! count {
-    ($name:literal, $unit:literal, $doc:literal, $($f:ident).+) => {
+    ($name:literal, $unit:literal, $doc:literal, $($f:ident).+, max $max:expr, $why:literal) => {
         ParamSpec {
             name: $name,
             kind: ParamKind::Count,
             unit: $unit,
             doc: $doc,
+            bound: Some(CountBound { max: $max, why: $why }),
             get: |p| ParamValue::Count(p.$($f).+ as u64),
             put: |p, v| if let ParamValue::Count(n) = v { p.$($f).+ = n as _ },
         }
@@ -229,6 +256,7 @@ macro_rules! flag {
             kind: ParamKind::Flag,
             unit: "—",
             doc: $doc,
+            bound: None,
             get: |p| ParamValue::Flag(p.$($f).+),
             put: |p, v| if let ParamValue::Flag(b) = v { p.$($f).+ = b },
         }
@@ -242,11 +270,15 @@ macro_rules! choice {
             kind: ParamKind::Choice(<$ty as Named>::NAMES),
             unit: "—",
             doc: $doc,
+            bound: None,
             get: |p| ParamValue::Choice(p.$($f).+.name()),
             put: |p, v| if let ParamValue::Choice(s) = v { p.$($f).+ = <$ty>::from_name(s) },
         }
     };
 }
+
+/// Steps of a run (the paper's ≈ 10^5): 10^9 steps at ≥ 1 ms each are ≥ 11 days of computing.
+const MAX_STEPS: u64 = 1_000_000_000;
 
 /// Every solver knob, in the order of `grancd.SolverParams`.
 pub static SOLVER_PARAMS: &[ParamSpec] = &[
@@ -268,7 +300,9 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "newton_max_iter",
         "—",
         "Newton iterations before the step is cut",
-        newton_max_iter
+        newton_max_iter,
+        max 1000,
+        "Newton takes about 5 iterations per step here; a step needing 1000 does not converge"
     ),
     float!(
         "newton_v_ref",
@@ -297,7 +331,9 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "refresh_every",
         "steps",
         "refresh an iteration matrix at least this often",
-        refresh_every
+        refresh_every,
+        max MAX_STEPS,
+        "a count of steps; no run has 10^9 of them"
     ),
     float!(
         "refresh_contraction",
@@ -343,7 +379,9 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "dt_regrow_after",
         "steps",
         "good steps before a cut step grows; 0: whole intervals",
-        dt_regrow_after
+        dt_regrow_after,
+        max MAX_STEPS,
+        "a count of steps; no run has 10^9 of them"
     ),
     float!(
         "dt_regrow_factor",
@@ -368,6 +406,7 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         kind: ParamKind::Vector2,
         unit: "m/s²",
         doc: "body force per unit mass, (g_x, g_y)",
+        bound: None,
         get: |p| ParamValue::Vector2(p.gravity),
         put: |p, v| {
             if let ParamValue::Vector2(g) = v {
@@ -385,13 +424,17 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "nlgs_max_sweeps",
         "sweeps",
         "Gauss–Seidel sweeps per contact solve",
-        nlgs.max_sweeps
+        nlgs.max_sweeps,
+        max 1_000_000,
+        "a sweep visits every contact: 10^6 sweeps are minutes per step for a few disks"
     ),
     count!(
         "nlgs_check_every",
         "sweeps",
         "convergence is checked every this many sweeps",
-        nlgs.check_every
+        nlgs.check_every,
+        max 1_000_000,
+        "a check every 10^6 sweeps is never reached (see nlgs_max_sweeps)"
     ),
     float!(
         "nlgs_relaxation",
@@ -414,7 +457,9 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "nlgs_seed",
         "—",
         "seed of the shuffle (re-seeded at every solve)",
-        nlgs.seed
+        nlgs.seed,
+        max u64::MAX,
+        "the seed is a 64-bit unsigned integer"
     ),
     choice!(
         "nlgs_direction",
@@ -432,7 +477,9 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "nlgs_max_inner_sweeps",
         "sweeps",
         "pair-block variant: inner sweeps per pair update",
-        nlgs.max_inner_sweeps
+        nlgs.max_inner_sweeps,
+        max 10_000,
+        "sweeps of one contact pair per outer sweep"
     ),
     float!(
         "nlgs_inner_tol_factor",
@@ -444,7 +491,9 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "nlgs_inexact_check_every",
         "sweeps",
         "a solve looser than nlgs_tol is checked every this many sweeps",
-        inexact_check_every
+        inexact_check_every,
+        max 1_000_000,
+        "a check every 10^6 sweeps is never reached (see nlgs_max_sweeps)"
     ),
     flag!(
         "nlgs_parallel",
@@ -514,5 +563,36 @@ mod tests {
             .set(&mut p, ParamValue::Count(1))
             .unwrap();
         assert_eq!(p.dt, 1.0);
+    }
+
+    #[test]
+    fn every_count_has_a_bound_with_its_reason_and_only_counts_have_one() {
+        let mut p = SolverParams::default();
+        for spec in SOLVER_PARAMS {
+            match (spec.kind, spec.bound) {
+                (ParamKind::Count, Some(b)) => {
+                    assert!(b.why.len() > 20, "{}", spec.name);
+                    spec.set(&mut p, ParamValue::Count(b.max)).unwrap();
+                    if b.max < u64::MAX {
+                        let err = spec
+                            .set(&mut p, ParamValue::Count(b.max + 1))
+                            .unwrap_err()
+                            .to_string();
+                        let expected = format!(
+                            "invalid value for `solver.{}`: {} (allowed: integer 0 <= \
+                             solver.{} <= {}; the upper bound: {})",
+                            spec.name,
+                            b.max + 1,
+                            spec.name,
+                            b.max,
+                            b.why
+                        );
+                        assert_eq!(err, expected);
+                    }
+                }
+                (ParamKind::Count, None) => panic!("{} has no bound", spec.name),
+                (_, bound) => assert_eq!(bound, None, "{}", spec.name),
+            }
+        }
     }
 }
