@@ -55,12 +55,17 @@ def build(args: argparse.Namespace) -> tuple[grancd.ContactSystem, float, float]
     return system, width, mat.E_star
 
 
-def build_from_state(path: str) -> tuple[grancd.ContactSystem, dict[str, Any], grancd.Config]:
+def build_from_state(
+    path: str, overrides: dict[str, Any] | None = None
+) -> tuple[grancd.ContactSystem, dict[str, Any], grancd.Config]:
     """The system saved by ``bench/compaction.py``: built as the driver builds it (the stored
-    configuration and packing), then given the stored native state."""
+    configuration, with ``overrides`` of dotted keys applied, and packing), then given the
+    stored native state."""
     with np.load(path) as f:
         arrays = dict(f)
     cfg = grancd.Config.loads(bytes(arrays.pop("bench_config")).decode())
+    if overrides:
+        cfg = cfg.with_overrides(overrides)
     meta = json.loads(bytes(arrays.pop("bench_meta")).decode())
     pk = {
         k[len("bench_packing_") :]: arrays.pop(k)
@@ -79,6 +84,17 @@ def build_from_state(path: str) -> tuple[grancd.ContactSystem, dict[str, Any], g
     system.set_state_all(arrays)
     meta["box"] = list(packing.box)
     return system, meta, cfg
+
+
+def parse_override(item: str) -> tuple[str, Any]:
+    """``KEY=VALUE`` of ``--set``: VALUE as a JSON literal (numbers, true/false), else a string."""
+    key, sep, text = item.partition("=")
+    if not sep:
+        raise SystemExit(f"--set {item!r}: expected KEY=VALUE")
+    try:
+        return key, json.loads(text)
+    except ValueError:
+        return key, text
 
 
 def time_blocks(system: grancd.ContactSystem, blocks: int, steps: int) -> dict[str, Any]:
@@ -124,7 +140,8 @@ def phi_now(system: grancd.ContactSystem) -> float:
 def main_state(args: argparse.Namespace) -> None:
     threads = grancd._core.init_threads(args.threads)
     t0 = time.perf_counter()
-    system, meta, cfg = build_from_state(args.state)
+    overrides = dict(parse_override(item) for item in args.set)
+    system, meta, cfg = build_from_state(args.state, overrides)
     setup = time.perf_counter() - t0
     phi0 = phi_now(system)
     timing = time_blocks(system, args.blocks, args.steps)
@@ -138,6 +155,7 @@ def main_state(args: argparse.Namespace) -> None:
         "dofs": int(sum(2 * m.n_nodes for m in system.meshes)),
         "dt": cfg.solver.dt,
         "state_meta": meta,
+        "overrides": overrides,
         "setup_s": setup,
         "phi_at_start": phi0,
         "phi_at_end": phi_now(system),
@@ -176,6 +194,13 @@ def main() -> None:
         help="time steps from this state (npz of bench/compaction.py)",
     )
     ap.add_argument("--threads", type=int, default=2, help="native threads (default 2)")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="with --state: dotted config override, e.g. --set solver.newton_tol_v=1e-6",
+    )
     args = ap.parse_args()
     if args.state:
         main_state(args)

@@ -208,9 +208,9 @@ def test_checkpoint_of_another_format_is_refused() -> None:
     system.advance(3)
     state = system.get_state()
     assert state["format"].tolist() == [1]
-    old = {k: v for k, v in state.items() if k != "format"}
-    with pytest.raises(ConfigError, match="no format version.*start the run again"):
-        system.set_state_all(old)
+    # written before checkpoints had a version: the same arrays, read as format 1
+    system.set_state_all({k: v for k, v in state.items() if k != "format"})
+    assert system.step == 3
     newer = dict(state, format=np.array([2], dtype=np.int64))
     with pytest.raises(ConfigError, match=r"checkpoint format \[2\]; this grancd reads format 1"):
         system.set_state_all(newer)

@@ -21,7 +21,8 @@ pub const WALL_COLUMNS: usize = 7;
 /// their offsets (`n_particles + 1` entries); row arrays are row-major.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Checkpoint {
-    /// `[CHECKPOINT_FORMAT]` of the grancd that wrote it (empty: written before versions).
+    /// `[CHECKPOINT_FORMAT]` of the grancd that wrote it (empty: written before versions, with
+    /// the arrays of format 1).
     pub format: Vec<i64>,
     pub positions: Vec<f64>,
     pub velocities: Vec<f64>,
@@ -121,14 +122,8 @@ impl SystemState {
     /// another format, or arrays whose sizes disagree, are an error that says so.
     pub fn from_flat(f: &Checkpoint) -> Result<Self> {
         match f.format.as_slice() {
-            [CHECKPOINT_FORMAT] => {}
-            [] => {
-                return Err(GrancdError::InvalidInput(format!(
-                    "checkpoint has no format version: it was written by a grancd older than \
-                     checkpoint format {CHECKPOINT_FORMAT}, which this grancd reads; start the \
-                     run again (its configuration and packing are in the run directory)"
-                )))
-            }
+            // written before checkpoints carried a version: those arrays are format 1's
+            [] | [CHECKPOINT_FORMAT] => {}
             other => {
                 return Err(GrancdError::InvalidInput(format!(
                     "checkpoint format {other:?}; this grancd reads format {CHECKPOINT_FORMAT} \
@@ -286,9 +281,9 @@ mod tests {
     #[test]
     fn another_format_is_refused_with_its_version() {
         let mut f = state().to_flat();
+        // an unversioned checkpoint has format 1's arrays
         f.format.clear();
-        let e = SystemState::from_flat(&f).unwrap_err().to_string();
-        assert!(e.contains("no format version"), "{e}");
+        assert_eq!(SystemState::from_flat(&f).unwrap(), state());
         f.format = vec![CHECKPOINT_FORMAT + 1];
         let e = SystemState::from_flat(&f).unwrap_err().to_string();
         assert!(e.contains("checkpoint format [2]"), "{e}");
