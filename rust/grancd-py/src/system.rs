@@ -2,10 +2,9 @@
 //! dictionaries; every step runs in the core with the interpreter released.
 
 use std::collections::HashMap;
-use std::sync::Arc;
 
 use grancd_core::contact::{Antagonist, Wall};
-use grancd_core::fem::{Body, ElementKind, MassKind, Mesh, Topology};
+use grancd_core::fem::{bodies_from_templates, Body, ElementKind, MassKind, MeshTemplate};
 use grancd_core::integrator::{
     self, param_spec, Checkpoint, EnergyBalance, ParamKind, ParamSpec, ParamValue, SolverParams,
     StepReport, SystemState, SOLVER_PARAMS, WALL_COLUMNS, WARM_KEY_COLUMNS,
@@ -201,32 +200,9 @@ impl ContactSystem {
         let err = |e: GrancdError| to_py_err(py, e);
         let params = params_from_dict(params).map_err(err)?;
         let material = NeoHookean::new(e, nu).map_err(err)?;
-        if !(rho.is_finite() && rho > 0.0) {
-            return Err(err(bad("material.rho", rho, "0 < rho (kg/m³), finite")));
-        }
-        let element = match element {
-            "t3" => ElementKind::T3,
-            "averaged_nodal_j" => ElementKind::AveragedNodalJ,
-            other => {
-                return Err(err(bad(
-                    "material.element",
-                    other,
-                    "\"t3\" or \"averaged_nodal_j\"",
-                )))
-            }
-        };
-        let mass = match mass {
-            "lumped" => MassKind::Lumped,
-            "consistent" => MassKind::Consistent,
-            other => {
-                return Err(err(bad(
-                    "material.mass",
-                    other,
-                    "\"lumped\" or \"consistent\"",
-                )))
-            }
-        };
-        let mut connectivity = Vec::with_capacity(templates.len());
+        let element = ElementKind::from_name(element).map_err(err)?;
+        let mass = MassKind::from_name(mass).map_err(err)?;
+        let mut meshes = Vec::with_capacity(templates.len());
         for (i, (tri, bnd)) in templates.iter().enumerate() {
             let shape = tri.shape();
             if shape[1] != 3 {
@@ -235,9 +211,8 @@ impl ContactSystem {
                     format!("template {i}: triangles must have shape (m, 3)"),
                 ));
             }
-            let tri = tri.as_array();
             let mut triangles = Vec::with_capacity(shape[0]);
-            for row in tri.outer_iter() {
+            for row in tri.as_array().outer_iter() {
                 let t = [row[0], row[1], row[2]];
                 if t.iter().any(|&x| x < 0) {
                     return Err(config_error(
@@ -252,22 +227,14 @@ impl ContactSystem {
                 .iter()
                 .map(|&x| usize::try_from(x).unwrap_or(usize::MAX))
                 .collect();
-            connectivity.push((triangles, boundary));
+            meshes.push(MeshTemplate {
+                triangles,
+                boundary,
+            });
         }
-        let mut topologies: Vec<Option<Arc<Topology>>> = vec![None; connectivity.len()];
-        let mut bodies = Vec::with_capacity(particles.len());
+        let mut placed = Vec::with_capacity(particles.len());
         for (p, (template, nodes)) in particles.iter().enumerate() {
-            let (triangles, boundary) = connectivity.get(*template).ok_or_else(|| {
-                config_error(
-                    py,
-                    format!(
-                        "particle {p}: template index {template} out of range (allowed: < {})",
-                        connectivity.len()
-                    ),
-                )
-            })?;
-            let shape = nodes.shape();
-            if shape[1] != 2 {
+            if nodes.shape()[1] != 2 {
                 return Err(config_error(
                     py,
                     format!("particle {p}: nodes must have shape (n, 2)"),
@@ -278,21 +245,10 @@ impl ContactSystem {
                 .outer_iter()
                 .map(|r| [r[0], r[1]])
                 .collect();
-            let mesh = Mesh::new(xy, triangles.clone(), boundary.clone())
-                .map_err(|e| err(GrancdError::InvalidInput(format!("particle {p}: {e}"))))?;
-            let topology = match &topologies[*template] {
-                Some(t) => t.clone(),
-                None => {
-                    let t = Topology::new(&mesh, element).map_err(err)?;
-                    topologies[*template] = Some(t.clone());
-                    t
-                }
-            };
-            bodies.push(
-                Body::with_topology(topology, mesh, material, rho, mass)
-                    .map_err(|e| err(e.in_particle(p)))?,
-            );
+            placed.push((*template, xy));
         }
+        let bodies =
+            bodies_from_templates(&meshes, placed, material, rho, element, mass).map_err(err)?;
         let walls = walls
             .into_iter()
             .map(|(point, normal, velocity, mu)| {

@@ -12,6 +12,7 @@ pub mod element;
 pub mod mesh;
 pub mod newton;
 pub mod stepper;
+pub mod template;
 
 pub use body::{Body, BodyOptions, ElementKind, MassKind, Topology};
 pub use cholesky::{CholeskyFactor, FactorVariant, SymbolicFactor};
@@ -19,3 +20,4 @@ pub use element::{Matrix6, ReferenceTriangle};
 pub use mesh::Mesh;
 pub use newton::{solve_static, StaticParams, StaticReport};
 pub use stepper::{BodyStepper, ResidualNorms, StepEnergy, ThetaParams, ThetaReport};
+pub use template::{bodies_from_templates, MeshTemplate};
