@@ -19,6 +19,7 @@ __all__ = [
     "EnergyBalance",
     "Interval",
     "NativeContacts",
+    "StageTimes",
     "StepReport",
     "Totals",
 ]
@@ -40,7 +41,19 @@ class EnergyBalance(TypedDict):
     residual: float
 
 
-class StepReport(TypedDict):
+class StageTimes(TypedDict):
+    """Wall-clock seconds spent in each stage of the step pipeline, and in all of it."""
+
+    time_detection: float
+    time_bulk: float
+    time_factorisation: float
+    time_free_velocity: float
+    time_nlgs: float
+    time_update: float
+    time_total: float
+
+
+class StepReport(StageTimes):
     """Counters of one accepted step (:meth:`~grancd.ContactSystem.last_report`). Times are
     wall-clock seconds per stage; ``newton_trace`` holds one (scaled velocity change, scaled
     residual, NLGS sweeps, refactorisations) tuple per Newton iteration."""
@@ -67,13 +80,6 @@ class StepReport(TypedDict):
     new_penetration: float
     unguarded: int
     energy: EnergyBalance
-    time_detection: float
-    time_bulk: float
-    time_factorisation: float
-    time_free_velocity: float
-    time_nlgs: float
-    time_update: float
-    time_total: float
 
 
 class Interval(TypedDict):
@@ -95,7 +101,7 @@ class Interval(TypedDict):
     wall_normal_impulse: NDArray[np.float64]
 
 
-class Totals(TypedDict):
+class Totals(StageTimes):
     """Counters summed over the run (:meth:`~grancd.ContactSystem.totals`); counts are given
     as floats, times in wall-clock seconds, penetrations in m (the worst step)."""
 
@@ -110,13 +116,6 @@ class Totals(TypedDict):
     max_penetration: float
     new_penetration: float
     unguarded: float
-    time_detection: float
-    time_bulk: float
-    time_factorisation: float
-    time_free_velocity: float
-    time_nlgs: float
-    time_update: float
-    time_total: float
 
 
 class NativeContacts(TypedDict):
