@@ -81,7 +81,7 @@ impl Default for SolverParams {
         SolverParams {
             dt: 1.0179e-4,
             theta: 0.5,
-            newton_tol_v: 1e-5,
+            newton_tol_v: 1e-6,
             newton_tol_r: 1e-6,
             newton_max_iter: 15,
             newton_v_ref: 0.0,
