@@ -15,7 +15,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from grancd import NeoHookean, SolverParams
+import grancd
+from grancd import ContactSystem, NeoHookean, SolverParams, box_walls
 from grancd.cli import check, main
 from grancd.config import (
     _SECTION_TYPES,
@@ -24,6 +25,7 @@ from grancd.config import (
     PRESETS,
     SECTIONS,
     Config,
+    ContactConfig,
     _dump_tables,
     _section_keys,
     _toml_key,
@@ -304,6 +306,38 @@ def test_unreachable_phi0_is_reported_by_make_packing() -> None:
         cfg.make_packing(max_time=20.0)
     assert err.value.best_phi < 0.88
     assert "packing fraction reached (of the meshes)" in str(err.value)
+
+
+def test_contact_section_is_built_from_the_native_schema() -> None:
+    schema = grancd._core.contact_param_schema()
+    section = ContactConfig()
+    assert [(s["name"], s["kind"], s["unit"]) for s in schema] == [
+        ("friction", "float", "—"),
+        ("wall_friction", "float", "—"),
+    ]
+    assert (
+        section.to_dict()
+        == {s["name"]: s["default"] for s in schema}
+        == {
+            "friction": 0.2,
+            "wall_friction": 0.0,
+        }
+    )
+    # the core checks the range, and says so in the key's own words
+    with pytest.raises(ConfigError) as err:
+        Config.preset("smoke").with_overrides({"contact.wall_friction": -1})
+    assert str(err.value) == (
+        "invalid value for `contact.wall_friction`: -1 (allowed: 0 <= contact.wall_friction, "
+        "finite)"
+    )
+    with pytest.raises(ConfigError, match=r"`contact.friction`: 'rough' \(allowed: a number\)"):
+        ContactConfig(friction="rough")
+    # a wall built by hand is held to the same rule
+    mesh = grancd.disk_mesh(0.005, 16).translated((0.02, 0.02))
+    walls = box_walls(0.04, 0.04)
+    walls[0] = dataclasses.replace(walls[0], friction=-0.5)
+    with pytest.raises(ConfigError, match=r"`contact.wall_friction`: -0.5 \(allowed: 0 <="):
+        ContactSystem([mesh], NeoHookean(E=1e6, nu=0.3), 1000.0, walls)
 
 
 # ------------------------------------------------------------------------------ invalid input

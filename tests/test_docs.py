@@ -124,14 +124,28 @@ def test_reference_rows_quote_the_validators(reference) -> None:
 
 def test_reference_refuses_a_key_without_unit(reference, monkeypatch) -> None:
     module, _ = reference
-    monkeypatch.delitem(module.KEYS, "output.every")
-    with pytest.raises(RuntimeError, match="output.every"):
+    entries = module.python_entries()
+    assert entries["output.every"] == ("m", "wall travel between outputs (rounded to whole steps)")
+    del entries["output.every"]
+    monkeypatch.setattr(module, "python_entries", lambda: entries)
+    with pytest.raises(RuntimeError, match=r"without a unit and meaning: \['output.every'\]"):
         module.render()
     monkeypatch.undo()
-    # `[solver]` units and meanings are the native schema's, not a second copy here
-    assert not [k for k in module.KEYS if k.startswith("solver.")]
-    monkeypatch.setattr(module, "solver_entries", lambda: {})
+    # `[solver]` and `[contact]` units and meanings are the native schema's only
+    python = module.python_entries()
+    assert not [k for k in python if k.startswith(("solver.", "contact."))]
+    assert module.native_entries()["contact.friction"] == (
+        "—",
+        "Coulomb coefficient μ_f between particles",
+    )
+    monkeypatch.setattr(module, "native_entries", lambda: {})
     with pytest.raises(RuntimeError, match="solver.penetration_guard"):
+        module.render()
+    # a key declared in both places is refused
+    monkeypatch.undo()
+    twice = {**python, "contact.friction": ("—", "a second copy")}
+    monkeypatch.setattr(module, "python_entries", lambda: twice)
+    with pytest.raises(RuntimeError, match=r"declared both .*\['contact.friction'\]"):
         module.render()
 
 

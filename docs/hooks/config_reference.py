@@ -3,10 +3,11 @@
 Keys, types and defaults come from the section dataclasses of :mod:`grancd.config` and from
 :class:`grancd.SolverParams`; the allowed values come from the validators themselves: every key
 is given a few out-of-range values and the page quotes what the error message says is allowed.
-The `[solver]` keys' units and meanings come with them from the native schema
-(``grancd._core.solver_param_schema``, where each knob is declared once); for the keys that only
-the Python side reads, the unit and a one-line meaning are written here, in :data:`KEYS`. The
-build fails if a key has no unit and meaning, or an entry names a key that no longer exists.
+The `[solver]` and `[contact]` keys' units and meanings come with them from the native schema
+(``grancd._core.solver_param_schema`` and ``contact_param_schema``, where each knob is declared
+once); the keys that only the Python side reads are declared once too, with their unit and
+meaning, as the fields of the section dataclasses (``grancd.config._declared``). The build fails
+if a key has no unit and meaning.
 
 ``render()`` returns the page text (the docs test checks it); mkdocs adds it to the site as
 ``configuration.md`` without writing it into the source tree.
@@ -26,45 +27,6 @@ PAGE = "configuration.md"
 
 #: Base of the probes: ranges that depend on another key are those of this preset.
 PROBE_PRESET = "paper"
-
-#: key -> (unit, meaning) of the keys outside `[solver]`. "—" for dimensionless values.
-KEYS: dict[str, tuple[str, str]] = {
-    "packing.n": ("—", "number of disks (with `phi0`; not with `particles`)"),
-    "packing.phi0": ("—", "initial packing fraction Φ0 of the meshed disks"),
-    "packing.size_ratio": ("—", "d_max/d_min of the diameters (uniform by area); unset: 1.5"),
-    "packing.seed": ("—", "seed of the packing generator and of the mesh rotations"),
-    "packing.d_min": ("m", "smallest diameter; given, the box is derived from Φ0"),
-    "packing.d_max": ("m", "largest diameter; given, the box is derived from Φ0"),
-    "packing.particles": ("m", "explicit disks, rows `[x, y, r]` inside `[box]`"),
-    "packing.overlap_tol": (
-        "—",
-        "explicit disks overlapping each other or a wall by at most this × r are cleaned",
-    ),
-    "box.width": ("m", "box width (only its ratio to `height` when the box is derived)"),
-    "box.height": ("m", "box height (only the aspect ratio when the box is derived)"),
-    "material.E": ("Pa", "Young's modulus of the neo-Hookean law"),
-    "material.nu": ("—", "Poisson's ratio (3D value, plane strain)"),
-    "material.rho": ("kg/m³", "mass density"),
-    "material.element": ("—", "finite element: plain T3 or the averaged-nodal-J T3"),
-    "material.mass": ("—", "mass matrix: row-sum lumped or consistent"),
-    "mesh.n_boundary": ("—", "boundary nodes per disk"),
-    "mesh.n_triangles": ("—", "triangles per disk; unset: the mesher's default for n_boundary"),
-    "contact.friction": ("—", "Coulomb coefficient μ_f between particles"),
-    "contact.wall_friction": ("—", "Coulomb coefficient between particles and walls"),
-    "loading.wall_speed": ("m/s", "speed of the top wall (moving down)"),
-    "loading.stop_phi": ("—", "stop when Φ reaches this"),
-    "loading.stop_strain": ("—", "stop when the cumulative strain −ln(H/H0) reaches this"),
-    "loading.stop_wall_displacement": ("m", "stop when the top wall has moved this far"),
-    "loading.max_strain": ("—", "a run still short of its stop criteria at this strain fails"),
-    "output.every": ("m", "wall travel between outputs (rounded to whole steps)"),
-    "output.frames": ("—", "write VTU frames and frames.pvd"),
-    "output.frames_every": ("outputs", "a frame every this many outputs"),
-    "output.checkpoint_every": ("outputs", "a checkpoint every this many outputs"),
-    "output.threads": ("—", "native worker threads; 0: all cores"),
-    "analysis.jamming_threshold": ("—", "s_J on ⟨σ_yy⟩/E* that defines the jamming point"),
-    "analysis.rattler_min_contacts": ("—", "rattler rule for Z*; unset: 3 if μ_f = 0 else 2"),
-    "analysis.nonaffine_map_phi": ("—", "Φ at which the nodal non-affine map is stored"),
-}
 
 #: Out-of-range candidates per kind of default, in groups: within a group the first value that
 #: is refused speaks for the group (so the validator of the native core, which sees a value
@@ -162,28 +124,45 @@ def _cell(text: str) -> str:
     return text.replace("|", "\\|").replace("\n", " ")
 
 
-def solver_entries() -> dict[str, tuple[str, str]]:
-    """(unit, meaning) of every `[solver]` key, from the native schema."""
+def native_entries() -> dict[str, tuple[str, str]]:
+    """(unit, meaning) of every `[solver]` and `[contact]` key, from the native schema."""
     from grancd import _core
 
-    return {f"solver.{s['name']}": (s["unit"], s["doc"]) for s in _core.solver_param_schema()}
+    return {
+        f"{section}.{s['name']}": (s["unit"], s["doc"])
+        for section, schema in (
+            ("solver", _core.solver_param_schema()),
+            ("contact", _core.contact_param_schema()),
+        )
+        for s in schema
+    }
+
+
+def python_entries() -> dict[str, tuple[str, str]]:
+    """(unit, meaning) of the keys that only the Python side reads, from their declarations
+    in :mod:`grancd.config` (the ``unit`` and ``doc`` metadata of each section field)."""
+    return {
+        key: (field.metadata["unit"], field.metadata["doc"])
+        for key, field in schema()
+        if "unit" in field.metadata
+    }
 
 
 def entries() -> dict[str, tuple[str, str]]:
-    """(unit, meaning) of every key: :data:`KEYS` and the native schema's."""
-    return {**KEYS, **solver_entries()}
+    """(unit, meaning) of every key: the Python sections' and the native schema's."""
+    return {**python_entries(), **native_entries()}
 
 
 def check_keys() -> None:
-    """Every schema key has a unit and a meaning, and every entry of :data:`KEYS` is a key."""
+    """Every key has a unit and a meaning, from exactly one of its two sources."""
     keys = [k for k, _ in schema()]
-    known = entries()
-    missing = [k for k in keys if k not in known]
-    stale = [k for k in KEYS if k not in keys]
-    if missing or stale:
+    python, native = python_entries(), native_entries()
+    missing = [k for k in keys if k not in python and k not in native]
+    twice = [k for k in python if k in native]
+    if missing or twice:
         raise RuntimeError(
-            f"docs/hooks/config_reference.py KEYS is out of date: no entry for {missing}, "
-            f"entries for keys that do not exist: {stale}"
+            f"configuration keys without a unit and meaning: {missing}; declared both in "
+            f"grancd.config and in the native schema: {twice}"
         )
 
 

@@ -10,7 +10,9 @@ __all__ = [
     "ContactSystem",
     "NeoHookean",
     "__version__",
+    "check_contact_params",
     "check_solver_params",
+    "contact_param_schema",
     "init_threads",
     "solver_param_schema",
 ]
@@ -87,7 +89,7 @@ class ContactSystem:
 
 def init_threads(n: int) -> int: ...
 
-class _SolverParamSpec(TypedDict):
+class _ParamSpec(TypedDict):
     name: str
     kind: Literal["float", "count", "flag", "choice", "vector2"]
     choices: list[str]
@@ -97,5 +99,7 @@ class _SolverParamSpec(TypedDict):
     max: int | None
     max_reason: str | None
 
-def solver_param_schema() -> list[_SolverParamSpec]: ...
+def solver_param_schema() -> list[_ParamSpec]: ...
 def check_solver_params(params: dict[str, Any]) -> None: ...
+def contact_param_schema() -> list[_ParamSpec]: ...
+def check_contact_params(params: dict[str, float]) -> None: ...

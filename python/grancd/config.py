@@ -58,7 +58,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from . import _core
-from .dynamics import ContactSystem, SolverParams, WallSpec, box_walls
+from .dynamics import ContactSystem, SolverParams, WallSpec, box_walls, schema_fields
 from .errors import ConfigError, check_range
 from .material import NeoHookean
 from .mesh import _triangle_range, default_triangles
@@ -218,6 +218,13 @@ def _plain(value: Any) -> Any:
     return value.tolist() if hasattr(value, "tolist") else value
 
 
+def _declared(default: Any, unit: str, doc: str) -> Any:
+    """A key of a section: its default, SI unit ("—" when dimensionless) and one-line meaning,
+    declared once, here (the configuration reference is generated from them; its allowed
+    values are what the section's checks accept)."""
+    return field(default=default, metadata={"unit": unit, "doc": doc})
+
+
 class _Section:
     """Mixin of the section dataclasses: validated, coerced fields (``_check``)."""
 
@@ -256,14 +263,26 @@ class PackingConfig(_Section):
 
     _name: ClassVar[str] = "packing"
 
-    n: int | None = None
-    phi0: float | None = None
-    size_ratio: float | None = None
-    seed: int = 1
-    d_min: float | None = None
-    d_max: float | None = None
-    particles: tuple[tuple[float, float, float], ...] | None = None
-    overlap_tol: float = DEFAULT_OVERLAP_TOL
+    n: int | None = _declared(None, "—", "number of disks (with `phi0`; not with `particles`)")
+    phi0: float | None = _declared(None, "—", "initial packing fraction Φ0 of the meshed disks")
+    size_ratio: float | None = _declared(
+        None, "—", "d_max/d_min of the diameters (uniform by area); unset: 1.5"
+    )
+    seed: int = _declared(1, "—", "seed of the packing generator and of the mesh rotations")
+    d_min: float | None = _declared(
+        None, "m", "smallest diameter; given, the box is derived from Φ0"
+    )
+    d_max: float | None = _declared(
+        None, "m", "largest diameter; given, the box is derived from Φ0"
+    )
+    particles: tuple[tuple[float, float, float], ...] | None = _declared(
+        None, "m", "explicit disks, rows `[x, y, r]` inside `[box]`"
+    )
+    overlap_tol: float = _declared(
+        DEFAULT_OVERLAP_TOL,
+        "—",
+        "explicit disks overlapping each other or a wall by at most this × r are cleaned",
+    )
 
     def __post_init__(self) -> None:
         k = self._key
@@ -380,8 +399,12 @@ class BoxConfig(_Section):
 
     _name: ClassVar[str] = "box"
 
-    width: float = 0.42
-    height: float = 0.51
+    width: float = _declared(
+        0.42, "m", "box width (only its ratio to `height` when the box is derived)"
+    )
+    height: float = _declared(
+        0.51, "m", "box height (only the aspect ratio when the box is derived)"
+    )
 
     def __post_init__(self) -> None:
         self._set("width", _num(self._key("width"), _plain(self.width), low=0.0))
@@ -403,11 +426,11 @@ class MaterialConfig(_Section):
     ELEMENTS: ClassVar[tuple[str, ...]] = ("t3", "averaged_nodal_j")
     MASSES: ClassVar[tuple[str, ...]] = ("lumped", "consistent")
 
-    E: float = 0.45e6
-    nu: float = 0.34
-    rho: float = 1180.0
-    element: str = "t3"
-    mass: str = "lumped"
+    E: float = _declared(0.45e6, "Pa", "Young's modulus of the neo-Hookean law")
+    nu: float = _declared(0.34, "—", "Poisson's ratio (3D value, plane strain)")
+    rho: float = _declared(1180.0, "kg/m³", "mass density")
+    element: str = _declared("t3", "—", "finite element: plain T3 or the averaged-nodal-J T3")
+    mass: str = _declared("lumped", "—", "mass matrix: row-sum lumped or consistent")
 
     def __post_init__(self) -> None:
         k = self._key
@@ -436,8 +459,10 @@ class MeshConfig(_Section):
 
     _name: ClassVar[str] = "mesh"
 
-    n_boundary: int = 64
-    n_triangles: int | None = None
+    n_boundary: int = _declared(64, "—", "boundary nodes per disk")
+    n_triangles: int | None = _declared(
+        None, "—", "triangles per disk; unset: the mesher's default for n_boundary"
+    )
 
     def __post_init__(self) -> None:
         k = self._key
@@ -472,20 +497,34 @@ class MeshConfig(_Section):
         return nb + (self.resolved_n_triangles - nb + 3) // 2
 
 
-@dataclass(frozen=True)
-class ContactConfig(_Section):
-    """``[contact]``: Coulomb coefficients between particles and against the walls (walls are
-    frictionless in the paper)."""
+def _contact_config_class() -> type:
+    """``ContactConfig`` from the native schema (``_core.contact_param_schema``): its keys,
+    defaults, units and ranges are the core's, where they are declared once."""
+    fields, block = schema_fields(_core.contact_param_schema())
 
-    _name: ClassVar[str] = "contact"
+    def __post_init__(self: Any) -> None:
+        for f in dataclasses.fields(self):
+            key = self._key(f.name)
+            self._set(f.name, _coerce_value(key, f.default, _plain(getattr(self, f.name))))
+        _core.check_contact_params(self.to_dict())
 
-    friction: float = 0.2
-    wall_friction: float = 0.0
+    doc = (
+        "``[contact]``: the Coulomb coefficients between particles and against the walls of "
+        "the box (walls are frictionless in the paper), generated from the native schema "
+        "(the core checks the ranges).\n\n" + block
+    )
+    cls = dataclasses.make_dataclass(
+        "ContactConfig",
+        fields,
+        bases=(_Section,),
+        frozen=True,
+        namespace={"_name": "contact", "__post_init__": __post_init__, "__doc__": doc},
+    )
+    cls.__module__ = __name__
+    return cls
 
-    def __post_init__(self) -> None:
-        for key in ("friction", "wall_friction"):
-            value = _plain(getattr(self, key))
-            self._set(key, _num(self._key(key), value, low=0.0, low_inclusive=True))
+
+ContactConfig: Any = _contact_config_class()
 
 
 @dataclass(frozen=True)
@@ -506,11 +545,17 @@ class LoadingConfig(_Section):
     _name: ClassVar[str] = "loading"
     STOPS: ClassVar[tuple[str, ...]] = ("stop_phi", "stop_strain", "stop_wall_displacement")
 
-    wall_speed: float = 0.035
-    stop_phi: float | None = None
-    stop_strain: float | None = None
-    stop_wall_displacement: float | None = None
-    max_strain: float = 1.0
+    wall_speed: float = _declared(0.035, "m/s", "speed of the top wall (moving down)")
+    stop_phi: float | None = _declared(None, "—", "stop when Φ reaches this")
+    stop_strain: float | None = _declared(
+        None, "—", "stop when the cumulative strain −ln(H/H0) reaches this"
+    )
+    stop_wall_displacement: float | None = _declared(
+        None, "m", "stop when the top wall has moved this far"
+    )
+    max_strain: float = _declared(
+        1.0, "—", "a run still short of its stop criteria at this strain fails"
+    )
 
     def __post_init__(self) -> None:
         k = self._key
@@ -549,11 +594,13 @@ class OutputConfig(_Section):
 
     _name: ClassVar[str] = "output"
 
-    every: float = PAPER_OUTPUT_EVERY
-    frames: bool = True
-    frames_every: int = 1
-    checkpoint_every: int = 10
-    threads: int = 0
+    every: float = _declared(
+        PAPER_OUTPUT_EVERY, "m", "wall travel between outputs (rounded to whole steps)"
+    )
+    frames: bool = _declared(True, "—", "write VTU frames and frames.pvd")
+    frames_every: int = _declared(1, "outputs", "a frame every this many outputs")
+    checkpoint_every: int = _declared(10, "outputs", "a checkpoint every this many outputs")
+    threads: int = _declared(0, "—", "native worker threads; 0: all cores")
 
     def __post_init__(self) -> None:
         k = self._key
@@ -575,11 +622,17 @@ class AnalysisConfig(_Section):
 
     _name: ClassVar[str] = "analysis"
 
-    jamming_threshold: float = 1e-5
-    rattler_min_contacts: int | None = None
+    jamming_threshold: float = _declared(
+        1e-5, "—", "s_J on ⟨σ_yy⟩/E* that defines the jamming point"
+    )
+    rattler_min_contacts: int | None = _declared(
+        None, "—", "rattler rule for Z*; unset: 3 if μ_f = 0 else 2"
+    )
     #: Packing fractions at which the nodal map of the non-affine displacement is stored
     #: (results.h5, the first output at or beyond each).
-    nonaffine_map_phi: tuple[float, ...] = (0.91,)
+    nonaffine_map_phi: tuple[float, ...] = _declared(
+        (0.91,), "—", "Φ at which the nodal non-affine map is stored"
+    )
 
     def __post_init__(self) -> None:
         k = self._key
@@ -624,36 +677,41 @@ def _coerce_solver(params: SolverParams | Mapping[str, Any]) -> SolverParams:
         for key, value in values.items():
             if key not in fields:
                 raise _unknown_key("solver", key, value, tuple(fields))
-    out: dict[str, Any] = {}
-    for name, value in values.items():
-        default: Any = fields[name].default  # every SolverParams field has a plain default
-        key = f"solver.{name}"
-        value = _plain(value)
-        if isinstance(default, bool):
-            out[name] = _bool(key, value)
-        elif isinstance(default, int):
-            out[name] = _int(key, value, low=0)
-        elif isinstance(default, float):
-            out[name] = _num(key, value)
-        elif isinstance(default, str):
-            if not isinstance(value, str):
-                raise ConfigError(f"invalid value for `{key}`: {value!r} (allowed: a string)")
-            out[name] = value
-        elif isinstance(default, tuple):
-            if (
-                isinstance(value, (str, bytes))
-                or not hasattr(value, "__len__")
-                or len(value) != len(default)
-                or not all(_is_number(v) and math.isfinite(v) for v in value)
-            ):
-                raise ConfigError(
-                    f"invalid value for `{key}`: {value!r} (allowed: a list of {len(default)} "
-                    "finite numbers)"
-                )
-            out[name] = tuple(float(v) for v in value)
-        else:  # pragma: no cover - a new field type in SolverParams
-            out[name] = value
-    return SolverParams(**out)
+    return SolverParams(
+        **{
+            # every SolverParams field has a plain default
+            name: _coerce_value(f"solver.{name}", fields[name].default, _plain(value))
+            for name, value in values.items()
+        }
+    )
+
+
+def _coerce_value(key: str, default: Any, value: Any) -> Any:
+    """Type-check ``value`` of ``key`` by the type of its default (an int for a float key
+    becomes a float)."""
+    if isinstance(default, bool):
+        return _bool(key, value)
+    if isinstance(default, int):
+        return _int(key, value, low=0)
+    if isinstance(default, float):
+        return _num(key, value)
+    if isinstance(default, str):
+        if not isinstance(value, str):
+            raise ConfigError(f"invalid value for `{key}`: {value!r} (allowed: a string)")
+        return value
+    if isinstance(default, tuple):
+        if (
+            isinstance(value, (str, bytes))
+            or not hasattr(value, "__len__")
+            or len(value) != len(default)
+            or not all(_is_number(v) and math.isfinite(v) for v in value)
+        ):
+            raise ConfigError(
+                f"invalid value for `{key}`: {value!r} (allowed: a list of {len(default)} "
+                "finite numbers)"
+            )
+        return tuple(float(v) for v in value)
+    return value  # pragma: no cover - a new kind in the native schema
 
 
 @functools.lru_cache(maxsize=256)

@@ -40,12 +40,13 @@ _KIND_TYPES: dict[str, Any] = {
 }
 
 
-def _solver_params_class() -> type:
-    """``SolverParams`` from the native schema (``_core.solver_param_schema``): one frozen
-    dataclass field per knob, with the core's default; the schema is the only declaration."""
+def schema_fields(schema: Sequence[Mapping[str, Any]]) -> tuple[list[Any], str]:
+    """Dataclass fields ``(name, type, field(default))`` of the knobs of a native schema
+    (``_core.solver_param_schema()``, ``_core.contact_param_schema()``), with the core's
+    defaults, and the ``Fields::`` block of the docstring (value, unit, meaning, spellings)."""
     fields = []
     lines = []
-    for spec in _core.solver_param_schema():
+    for spec in schema:
         default = spec["default"]
         if spec["kind"] == "vector2":
             default = tuple(float(x) for x in default)
@@ -53,6 +54,13 @@ def _solver_params_class() -> type:
         allowed = f" ({', '.join(repr(c) for c in spec['choices'])})" if spec["choices"] else ""
         unit = "" if spec["unit"] == "—" else f" [{spec['unit']}]"
         lines.append(f"    {spec['name']} = {default!r}{unit}: {spec['doc']}{allowed}")
+    return fields, "Fields::\n\n" + "\n".join(lines) + "\n"
+
+
+def _solver_params_class() -> type:
+    """``SolverParams`` from the native schema (``_core.solver_param_schema``): one frozen
+    dataclass field per knob, with the core's default; the schema is the only declaration."""
+    fields, block = schema_fields(_core.solver_param_schema())
 
     def to_dict(self: Any) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -66,7 +74,7 @@ def _solver_params_class() -> type:
         "Every knob of the integrator, detection and contact solver "
         "(docs/configuration.md#solver), generated from the native schema: the fields, their "
         "defaults and meanings are the core's, and the core validates the values (an error names "
-        "the key as ``solver.<name>``).\n\nFields::\n\n" + "\n".join(lines) + "\n"
+        "the key as ``solver.<name>``).\n\n" + block
     )
     cls = dataclasses.make_dataclass(
         "SolverParams",
@@ -162,11 +170,10 @@ class ContactSystem:
         if len(meshes) == 0:
             raise ConfigError("invalid value for `meshes`: [] (allowed: at least one particle)")
         rho = check_range("material.rho", rho, low=0.0)
-        friction = check_range("contact.friction", friction, low=0.0, low_inclusive=True)
         self.params = params if params is not None else SolverParams()
         self.material = material
         self.rho = rho
-        self.friction = friction
+        self.friction = float(friction)
         templates = _Templates()
         particles = [(templates.index(m), np.ascontiguousarray(m.nodes)) for m in meshes]
         self._meshes = list(meshes)

@@ -27,5 +27,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(init_threads, m)?)?;
     m.add_function(wrap_pyfunction!(system::solver_param_schema, m)?)?;
     m.add_function(wrap_pyfunction!(system::check_solver_params, m)?)?;
+    m.add_function(wrap_pyfunction!(system::contact_param_schema, m)?)?;
+    m.add_function(wrap_pyfunction!(system::check_contact_params, m)?)?;
     Ok(())
 }

@@ -3,14 +3,14 @@
 
 use std::collections::HashMap;
 
-use grancd_core::contact::{Antagonist, Wall};
+use grancd_core::contact::{check_friction, Wall};
 use grancd_core::fem::{bodies_from_templates, Body, ElementKind, MassKind, MeshTemplate};
 use grancd_core::integrator::{
-    self, param_spec, Checkpoint, EnergyBalance, ParamKind, ParamSpec, ParamValue, SolverParams,
-    StepReport, SystemState, SOLVER_PARAMS, WALL_COLUMNS, WARM_KEY_COLUMNS,
+    self, find_spec, params_from_values, unknown_key, Checkpoint, ContactParams, EnergyBalance,
+    ParamKind, ParamSection, ParamSpec, ParamValue, SolverParams, StepReport, SystemState,
+    WALL_COLUMNS, WARM_KEY_COLUMNS,
 };
 use grancd_core::material::NeoHookean;
-use grancd_core::solver::LocalStatus;
 use grancd_core::GrancdError;
 use numpy::PyUntypedArrayMethods;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
@@ -24,7 +24,10 @@ fn bad(name: &str, value: impl std::fmt::Display, allowed: &str) -> GrancdError 
 }
 
 /// The Python value of a knob as the schema's kind says, or an error naming the key.
-fn param_value(spec: &ParamSpec, v: &Bound<'_, PyAny>) -> Result<ParamValue, GrancdError> {
+fn param_value<P: ParamSection>(
+    spec: &ParamSpec<P>,
+    v: &Bound<'_, PyAny>,
+) -> Result<ParamValue, GrancdError> {
     let wrong = || bad(&spec.key(), v.to_string(), &spec.allowed());
     Ok(match spec.kind {
         // bool is an int in Python: not a number here
@@ -55,36 +58,19 @@ fn value_object<'py>(py: Python<'py>, v: ParamValue) -> PyResult<Bound<'py, PyAn
     })
 }
 
-/// Build the core parameter struct from a `{name: value}` dictionary by the schema
-/// ([`SOLVER_PARAMS`]); unknown names and values of the wrong kind are errors naming the key,
-/// ranges are the core's [`SolverParams::validate`].
-fn params_from_dict(d: &Bound<'_, PyDict>) -> Result<SolverParams, GrancdError> {
-    let mut p = SolverParams::default();
+/// Build a core parameter struct from a `{name: value}` dictionary by its schema
+/// (`SOLVER_PARAMS` or `CONTACT_PARAMS` of the core); unknown names, values of the wrong kind and out of
+/// range are errors naming the key (`params_from_values`).
+fn params_from_dict<P: ParamSection>(d: &Bound<'_, PyDict>) -> Result<P, GrancdError> {
+    let mut values = Vec::with_capacity(d.len());
     for (k, v) in d.iter() {
-        let key: String = k.extract().map_err(|_| {
+        let name: String = k.extract().map_err(|_| {
             GrancdError::InvalidInput(format!("parameter name {k} is not a string"))
         })?;
-        let spec = param_spec(&key).ok_or_else(|| {
-            let names: Vec<&str> = SOLVER_PARAMS.iter().map(|s| s.name).collect();
-            bad(
-                &format!("solver.{key}"),
-                "(unknown key)",
-                &format!("one of {}", names.join(", ")),
-            )
-        })?;
-        spec.set(&mut p, param_value(spec, &v)?)?;
+        let spec = find_spec::<P>(&name).ok_or_else(|| unknown_key::<P>(&name))?;
+        values.push((name, param_value(spec, &v)?));
     }
-    p.validate()?;
-    Ok(p)
-}
-
-fn status_code(s: LocalStatus) -> i8 {
-    match s {
-        LocalStatus::Open => 0,
-        LocalStatus::Stick => 1,
-        LocalStatus::SlideForward | LocalStatus::SlideBackward => 2,
-        LocalStatus::Fallback => 3,
-    }
+    params_from_values(values)
 }
 
 /// The energy budget as a dict (J per metre of thickness), with its residual.
@@ -198,7 +184,8 @@ impl ContactSystem {
         mass: &str,
     ) -> PyResult<Self> {
         let err = |e: GrancdError| to_py_err(py, e);
-        let params = params_from_dict(params).map_err(err)?;
+        let params = params_from_dict::<SolverParams>(params).map_err(err)?;
+        check_friction("contact.friction", friction).map_err(err)?;
         let material = NeoHookean::new(e, nu).map_err(err)?;
         let element = ElementKind::from_name(element).map_err(err)?;
         let mass = MassKind::from_name(mass).map_err(err)?;
@@ -399,63 +386,25 @@ impl ContactSystem {
         self.inner.energies().map_err(|e| to_py_err(py, e))
     }
 
-    /// Contacts of the last step as a dict of arrays.
+    /// Contacts of the last step as a dict of arrays (the columns of the core's `ContactTable`).
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let cs = self.inner.contacts();
-        let imp = self.inner.impulses();
-        let st = self.inner.statuses();
-        let n = cs.len();
-        let mut candidate = Vec::with_capacity(n);
-        let mut node = Vec::with_capacity(n);
-        let mut antagonist = Vec::with_capacity(n);
-        let mut wall = Vec::with_capacity(n);
-        let mut seg = Vec::with_capacity(2 * n);
-        let mut xi = Vec::with_capacity(n);
-        let mut normal = Vec::with_capacity(2 * n);
-        let mut gap = Vec::with_capacity(n);
-        let mut pt = Vec::with_capacity(n);
-        let mut pn = Vec::with_capacity(n);
-        let mut status = Vec::with_capacity(n);
-        for (i, c) in cs.iter().enumerate() {
-            candidate.push(c.candidate as i64);
-            node.push(c.node as i64);
-            match c.antagonist {
-                Antagonist::Particle {
-                    particle,
-                    seg_start,
-                    seg_end,
-                    xi: x,
-                } => {
-                    antagonist.push(particle as i64);
-                    wall.push(-1i64);
-                    seg.extend([seg_start as i64, seg_end as i64]);
-                    xi.push(x);
-                }
-                Antagonist::Wall { wall: w, .. } => {
-                    antagonist.push(-1);
-                    wall.push(w as i64);
-                    seg.extend([-1i64, -1]);
-                    xi.push(f64::NAN);
-                }
-            }
-            normal.extend(c.normal);
-            gap.push(c.gap);
-            pt.push(imp[i][0]);
-            pn.push(imp[i][1]);
-            status.push(st.get(i).copied().map(status_code).unwrap_or(-1));
-        }
+        let t = self.inner.contact_table();
+        let n = t.len();
         let d = PyDict::new(py);
-        d.set_item("candidate", PyArray1::from_vec(py, candidate))?;
-        d.set_item("node", PyArray1::from_vec(py, node))?;
-        d.set_item("antagonist", PyArray1::from_vec(py, antagonist))?;
-        d.set_item("wall", PyArray1::from_vec(py, wall))?;
-        d.set_item("segment", PyArray1::from_vec(py, seg).reshape([n, 2])?)?;
-        d.set_item("xi", PyArray1::from_vec(py, xi))?;
-        d.set_item("normal", PyArray1::from_vec(py, normal).reshape([n, 2])?)?;
-        d.set_item("gap", PyArray1::from_vec(py, gap))?;
-        d.set_item("impulse_t", PyArray1::from_vec(py, pt))?;
-        d.set_item("impulse_n", PyArray1::from_vec(py, pn))?;
-        d.set_item("status", PyArray1::from_vec(py, status))?;
+        d.set_item("candidate", PyArray1::from_vec(py, t.candidate))?;
+        d.set_item("node", PyArray1::from_vec(py, t.node))?;
+        d.set_item("antagonist", PyArray1::from_vec(py, t.antagonist))?;
+        d.set_item("wall", PyArray1::from_vec(py, t.wall))?;
+        d.set_item(
+            "segment",
+            PyArray1::from_vec(py, t.segment).reshape([n, 2])?,
+        )?;
+        d.set_item("xi", PyArray1::from_vec(py, t.xi))?;
+        d.set_item("normal", PyArray1::from_vec(py, t.normal).reshape([n, 2])?)?;
+        d.set_item("gap", PyArray1::from_vec(py, t.gap))?;
+        d.set_item("impulse_t", PyArray1::from_vec(py, t.impulse_t))?;
+        d.set_item("impulse_n", PyArray1::from_vec(py, t.impulse_n))?;
+        d.set_item("status", PyArray1::from_vec(py, t.status))?;
         Ok(d)
     }
 
@@ -629,13 +578,11 @@ impl ContactSystem {
     }
 }
 
-/// Every solver knob as a dict: `name`, `kind` ("float", "count", "flag", "choice" or
+/// The knobs of `P`'s section as dicts: `name`, `kind` ("float", "count", "flag", "choice" or
 /// "vector2"), `choices` (the spellings of a choice, else empty), `default`, `unit`, `doc`,
-/// `max` and `max_reason` (a count's upper bound and why, else None). The
-/// schema `grancd.SolverParams`, the TOML reader and the configuration reference are built from.
-#[pyfunction]
-pub fn solver_param_schema(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
-    SOLVER_PARAMS
+/// `max` and `max_reason` (a count's upper bound and why, else None).
+fn schema_dicts<P: ParamSection>(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    P::specs()
         .iter()
         .map(|spec| {
             let d = PyDict::new(py);
@@ -659,10 +606,31 @@ pub fn solver_param_schema(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
         .collect()
 }
 
+/// Every `[solver]` knob (see `schema_dicts`): the schema `grancd.SolverParams`, the TOML reader
+/// and the configuration reference are built from.
+#[pyfunction]
+pub fn solver_param_schema(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    schema_dicts::<SolverParams>(py)
+}
+
+/// Every `[contact]` knob (see `schema_dicts`): the friction coefficients.
+#[pyfunction]
+pub fn contact_param_schema(py: Python<'_>) -> PyResult<Vec<Bound<'_, PyDict>>> {
+    schema_dicts::<ContactParams>(py)
+}
+
 /// Validate a `{name: value}` dictionary of solver knobs (no simulation is built); raises
 /// `ConfigError` naming the first bad key.
 #[pyfunction]
 pub fn check_solver_params(py: Python<'_>, params: &Bound<'_, PyDict>) -> PyResult<()> {
-    params_from_dict(params).map_err(|e| to_py_err(py, e))?;
+    params_from_dict::<SolverParams>(params).map_err(|e| to_py_err(py, e))?;
+    Ok(())
+}
+
+/// Validate a `{name: value}` dictionary of `[contact]` knobs; raises `ConfigError` naming the
+/// first bad key.
+#[pyfunction]
+pub fn check_contact_params(py: Python<'_>, params: &Bound<'_, PyDict>) -> PyResult<()> {
+    params_from_dict::<ContactParams>(params).map_err(|e| to_py_err(py, e))?;
     Ok(())
 }

@@ -29,3 +29,19 @@ pub use narrow::{detect_node, NodeGeometry};
 pub use record::{Antagonist, Contact, ContactKey, ContactKind};
 pub use wall::{box_walls, Wall};
 pub use warm::WarmStart;
+
+use crate::error::{GrancdError, Result};
+
+/// A Coulomb coefficient named `key` is finite and ≥ 0 (μ = 0 is frictionless): the one rule for
+/// the particles' coefficient, the walls' and the `[contact]` section's.
+pub fn check_friction(key: &str, mu: f64) -> Result<()> {
+    if mu.is_finite() && mu >= 0.0 {
+        Ok(())
+    } else {
+        Err(GrancdError::invalid_parameter(
+            key,
+            mu,
+            format!("0 <= {key}, finite"),
+        ))
+    }
+}

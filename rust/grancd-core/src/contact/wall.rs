@@ -1,5 +1,6 @@
 //! Rigid walls (half-planes) and node-to-wall detection (docs/method.md#detection).
 
+use super::check_friction;
 use super::geom::{dot, sub};
 use super::record::{Antagonist, Contact};
 use crate::error::{GrancdError, Result};
@@ -53,13 +54,7 @@ impl Wall {
 
     /// The same wall with Coulomb coefficient `mu` (must be finite and `>= 0`).
     pub fn with_friction(mut self, mu: f64) -> Result<Wall> {
-        if !(mu.is_finite() && mu >= 0.0) {
-            return Err(GrancdError::invalid_parameter(
-                "wall friction",
-                mu,
-                "finite, >= 0",
-            ));
-        }
+        check_friction("contact.wall_friction", mu)?;
         self.friction = mu;
         Ok(self)
     }
@@ -97,14 +92,7 @@ impl Wall {
                 self.point, self.velocity, self.normal
             )));
         }
-        if !(self.friction.is_finite() && self.friction >= 0.0) {
-            return Err(GrancdError::invalid_parameter(
-                format!("friction of wall {index}"),
-                self.friction,
-                "finite, >= 0",
-            ));
-        }
-        Ok(())
+        check_friction(&format!("friction of wall {index}"), self.friction)
     }
 
     /// Node-to-wall contact of candidate node `node` of particle `particle` at position `x`

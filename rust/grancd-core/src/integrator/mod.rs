@@ -18,19 +18,24 @@ mod particle;
 mod report;
 pub mod schema;
 mod step;
+mod table;
 
 pub use checkpoint::{Checkpoint, CHECKPOINT_FORMAT, WALL_COLUMNS, WARM_KEY_COLUMNS};
-pub use params::SolverParams;
+pub use params::{ContactParams, SolverParams};
 pub use particle::RefreshState;
 pub use report::{
     EnergyBalance, IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce,
 };
-pub use schema::{param_spec, CountBound, ParamKind, ParamSpec, ParamValue, SOLVER_PARAMS};
+pub use schema::{
+    find_spec, param_spec, params_from_values, unknown_key, CountBound, ParamKind, ParamSection,
+    ParamSpec, ParamValue, CONTACT_PARAMS, SOLVER_PARAMS,
+};
+pub use table::{status_code, ContactTable};
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
-use crate::contact::{Contact, ContactKey, Detector, Wall, WarmStart};
+use crate::contact::{check_friction, Contact, ContactKey, Detector, Wall, WarmStart};
 use crate::error::{GrancdError, Result};
 use crate::fem::{Body, ThetaParams};
 use crate::solver::{LocalStatus, NlgsSolver};
@@ -80,13 +85,7 @@ impl ContactSystem {
         params: SolverParams,
     ) -> Result<Self> {
         params.validate()?;
-        if !(friction.is_finite() && friction >= 0.0) {
-            return Err(GrancdError::invalid_parameter(
-                "contact.friction",
-                friction,
-                "0 <= friction, finite",
-            ));
-        }
+        check_friction("contact.friction", friction)?;
         if bodies.is_empty() {
             return Err(GrancdError::InvalidInput(
                 "a contact system needs at least one particle".into(),

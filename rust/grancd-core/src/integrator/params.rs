@@ -1,8 +1,10 @@
-//! Every knob of a contact-dynamics run in one struct, with its defaults and its validation.
-//! Each knob is named, typed and documented once in [`super::schema::SOLVER_PARAMS`], from which
-//! the binding builds `grancd.SolverParams` and the configuration reference
-//! (docs/configuration.md#solver) is generated.
+//! Every knob of a contact-dynamics run in two structs, with their defaults and validation: the
+//! solver's ([`SolverParams`], the `[solver]` section) and the contact law's coefficients
+//! ([`ContactParams`], `[contact]`). Each knob is named, typed and documented once in
+//! [`super::schema`], from which the binding builds `grancd.SolverParams` and the `[contact]`
+//! section, and the configuration reference (docs/configuration.md) is generated.
 
+use crate::contact::check_friction;
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, NlgsParams};
 
@@ -117,6 +119,33 @@ fn check(ok: bool, name: &str, value: impl std::fmt::Display, allowed: &str) -> 
 
 fn positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
+}
+
+/// The Coulomb coefficients of the `[contact]` section.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactParams {
+    /// Between particles (the paper's μ_f; its middle value is the default).
+    pub friction: f64,
+    /// Between particles and the walls of the box (frictionless in the paper). A wall built by
+    /// hand carries its own coefficient, checked by the same rule ([`check_friction`]).
+    pub wall_friction: f64,
+}
+
+impl Default for ContactParams {
+    fn default() -> Self {
+        ContactParams {
+            friction: 0.2,
+            wall_friction: 0.0,
+        }
+    }
+}
+
+impl ContactParams {
+    /// Both coefficients in range, else an error naming the key.
+    pub fn validate(&self) -> Result<()> {
+        check_friction("contact.friction", self.friction)?;
+        check_friction("contact.wall_friction", self.wall_friction)
+    }
 }
 
 impl SolverParams {
@@ -275,5 +304,29 @@ mod tests {
             ..Default::default()
         };
         assert!(p.validate().unwrap_err().to_string().contains("solver.dt"));
+    }
+
+    #[test]
+    fn friction_coefficients_are_non_negative_and_finite() {
+        ContactParams::default().validate().unwrap();
+        let p = ContactParams {
+            wall_friction: -0.1,
+            ..Default::default()
+        };
+        assert_eq!(
+            p.validate().unwrap_err().to_string(),
+            "invalid value for `contact.wall_friction`: -0.1 (allowed: 0 <= contact.wall_friction, \
+             finite)"
+        );
+        let p = ContactParams {
+            friction: f64::INFINITY,
+            ..Default::default()
+        };
+        assert!(p
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("contact.friction"));
+        assert!(check_friction("contact.friction", 0.0).is_ok());
     }
 }

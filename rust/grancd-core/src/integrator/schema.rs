@@ -1,11 +1,13 @@
-//! The solver knobs, each declared once: name, kind, unit, one-line meaning, and how it is read
-//! from and written into [`SolverParams`]. The default of a knob is its value in
-//! `SolverParams::default()`, its allowed range is what [`SolverParams::validate`]
-//! accepts. The Python binding builds `grancd.SolverParams`, reads configuration dictionaries
-//! and checks them from this table, and the documentation's configuration reference is generated
-//! from it: adding a knob is one entry here plus its use.
+//! The knobs of the native core, each declared once: name, kind, unit, one-line meaning, and how
+//! it is read from and written into its parameter struct — [`SolverParams`] for the `[solver]`
+//! section ([`SOLVER_PARAMS`]), [`ContactParams`] for `[contact]` ([`CONTACT_PARAMS`]). The
+//! default of a knob is its value in the struct's `default()`, its allowed range is what the
+//! struct's `validate` accepts. The Python binding builds `grancd.SolverParams` and the
+//! `[contact]` section, reads configuration dictionaries and checks them from these tables, and
+//! the documentation's configuration reference is generated from them: adding a knob is one
+//! entry here plus its use.
 
-use super::SolverParams;
+use super::{ContactParams, SolverParams};
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, ConvergenceNorm, NlgsVariant, SweepDirection};
 
@@ -41,9 +43,39 @@ pub struct CountBound {
     pub why: &'static str,
 }
 
-/// One knob of [`SolverParams`].
-pub struct ParamSpec {
-    /// Key in the `[solver]` section and field of `grancd.SolverParams`.
+/// A parameter struct with a section of the configuration file.
+pub trait ParamSection: Default + 'static {
+    /// TOML table of its keys, the prefix of the key in error messages.
+    const SECTION: &'static str;
+    /// Its knobs.
+    fn specs() -> &'static [ParamSpec<Self>];
+    /// Range checks of every knob (and between knobs); errors name the key.
+    fn validate(&self) -> Result<()>;
+}
+
+impl ParamSection for SolverParams {
+    const SECTION: &'static str = "solver";
+    fn specs() -> &'static [ParamSpec<Self>] {
+        SOLVER_PARAMS
+    }
+    fn validate(&self) -> Result<()> {
+        SolverParams::validate(self)
+    }
+}
+
+impl ParamSection for ContactParams {
+    const SECTION: &'static str = "contact";
+    fn specs() -> &'static [ParamSpec<Self>] {
+        CONTACT_PARAMS
+    }
+    fn validate(&self) -> Result<()> {
+        ContactParams::validate(self)
+    }
+}
+
+/// One knob of the parameter struct `P` (its key: `P::SECTION.name`).
+pub struct ParamSpec<P: 'static = SolverParams> {
+    /// Key in the section (for `[solver]`, the field of `grancd.SolverParams`).
     pub name: &'static str,
     pub kind: ParamKind,
     /// SI unit, "—" for dimensionless values.
@@ -53,12 +85,12 @@ pub struct ParamSpec {
     /// A count's largest value and why: a slip (three zeros too many, a value in the wrong unit)
     /// is then an error naming the key, not an allocation that fails or a run that never ends.
     pub bound: Option<CountBound>,
-    get: fn(&SolverParams) -> ParamValue,
+    get: fn(&P) -> ParamValue,
     /// Writes a value of the right kind (a `Choice` already checked against the spellings).
-    put: fn(&mut SolverParams, ParamValue),
+    put: fn(&mut P, ParamValue),
 }
 
-impl std::fmt::Debug for ParamSpec {
+impl<P> std::fmt::Debug for ParamSpec<P> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("ParamSpec")
             .field("name", &self.name)
@@ -67,21 +99,20 @@ impl std::fmt::Debug for ParamSpec {
     }
 }
 
-impl ParamSpec {
+impl<P: ParamSection> ParamSpec<P> {
     /// The knob's value in `params`.
-    pub fn get(&self, params: &SolverParams) -> ParamValue {
+    pub fn get(&self, params: &P) -> ParamValue {
         (self.get)(params)
     }
 
-    /// The knob's default (its value in `SolverParams::default()`).
+    /// The knob's default (its value in `P::default()`).
     pub fn default_value(&self) -> ParamValue {
-        self.get(&SolverParams::default())
+        self.get(&P::default())
     }
 
     /// Write `value` into `params`; a value of another kind, an unknown spelling or a count
-    /// above its bound is an error naming the key (the other ranges are
-    /// [`SolverParams::validate`]'s).
-    pub fn set(&self, params: &mut SolverParams, value: ParamValue) -> Result<()> {
+    /// above its bound is an error naming the key (the other ranges are `P::validate`'s).
+    pub fn set(&self, params: &mut P, value: ParamValue) -> Result<()> {
         if let (Some(b), ParamValue::Count(n)) = (self.bound, value) {
             if n > b.max {
                 return Err(GrancdError::invalid_parameter(
@@ -121,9 +152,9 @@ impl ParamSpec {
         Ok(())
     }
 
-    /// `solver.<name>`, as errors name it.
+    /// `<section>.<name>`, as errors name it.
     pub fn key(&self) -> String {
-        format!("solver.{}", self.name)
+        format!("{}.{}", P::SECTION, self.name)
     }
 
     /// What the kind admits, in words (the range is the validator's).
@@ -141,9 +172,38 @@ impl ParamSpec {
     }
 }
 
-/// The knob called `name`, if any.
+/// The `[solver]` knob called `name`, if any.
 pub fn param_spec(name: &str) -> Option<&'static ParamSpec> {
-    SOLVER_PARAMS.iter().find(|s| s.name == name)
+    find_spec::<SolverParams>(name)
+}
+
+/// The knob of `P`'s section called `name`, if any.
+pub fn find_spec<P: ParamSection>(name: &str) -> Option<&'static ParamSpec<P>> {
+    P::specs().iter().find(|s| s.name == name)
+}
+
+/// `P` from `(name, value)` pairs by the schema, then validated: an unknown name, a value of the
+/// wrong kind or out of range is an error naming the key (`P::SECTION.name`).
+pub fn params_from_values<P: ParamSection>(
+    values: impl IntoIterator<Item = (String, ParamValue)>,
+) -> Result<P> {
+    let mut p = P::default();
+    for (name, value) in values {
+        let spec = find_spec::<P>(&name).ok_or_else(|| unknown_key::<P>(&name))?;
+        spec.set(&mut p, value)?;
+    }
+    p.validate()?;
+    Ok(p)
+}
+
+/// The error for a key that `P`'s section does not have.
+pub fn unknown_key<P: ParamSection>(name: &str) -> GrancdError {
+    let names: Vec<&str> = P::specs().iter().map(|s| s.name).collect();
+    GrancdError::invalid_parameter(
+        format!("{}.{name}", P::SECTION),
+        "(unknown key)",
+        format!("one of {}", names.join(", ")),
+    )
 }
 
 /// An option with fixed spellings.
@@ -279,6 +339,22 @@ macro_rules! choice {
 
 /// Steps of a run (the paper's ≈ 10^5): 10^9 steps at ≥ 1 ms each are ≥ 11 days of computing.
 const MAX_STEPS: u64 = 1_000_000_000;
+
+/// Every `[contact]` knob: the Coulomb coefficients.
+pub static CONTACT_PARAMS: &[ParamSpec<ContactParams>] = &[
+    float!(
+        "friction",
+        "—",
+        "Coulomb coefficient μ_f between particles",
+        friction
+    ),
+    float!(
+        "wall_friction",
+        "—",
+        "Coulomb coefficient between particles and the box walls",
+        wall_friction
+    ),
+];
 
 /// Every solver knob, in the order of `grancd.SolverParams`.
 pub static SOLVER_PARAMS: &[ParamSpec] = &[
@@ -506,10 +582,9 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
 mod tests {
     use super::*;
 
-    #[test]
-    fn every_knob_reads_back_what_was_written() {
-        let mut p = SolverParams::default();
-        for spec in SOLVER_PARAMS {
+    fn reads_back_what_was_written<P: ParamSection>() {
+        let mut p = P::default();
+        for spec in P::specs() {
             let v = match spec.kind {
                 ParamKind::Float => ParamValue::Float(0.375),
                 ParamKind::Count => ParamValue::Count(7),
@@ -535,13 +610,47 @@ mod tests {
     }
 
     #[test]
+    fn every_knob_reads_back_what_was_written() {
+        reads_back_what_was_written::<SolverParams>();
+        reads_back_what_was_written::<ContactParams>();
+    }
+
+    #[test]
+    fn contact_keys_are_read_validated_and_named_by_their_section() {
+        let p: ContactParams = params_from_values([
+            ("friction".to_string(), ParamValue::Float(0.8)),
+            ("wall_friction".to_string(), ParamValue::Count(1)),
+        ])
+        .unwrap();
+        assert_eq!((p.friction, p.wall_friction), (0.8, 1.0));
+        let err = params_from_values::<ContactParams>([(
+            "friction".to_string(),
+            ParamValue::Float(-0.5),
+        )])
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "invalid value for `contact.friction`: -0.5 (allowed: 0 <= contact.friction, finite)"
+        );
+        let err =
+            params_from_values::<ContactParams>([("dt".to_string(), ParamValue::Float(1e-4))])
+                .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "invalid value for `contact.dt`: (unknown key) (allowed: one of friction, \
+             wall_friction)"
+        );
+    }
+
+    #[test]
     fn names_are_unique_and_wrong_kinds_are_named() {
-        for (i, a) in SOLVER_PARAMS.iter().enumerate() {
-            assert!(
-                SOLVER_PARAMS[i + 1..].iter().all(|b| b.name != a.name),
-                "{}",
-                a.name
-            );
+        let names: Vec<&str> = SOLVER_PARAMS
+            .iter()
+            .map(|s| s.name)
+            .chain(CONTACT_PARAMS.iter().map(|s| s.name))
+            .collect();
+        for (i, a) in names.iter().enumerate() {
+            assert!(names[i + 1..].iter().all(|b| b != a), "{a}");
         }
         let mut p = SolverParams::default();
         let err = param_spec("contact_law")
