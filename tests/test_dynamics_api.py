@@ -4,6 +4,7 @@ counters, and failures reported as grancd errors rather than crashes."""
 from __future__ import annotations
 
 import dataclasses
+import pathlib
 import types
 import typing
 
@@ -49,6 +50,21 @@ def test_solver_params_are_the_native_schema() -> None:
         assert spec["name"] in SolverParams.__doc__
     # the knob added through the schema alone reaches the step (docs/method.md#nlgs)
     assert defaults["nlgs_inexact_check_every"] == 4
+
+
+def test_static_types_of_the_schema_classes_are_current() -> None:
+    """The typing view is generated from the schema; regenerate it (python -m grancd._typegen)
+    when this fails, never edit it."""
+    from grancd import _param_types, _typegen
+
+    assert _typegen.render() == pathlib.Path(_param_types.__file__).read_text()
+    # and it says what the run-time class has: names, defaults, spellings
+    runtime = {f.name: f.default for f in dataclasses.fields(SolverParams)}
+    static = {f.name: f.default for f in dataclasses.fields(_param_types.SolverParams)}
+    assert static == runtime
+    assert _param_types.SolverParams.__annotations__["nlgs_norm"] == (
+        "Literal['quad', 'maxm', 'qm16']"
+    )
 
 
 def test_solver_params_are_checked_without_a_simulation() -> None:

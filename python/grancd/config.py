@@ -53,7 +53,7 @@ import os
 import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
@@ -524,7 +524,10 @@ def _contact_config_class() -> type:
     return cls
 
 
-ContactConfig: Any = _contact_config_class()
+if TYPE_CHECKING:
+    from ._param_types import ContactConfig
+else:
+    ContactConfig = _contact_config_class()
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -86,7 +86,10 @@ def _solver_params_class() -> type:
     return cls
 
 
-SolverParams: Any = _solver_params_class()
+if TYPE_CHECKING:
+    from ._param_types import SolverParams
+else:
+    SolverParams = _solver_params_class()
 
 
 @dataclass(frozen=True)
