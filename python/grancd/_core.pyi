@@ -1,9 +1,10 @@
 # Type stub of the native module, checked against the binary by `mypy.stubtest grancd._core`.
-from typing import Any, Literal, TypedDict, final
+from typing import Literal, TypedDict, final
 
 import numpy as np
 from numpy.typing import NDArray
 
+from grancd._param_types import ContactParamsDict, SolverParamsDict
 from grancd.reports import Checkpoint, Interval, NativeContacts, StepReport, Totals
 
 __all__ = [
@@ -48,7 +49,7 @@ class ContactSystem:
         rho: float,
         walls: list[tuple[tuple[float, float], tuple[float, float], tuple[float, float], float]],
         friction: float,
-        params: dict[str, Any],
+        params: SolverParamsDict,
         element: str = "t3",
         mass: str = "lumped",
     ) -> ContactSystem: ...
@@ -100,6 +101,6 @@ class _ParamSpec(TypedDict):
     max_reason: str | None
 
 def solver_param_schema() -> list[_ParamSpec]: ...
-def check_solver_params(params: dict[str, Any]) -> None: ...
+def check_solver_params(params: SolverParamsDict) -> None: ...
 def contact_param_schema() -> list[_ParamSpec]: ...
-def check_contact_params(params: dict[str, float]) -> None: ...
+def check_contact_params(params: ContactParamsDict) -> None: ...

@@ -5,7 +5,7 @@ from the native schema, do not edit. At run time these classes are built from th
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, TypedDict
 
 from .config import _Section
 
@@ -83,7 +83,7 @@ class SolverParams:
     #: colour the pair graph and sweep each colour in parallel
     nlgs_parallel: bool = True
 
-    def to_dict(self) -> dict[str, Any]: ...
+    def to_dict(self) -> SolverParamsDict: ...
     def replace(self, **changes: Any) -> SolverParams: ...
 
 
@@ -93,3 +93,47 @@ class ContactConfig(_Section):
     friction: float = 0.2
     #: Coulomb coefficient between particles and the box walls
     wall_friction: float = 0.0
+
+
+# the dicts the native module takes (any subset of the keys; the rest keep their default)
+class SolverParamsDict(TypedDict, total=False):
+    dt: float
+    theta: float
+    newton_tol_v: float
+    newton_tol_r: float
+    newton_max_iter: int
+    newton_v_ref: float
+    j_min: float
+    full_newton: bool
+    refresh_delta_f: float
+    refresh_every: int
+    refresh_contraction: float
+    inexact_newton: bool
+    contact_law: Literal["gap_sgr", "iqs"]
+    gap_scale: float
+    alert_distance: float
+    symmetric_detection: bool
+    dt_min_factor: float
+    dt_regrow_after: int
+    dt_regrow_factor: float
+    max_velocity_ratio: float
+    penetration_guard: float
+    gravity: tuple[float, float]
+    nlgs_tol: float
+    nlgs_max_sweeps: int
+    nlgs_check_every: int
+    nlgs_relaxation: float
+    nlgs_norm: Literal["quad", "maxm", "qm16"]
+    nlgs_shuffle: bool
+    nlgs_seed: int
+    nlgs_direction: Literal["forward", "backward", "alternating"]
+    nlgs_variant: Literal["pair_block", "plain"]
+    nlgs_max_inner_sweeps: int
+    nlgs_inner_tol_factor: float
+    nlgs_inexact_check_every: int
+    nlgs_parallel: bool
+
+
+class ContactParamsDict(TypedDict, total=False):
+    friction: float
+    wall_friction: float

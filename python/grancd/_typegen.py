@@ -44,6 +44,13 @@ def _fields(schema: Sequence[Mapping[str, Any]]) -> list[str]:
     return lines
 
 
+def _typed_dict(name: str, schema: Sequence[Mapping[str, Any]]) -> list[str]:
+    return [
+        f"class {name}(TypedDict, total=False):",
+        *(f"    {spec['name']}: {_annotation(spec)}" for spec in schema),
+    ]
+
+
 def render() -> str:
     """The text of :mod:`grancd._param_types` for the native module as built."""
     out = [
@@ -56,7 +63,7 @@ def render() -> str:
         "from __future__ import annotations",
         "",
         "from dataclasses import dataclass",
-        "from typing import Any, Literal",
+        "from typing import Any, Literal, TypedDict",
         "",
         "from .config import _Section",
         "",
@@ -65,13 +72,20 @@ def render() -> str:
         "class SolverParams:",
         *_fields(_core.solver_param_schema()),
         "",
-        "    def to_dict(self) -> dict[str, Any]: ...",
+        "    def to_dict(self) -> SolverParamsDict: ...",
         "    def replace(self, **changes: Any) -> SolverParams: ...",
         "",
         "",
         "@dataclass(frozen=True)",
         "class ContactConfig(_Section):",
         *_fields(_core.contact_param_schema()),
+        "",
+        "",
+        "# the dicts the native module takes (any subset of the keys; the rest keep their default)",
+        *_typed_dict("SolverParamsDict", _core.solver_param_schema()),
+        "",
+        "",
+        *_typed_dict("ContactParamsDict", _core.contact_param_schema()),
         "",
     ]
     return "\n".join(out)
