@@ -20,7 +20,7 @@ from claims_data import (
     stress_family,
     u_na,
 )
-from grancd import analysis, reproduce
+from grancd import Config, analysis, reproduce
 from grancd.analysis import series_jamming_point
 from grancd.cli import main
 
@@ -114,6 +114,39 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
     with open(out / "summary.csv") as f:
         assert {r["status"] for r in csv.DictReader(f)} == {"skipped"}
+
+
+def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:
+    from grancd.reproduce import sweep_spec
+
+    claims = sweep_spec("paper-claims", tmp_path).points()
+    assert [(p.values["material.nu"], p.values["contact.friction"]) for p in claims] == [
+        (0.05, 0.0),
+        (0.05, 0.8),
+        (0.34, 0.0),
+        (0.34, 0.8),
+        (0.495, 0.0),
+        (0.495, 0.8),
+    ]
+    for p in claims:
+        c = p.config
+        assert (c.packing.n, c.packing.phi0, c.loading.stop_phi) == (400, 0.81, 0.97)
+        assert (c.mesh.n_boundary, c.mesh.resolved_n_triangles) == (64, 400)
+        assert (c.material.element, c.output.frames, c.packing.seed) == ("t3", False, 1)
+        assert c.solver == Config.preset("paper").solver
+    twins = sweep_spec("paper-claims-anj", tmp_path).points()
+    assert [(p.values["material.nu"], p.values["contact.friction"]) for p in twins] == [
+        (0.495, 0.0),
+        (0.495, 0.8),
+    ]
+    assert {p.config.material.element for p in twins} == {"averaged_nodal_j"}
+    # a twin differs from its T3 point in the element only
+    t3 = {
+        p.values["contact.friction"]: p.config for p in claims if p.values["material.nu"] == 0.495
+    }
+    for p in twins:
+        same = t3[p.values["contact.friction"]].replace("material.element", "averaged_nodal_j")
+        assert same.hash() == p.config.hash()
 
 
 def test_unknown_scale_is_named(tmp_path, capsys) -> None:

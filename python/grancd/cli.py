@@ -181,7 +181,12 @@ def main(argv: list[str] | None = None) -> int:
     p_rep = sub.add_parser(
         "reproduce", help="the reference study: its grid, figures (Figs. 2-7) and report.md"
     )
-    p_rep.add_argument("--scale", default="smoke", help="smoke, quick, medium or paper")
+    p_rep.add_argument(
+        "--scale",
+        default="smoke",
+        help="smoke, quick, medium, paper, or paper-claims and paper-claims-anj (the six "
+        "paper-size points the claims compare, and their averaged-J twins at nu = 0.495)",
+    )
     p_rep.add_argument(
         "--out", type=pathlib.Path, default=None, help="default runs/reproduce-SCALE"
     )

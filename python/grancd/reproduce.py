@@ -105,6 +105,20 @@ SCALES: dict[str, Scale] = {
         0.91,
     ),
     "paper": Scale("paper", {}, NU, MU, (1, 2, 3), 0.86, 0.91),
+    # The pairs the paper's claims compare, at its size (400 disks, Φ0 = 0.81 → 0.97), one
+    # seed: hours per point on 2 cores, so `grancd reproduce` resumes them across sittings.
+    "paper-claims": Scale("paper", {"output.frames": False}, NU, (0.0, 0.8), (1,), 0.86, 0.91),
+    # Their nearly incompressible points with the anti-locking element (plain T3 locks at
+    # ν = 0.495: docs/verification.md), to show what locking does to the master curve and Φ_J.
+    "paper-claims-anj": Scale(
+        "paper",
+        {"output.frames": False, "material.element": "averaged_nodal_j"},
+        (0.495,),
+        (0.0, 0.8),
+        (1,),
+        0.86,
+        0.91,
+    ),
 }
 
 
