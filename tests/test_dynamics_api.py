@@ -110,6 +110,7 @@ def test_unknown_parameter_key_is_rejected() -> None:
     [
         ({"rho": 0.0}, "`material.rho`: 0.0"),
         ({"friction": -0.1}, "`contact.friction`: -0.1"),
+        ({"friction": "rough"}, "`contact.friction`: 'rough'"),
         ({"element": "q4"}, "`material.element`: q4"),
         ({"mass": "heavy"}, "`material.mass`: heavy"),
     ],

@@ -176,7 +176,8 @@ class ContactSystem:
         self.params = params if params is not None else SolverParams()
         self.material = material
         self.rho = rho
-        self.friction = float(friction)
+        # a number here; its range is the core's (one rule for particles, walls and config)
+        self.friction = check_range("contact.friction", friction)
         templates = _Templates()
         particles = [(templates.index(m), np.ascontiguousarray(m.nodes)) for m in meshes]
         self._meshes = list(meshes)
