@@ -7,7 +7,8 @@ today's code against a baseline series kept in /work/cache.
 default 1e-4); E* is read from each run's config.toml when it sits beside the series (else
 ``--e-star``). The stresses are compared on the Φ grid of the first series from the later Φ_J
 + ``--past-jam`` (default 0.01) on (linear interpolation of log σ in Φ): median, signed median
-(a bias) and largest relative difference.
+(a bias) and largest relative difference; the coordination number Z likewise (linear
+interpolation, differences relative to the reference's Z).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -32,6 +34,67 @@ def _e_star(series_path: pathlib.Path, fallback: float | None) -> float:
     return fallback
 
 
+@dataclass
+class Curve:
+    """One run's observables after its series: Φ, σ_yy/E* (min of the two walls), Z and Φ_J."""
+
+    path: pathlib.Path
+    series: dict
+    phi: np.ndarray
+    sigma: np.ndarray
+    z: np.ndarray
+    phi_j: float | None
+
+    @classmethod
+    def read(cls, path: pathlib.Path, threshold: float, e_star: float | None = None) -> Curve:
+        s = read_series(path)
+        load = jamming_load(s, wall="min") / _e_star(path, e_star)
+        jp = jamming_point(s["strain"], s["phi"], load, threshold)
+        return cls(path, s, s["phi"], load, s["z"], None if jp is None else jp.phi)
+
+    def summary(self) -> dict:
+        return {
+            "path": str(self.path),
+            "outputs": len(self.phi),
+            "steps": int(self.series["step"][-1]),
+            "phi_final": float(self.phi[-1]),
+            "phi_j": self.phi_j,
+        }
+
+
+def _differences(signed: np.ndarray) -> dict:
+    rel = np.abs(signed)
+    return {
+        "median": float(np.median(rel)),
+        "signed_median": float(np.median(signed)),
+        "max": float(rel.max()),
+    }
+
+
+def compare(ref: Curve, other: Curve, past_jam: float) -> dict:
+    """Φ_J shift and the relative differences of σ and Z past the later Φ_J + ``past_jam``, on
+    the reference's Φ grid (no entries for what cannot be compared)."""
+    out: dict = {}
+    if ref.phi_j is None or other.phi_j is None:
+        return out
+    out["delta_phi_j"] = other.phi_j - ref.phi_j
+    lo, hi = max(ref.phi_j, other.phi_j) + past_jam, min(ref.phi[-1], other.phi[-1])
+    keep = (ref.phi >= lo) & (ref.phi <= hi) & (ref.sigma > 0)
+    grid = ref.phi[keep]
+    order = np.argsort(other.phi)
+    ok = other.sigma[order] > 0
+    if grid.size and ok.sum() >= 2:
+        sigma = np.exp(np.interp(grid, other.phi[order][ok], np.log(other.sigma[order][ok])))
+        out["sigma_rel_diff"] = {
+            "phi_range": [float(grid[0]), float(grid[-1])],
+            "points": int(grid.size),
+            **_differences(sigma / ref.sigma[keep] - 1.0),
+        }
+        z = np.interp(grid, other.phi[order], other.z[order])
+        out["z_rel_diff"] = _differences(z / ref.z[keep] - 1.0)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("reference")
@@ -47,40 +110,12 @@ def main() -> None:
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args()
 
-    out: dict = {"threshold": args.threshold}
-    curves = []
-    for name, path in (("reference", args.reference), ("other", args.other)):
-        p = pathlib.Path(path)
-        s = read_series(p)
-        load = jamming_load(s, wall="min") / _e_star(p, args.e_star)
-        jp = jamming_point(s["strain"], s["phi"], load, args.threshold)
-        out[name] = {
-            "path": str(p),
-            "outputs": len(s["phi"]),
-            "steps": int(s["step"][-1]),
-            "phi_final": float(s["phi"][-1]),
-            "phi_j": None if jp is None else jp.phi,
-        }
-        curves.append((s["phi"], load, None if jp is None else jp.phi))
-    (phi_a, sa, ja), (phi_b, sb, jb) = curves
-    if ja is not None and jb is not None:
-        out["delta_phi_j"] = jb - ja
-        lo, hi = max(ja, jb) + args.past_jam, min(phi_a[-1], phi_b[-1])
-        grid = phi_a[(phi_a >= lo) & (phi_a <= hi) & (sa > 0)]
-        order = np.argsort(phi_b)
-        ok = sb[order] > 0
-        if grid.size and ok.sum() >= 2:
-            other = np.exp(np.interp(grid, phi_b[order][ok], np.log(sb[order][ok])))
-            ref = sa[np.isin(phi_a, grid)]
-            signed = other / ref - 1.0
-            rel = np.abs(signed)
-            out["sigma_rel_diff"] = {
-                "phi_range": [float(grid[0]), float(grid[-1])],
-                "points": int(grid.size),
-                "median": float(np.median(rel)),
-                "signed_median": float(np.median(signed)),
-                "max": float(rel.max()),
-            }
+    ref, other = (
+        Curve.read(pathlib.Path(p), args.threshold, args.e_star)
+        for p in (args.reference, args.other)
+    )
+    out: dict = {"threshold": args.threshold, "reference": ref.summary(), "other": other.summary()}
+    out.update(compare(ref, other, args.past_jam))
     print(json.dumps(out, indent=2))
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(out, indent=2))
