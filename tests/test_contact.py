@@ -34,7 +34,9 @@ def test_hertz_reference_table() -> None:
         assert hertz_load(dd) == pytest.approx(p, rel=2e-3)
 
 
-def squeeze_disk(nu: float, n_boundary: int, element: str) -> dict[str, np.ndarray]:
+def squeeze_disk(
+    nu: float, n_boundary: int, element: str, predictor: str = "constant"
+) -> dict[str, np.ndarray]:
     """Load a disk slowly between plates (θ = 1, quasi-static) to Δ/D = 2.1 %; return the
     plate forces against Δ/D, and the worst penetration relative to a boundary segment."""
     gap = 1e-7
@@ -45,7 +47,7 @@ def squeeze_disk(nu: float, n_boundary: int, element: str) -> dict[str, np.ndarr
         mat,
         1180.0,
         grancd.box_walls(4 * R, 2 * R + 2 * gap, top_velocity=0.004),
-        params=grancd.SolverParams(dt=2e-3, theta=1.0),
+        params=grancd.SolverParams(dt=2e-3, theta=1.0, predictor=predictor),
         element=element,
     )
     segment = 2 * R * np.sin(np.pi / n_boundary)
@@ -63,6 +65,7 @@ def squeeze_disk(nu: float, n_boundary: int, element: str) -> dict[str, np.ndarr
         "bottom": np.array(bottom),
         "top": np.array(top),
         "penetration": np.array(pen),
+        "newton_iterations": np.array(system.totals()["newton_iterations"]),
     }
 
 
@@ -90,6 +93,16 @@ def test_hertz_production_mesh_within_10_percent(nu: float) -> None:
     err = hertz_errors(run)[1:]  # Δ/D = 1 % and 2 %
     assert np.all(np.abs(err) < 0.10), err
     assert run["penetration"] < 1e-3
+
+
+def test_the_adaptive_predictor_changes_where_newton_starts_not_where_it_ends() -> None:
+    """The same squeeze with the adaptive predictor: the plate loads agree with the constant
+    predictor's to the Newton tolerance (measured: 2e-10 relative at Δ/D = 2.1 %)."""
+    constant = squeeze_disk(0.34, 64, "t3")
+    adaptive = squeeze_disk(0.34, 64, "t3", predictor="adaptive")
+    np.testing.assert_array_equal(adaptive["dd"], constant["dd"])
+    np.testing.assert_allclose(adaptive["bottom"], constant["bottom"], rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(adaptive["top"], constant["top"], rtol=1e-6, atol=1e-12)
 
 
 def test_plain_t3_locks_for_nearly_incompressible_disks() -> None:

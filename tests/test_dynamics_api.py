@@ -193,12 +193,13 @@ def test_impact_is_cut_not_crashed() -> None:
         assert system.dt < 5e-4
 
 
-def test_checkpoint_round_trip_through_npz_is_bit_identical(tmp_path) -> None:
-    reference = two_disks(dt=5e-4)
+@pytest.mark.parametrize("predictor", ["constant", "adaptive"])
+def test_checkpoint_round_trip_through_npz_is_bit_identical(tmp_path, predictor) -> None:
+    reference = two_disks(dt=5e-4, predictor=predictor)
     reference.advance(40)
     np.savez(tmp_path / "state.npz", **reference.get_state())
     reference.advance(40)
-    resumed = two_disks(dt=5e-4)
+    resumed = two_disks(dt=5e-4, predictor=predictor)
     with np.load(tmp_path / "state.npz") as f:
         resumed.set_state_all(dict(f))
     assert resumed.step == 40
@@ -224,17 +225,36 @@ def test_checkpoint_of_another_format_is_refused() -> None:
     system = two_disks(dt=1e-3)
     system.advance(3)
     state = system.get_state()
-    assert state["format"].tolist() == [1]
-    # written before checkpoints had a version: the same arrays, read as format 1
-    system.set_state_all({k: v for k, v in state.items() if k != "format"})
-    assert system.step == 3
-    newer = dict(state, format=np.array([2], dtype=np.int64))
-    with pytest.raises(ConfigError, match=r"checkpoint format \[2\]; this grancd reads format 1"):
+    assert state["format"].tolist() == [2]
+    newer = dict(state, format=np.array([3], dtype=np.int64))
+    with pytest.raises(
+        ConfigError, match=r"checkpoint format \[3\]; this grancd reads formats \[1, 2\]"
+    ):
         system.set_state_all(newer)
     # refused before anything changed: the system continues from where it was
     assert system.step == 3
     system.set_state_all(state)
     assert system.step == 3
+
+
+def test_checkpoint_of_format_1_is_read_without_velocity_increments() -> None:
+    """Format 1 (and an unversioned checkpoint, which has its arrays) lacks the velocity
+    increments of the adaptive predictor: it is read, and the next two steps start from v_n."""
+    system = two_disks(dt=1e-3)
+    system.advance(3)
+    state = system.get_state()
+    # two increments of each particle's DOFs, newest first
+    dofs = np.diff(state["dof_offsets"])
+    assert np.array_equal(np.diff(state["increment_offsets"]), 2 * dofs)
+    old = {k: v for k, v in state.items() if k not in ("increments", "increment_offsets")}
+    for format_1 in (dict(old, format=np.array([1], dtype=np.int64)), {
+        k: v for k, v in old.items() if k != "format"
+    }):
+        system.set_state_all(format_1)
+        assert system.step == 3
+        assert system.get_state()["increments"].size == 0
+    with pytest.raises(ConfigError, match="inconsistent"):
+        system.set_state_all(dict(old, format=np.array([2], dtype=np.int64)))
 
 
 def test_interval_counters_sum_the_steps_since_the_last_call() -> None:

@@ -36,6 +36,8 @@ class SolverParams:
     refresh_contraction: float = 0.25
     #: loose contact tolerance while the bulk residual is large
     inexact_newton: bool = True
+    #: Newton start: v_n, or v_n + α(v_n − v_{n−1}) with α fitted per particle
+    predictor: Literal["constant", "adaptive"] = "constant"
     #: how the gap enters the normal velocity (see Method)
     contact_law: Literal["gap_sgr", "iqs"] = "gap_sgr"
     #: multiplier of the gap term g/h
@@ -109,6 +111,7 @@ class SolverParamsDict(TypedDict, total=False):
     refresh_every: int
     refresh_contraction: float
     inexact_newton: bool
+    predictor: Literal["constant", "adaptive"]
     contact_law: Literal["gap_sgr", "iqs"]
     gap_scale: float
     alert_distance: float

@@ -149,7 +149,9 @@ class Checkpoint(TypedDict):
     ready for :func:`numpy.savez`: the checkpoint format version (``format``, one entry; a
     checkpoint of another version is refused), nodal positions and velocities of every
     particle (sliced by ``dof_offsets``), where each iteration matrix was assembled
-    (``refresh_*``, sliced by ``refresh_offsets``), warm-start impulses by contact key
+    (``refresh_*``, sliced by ``refresh_offsets``), the last two accepted velocity increments
+    of each particle (``increments``, newest first, sliced by ``increment_offsets``; what the
+    adaptive predictor continues from), warm-start impulses by contact key
     (candidate, node, antagonist particle or −1, wall or −1), walls (point, normal, velocity,
     friction), clock (time, dt) and counters (step, good steps since the last cut)."""
 
@@ -163,6 +165,8 @@ class Checkpoint(TypedDict):
     refresh_theta: NDArray[np.float64]
     refresh_step: NDArray[np.int64]
     refresh_valid: NDArray[np.int8]
+    increments: NDArray[np.float64]
+    increment_offsets: NDArray[np.int64]
     warm_keys: NDArray[np.int64]
     warm_impulses: NDArray[np.float64]
     walls: NDArray[np.float64]

@@ -444,6 +444,11 @@ impl ContactSystem {
         d.set_item("refresh_theta", PyArray1::from_vec(py, f.refresh_theta))?;
         d.set_item("refresh_step", PyArray1::from_vec(py, f.refresh_step))?;
         d.set_item("refresh_valid", PyArray1::from_vec(py, f.refresh_valid))?;
+        d.set_item("increments", PyArray1::from_vec(py, f.increments))?;
+        d.set_item(
+            "increment_offsets",
+            PyArray1::from_vec(py, f.increment_offsets),
+        )?;
         let m = f.warm_keys.len() / WARM_KEY_COLUMNS;
         d.set_item(
             "warm_keys",
@@ -485,6 +490,17 @@ impl ContactSystem {
             Some(_) => get(py, state, "format")?,
             None => Vec::new(),
         };
+        // format 1 has no velocity increments: the core checks that they are absent there and
+        // present from format 2 on
+        let optional = |key: &str| -> PyResult<Option<()>> { Ok(state.get_item(key)?.map(|_| ())) };
+        let increments = match optional("increments")? {
+            Some(()) => get(py, state, "increments")?,
+            None => Vec::new(),
+        };
+        let increment_offsets = match optional("increment_offsets")? {
+            Some(()) => get(py, state, "increment_offsets")?,
+            None => Vec::new(),
+        };
         let flat = Checkpoint {
             format,
             positions: get(py, state, "positions")?,
@@ -496,6 +512,8 @@ impl ContactSystem {
             refresh_theta: get(py, state, "refresh_theta")?,
             refresh_step: get(py, state, "refresh_step")?,
             refresh_valid: get(py, state, "refresh_valid")?,
+            increments,
+            increment_offsets,
             warm_keys: get(py, state, "warm_keys")?,
             warm_impulses: get(py, state, "warm_impulses")?,
             walls: get(py, state, "walls")?,

@@ -8,7 +8,11 @@ use crate::contact::{ContactKey, Wall};
 use crate::error::{GrancdError, Result};
 
 /// Version of the checkpoint arrays this grancd writes and reads.
-pub const CHECKPOINT_FORMAT: i64 = 1;
+pub const CHECKPOINT_FORMAT: i64 = 2;
+
+/// The formats [`SystemState::from_flat`] reads: 1 lacks the velocity increments (a run resumed
+/// from it predicts from v_n for its first two steps), 2 has them.
+pub const READABLE_FORMATS: [i64; 2] = [1, 2];
 
 /// Columns of a warm-start key row: candidate, boundary node, antagonist particle (−1 for a
 /// wall), wall (−1 for a particle).
@@ -34,6 +38,10 @@ pub struct Checkpoint {
     pub refresh_theta: Vec<f64>,
     pub refresh_step: Vec<i64>,
     pub refresh_valid: Vec<i8>,
+    /// The last accepted velocity increments of each particle, newest first (0, 1 or 2 vectors
+    /// of its DOFs; format 2 on, empty with empty offsets before).
+    pub increments: Vec<f64>,
+    pub increment_offsets: Vec<i64>,
     /// `WARM_KEY_COLUMNS` per warm-start entry, and its (tangential, normal) impulse.
     pub warm_keys: Vec<i64>,
     pub warm_impulses: Vec<f64>,
@@ -74,6 +82,7 @@ impl SystemState {
             format: vec![CHECKPOINT_FORMAT],
             dof_offsets: vec![0],
             refresh_offsets: vec![0],
+            increment_offsets: vec![0],
             refresh_h: vec![0.0; n],
             refresh_theta: vec![0.0; n],
             refresh_step: vec![0; n],
@@ -94,6 +103,8 @@ impl SystemState {
                 f.refresh_valid[p] = 1;
             }
             f.refresh_offsets.push(f.refresh_positions.len() as i64);
+            f.increments.extend_from_slice(&ps.increments);
+            f.increment_offsets.push(f.increments.len() as i64);
         }
         for (k, g) in &self.warm_start {
             f.warm_keys.extend([
@@ -121,17 +132,23 @@ impl SystemState {
     /// The state of flat arrays written by [`SystemState::to_flat`] of this format;
     /// another format, or arrays whose sizes disagree, are an error that says so.
     pub fn from_flat(f: &Checkpoint) -> Result<Self> {
-        match f.format.as_slice() {
-            // written before checkpoints carried a version: those arrays are format 1's
-            [] | [CHECKPOINT_FORMAT] => {}
+        // written before checkpoints carried a version: those arrays are format 1's
+        let format = match f.format.as_slice() {
+            [] => 1,
+            [v] if READABLE_FORMATS.contains(v) => *v,
             other => {
                 return Err(GrancdError::InvalidInput(format!(
-                    "checkpoint format {other:?}; this grancd reads format {CHECKPOINT_FORMAT} \
+                    "checkpoint format {other:?}; this grancd reads formats {READABLE_FORMATS:?} \
                      only (resume the run with the grancd that wrote it, or start it again)"
                 )))
             }
-        }
+        };
         let n = f.refresh_h.len();
+        let increments_consistent = if format >= 2 {
+            f.increment_offsets.len() == n + 1
+        } else {
+            f.increments.is_empty() && f.increment_offsets.is_empty()
+        };
         let consistent = f.dof_offsets.len() == n + 1
             && f.refresh_offsets.len() == n + 1
             && f.refresh_theta.len() == n
@@ -142,7 +159,8 @@ impl SystemState {
             && f.warm_impulses.len() * WARM_KEY_COLUMNS == 2 * f.warm_keys.len()
             && f.walls.len() % WALL_COLUMNS == 0
             && f.clock.len() == 2
-            && f.counters.len() == 2;
+            && f.counters.len() == 2
+            && increments_consistent;
         if !consistent {
             return Err(corrupt("its arrays have inconsistent sizes"));
         }
@@ -165,10 +183,22 @@ impl SystemState {
             } else {
                 None
             };
+            let increments = if format >= 2 {
+                let ri = slice_range(
+                    &f.increment_offsets,
+                    p,
+                    f.increments.len(),
+                    "increment_offsets",
+                )?;
+                f.increments[ri].to_vec()
+            } else {
+                Vec::new()
+            };
             particles.push(ParticleState {
                 positions: f.positions[r.clone()].to_vec(),
                 velocities: f.velocities[r].to_vec(),
                 refresh,
+                increments,
             });
         }
         let index = |x: i64, name: &str| non_negative(x, name).map(|v| v as usize);
@@ -228,11 +258,13 @@ mod tests {
                         theta: 0.5,
                         step: 7,
                     }),
+                    increments: vec![0.01, 0.0, -0.02, 0.0, -0.01, 0.0, 0.02, 0.0],
                 },
                 ParticleState {
                     positions: vec![4.0, 5.0],
                     velocities: vec![0.0, 1.0],
                     refresh: None,
+                    increments: vec![0.5, 0.25],
                 },
             ],
             warm_start: vec![
@@ -273,6 +305,7 @@ mod tests {
         assert_eq!(f.format, vec![CHECKPOINT_FORMAT]);
         assert_eq!(f.dof_offsets, vec![0, 4, 6]);
         assert_eq!(f.refresh_offsets, vec![0, 4, 4]);
+        assert_eq!(f.increment_offsets, vec![0, 8, 10]);
         assert_eq!(f.warm_keys, vec![1, 0, 0, -1, 0, 1, -1, 3]);
         assert_eq!(f.walls.len(), WALL_COLUMNS);
         assert_eq!(SystemState::from_flat(&f).unwrap(), s);
@@ -281,13 +314,31 @@ mod tests {
     #[test]
     fn another_format_is_refused_with_its_version() {
         let mut f = state().to_flat();
-        // an unversioned checkpoint has format 1's arrays
-        f.format.clear();
-        assert_eq!(SystemState::from_flat(&f).unwrap(), state());
         f.format = vec![CHECKPOINT_FORMAT + 1];
         let e = SystemState::from_flat(&f).unwrap_err().to_string();
-        assert!(e.contains("checkpoint format [2]"), "{e}");
-        assert!(e.contains("reads format 1"), "{e}");
+        assert!(e.contains("checkpoint format [3]"), "{e}");
+        assert!(e.contains("reads formats [1, 2]"), "{e}");
+    }
+
+    #[test]
+    fn format_1_is_read_without_velocity_increments() {
+        let mut f = state().to_flat();
+        f.increments.clear();
+        f.increment_offsets.clear();
+        let mut expected = state();
+        expected
+            .particles
+            .iter_mut()
+            .for_each(|p| p.increments.clear());
+        // an unversioned checkpoint has format 1's arrays
+        for format in [vec![], vec![1]] {
+            f.format = format;
+            assert_eq!(SystemState::from_flat(&f).unwrap(), expected);
+        }
+        // format 2 must carry them
+        f.format = vec![2];
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
+        assert!(e.contains("inconsistent sizes"), "{e}");
     }
 
     #[test]
@@ -303,6 +354,13 @@ mod tests {
         f.warm_keys[0] = -2;
         let e = SystemState::from_flat(&f).unwrap_err().to_string();
         assert!(e.contains("negative `warm_keys candidate` (-2)"), "{e}");
+        let mut f = state().to_flat();
+        f.increment_offsets[2] = 11;
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
+        assert!(
+            e.contains("`increment_offsets` out of range at particle 1"),
+            "{e}"
+        );
         let mut f = state().to_flat();
         f.clock.push(1.0);
         let e = SystemState::from_flat(&f).unwrap_err().to_string();

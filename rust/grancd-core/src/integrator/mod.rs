@@ -21,8 +21,8 @@ mod step;
 mod table;
 
 pub use checkpoint::{Checkpoint, CHECKPOINT_FORMAT, WALL_COLUMNS, WARM_KEY_COLUMNS};
-pub use params::{ContactParams, SolverParams};
-pub use particle::RefreshState;
+pub use params::{ContactParams, Predictor, SolverParams};
+pub use particle::{fitted_increment_factor, RefreshState, VelocityIncrements};
 pub use report::{
     EnergyBalance, IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce,
 };
@@ -384,6 +384,7 @@ impl ContactSystem {
                     positions: p.stepper.body().q().to_vec(),
                     velocities: p.stepper.body().v().to_vec(),
                     refresh: p.refresh_state.clone(),
+                    increments: p.increments.to_flat(),
                 })
                 .collect(),
             warm_start: self.warm.entries(),
@@ -419,6 +420,8 @@ impl ContactSystem {
                 if let Some(r) = &ps.refresh {
                     part.refresh_at(r.clone(), j_min)?;
                 }
+                part.increments =
+                    VelocityIncrements::from_flat(&ps.increments, ps.velocities.len())?;
                 Ok(())
             })
             .collect();
@@ -466,6 +469,9 @@ pub struct ParticleState {
     pub positions: Vec<f64>,
     pub velocities: Vec<f64>,
     pub refresh: Option<RefreshState>,
+    /// The last accepted velocity increments, newest first (0, 1 or 2 vectors of the body's
+    /// DOFs, concatenated), for the adaptive predictor.
+    pub increments: Vec<f64>,
 }
 
 /// A complete checkpoint of a [`ContactSystem`] (plain data; the Python side stores it).

@@ -8,6 +8,22 @@ use crate::contact::check_friction;
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, NlgsParams};
 
+/// The Newton predictor v⁰ of a particle's step.
+///
+/// Under θ = ½ the contact nodes of a jammed packing ring from step to step (the scheme does
+/// not damp the highest modes), so v_{n+1} is often closer to v_{n−1} than to v_n, while a
+/// particle driven smoothly keeps its trend. `Adaptive` fits one factor α per particle to its
+/// last two accepted increments d_n = v_n − v_{n−1}, d_{n−1}: α = d_n·d_{n−1} / |d_{n−1}|²
+/// clipped to [−1, 1] (−1 for a period-2 oscillation, +1 for a constant trend), and starts at
+/// v_n + α d_n. It changes where Newton starts, not what it converges to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Predictor {
+    /// v⁰ = v_n.
+    Constant,
+    /// v⁰ = v_n + α (v_n − v_{n−1}), α fitted per particle (v_n until two steps are known).
+    Adaptive,
+}
+
 /// Parameters of the Moreau–Jean integrator, the Newton loop, detection and the contact solver.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolverParams {
@@ -44,6 +60,8 @@ pub struct SolverParams {
     /// packing at Φ = 0.86 from 35 to 23 sweeps per step with the same Newton iterations (2: 22
     /// sweeps but 3.8 instead of 3.5 iterations).
     pub inexact_check_every: usize,
+    /// Where each particle's Newton loop starts (see [`Predictor`]).
+    pub predictor: Predictor,
     /// Velocity-level interaction law and gap multiplier.
     pub contact_law: ContactLaw,
     pub gap_scale: f64,
@@ -95,6 +113,7 @@ impl Default for SolverParams {
             nlgs: NlgsParams::default(),
             inexact_newton: true,
             inexact_check_every: 4,
+            predictor: Predictor::Constant,
             contact_law: ContactLaw::GapSgr,
             gap_scale: 1.0,
             alert_distance: 0.0,

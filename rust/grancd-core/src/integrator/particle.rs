@@ -3,6 +3,7 @@
 
 use nalgebra::{DMatrix, Matrix2};
 
+use super::Predictor;
 use crate::error::{GrancdError, Result};
 use crate::fem::{Body, BodyStepper, ResidualNorms, StepEnergy, ThetaParams};
 use crate::numeric::{above, max_abs, max_abs_difference};
@@ -71,6 +72,89 @@ pub(super) struct Particle {
     pub refreshed: bool,
     pub compliance_updated: bool,
     pub shifted: bool,
+    /// The last accepted velocity increments, newest first (at most two; checkpoints keep
+    /// them, so that a resumed run predicts as the uninterrupted one).
+    pub increments: VelocityIncrements,
+}
+
+/// The last two accepted increments d_n = v_n − v_{n−1} and d_{n−1} of one particle.
+#[derive(Debug, Clone, Default)]
+pub struct VelocityIncrements {
+    last: Vec<f64>,
+    before: Vec<f64>,
+    known: usize,
+}
+
+impl VelocityIncrements {
+    /// Record the increment of an accepted step from `v_start` to `v_end`.
+    fn push(&mut self, v_end: &[f64], v_start: &[f64]) {
+        std::mem::swap(&mut self.last, &mut self.before);
+        self.last.clear();
+        self.last
+            .extend(v_end.iter().zip(v_start).map(|(a, b)| a - b));
+        self.known = (self.known + 1).min(2);
+    }
+
+    pub fn clear(&mut self) {
+        self.known = 0;
+    }
+
+    /// The known increments, newest first, concatenated (0, 1 or 2 vectors).
+    pub fn to_flat(&self) -> Vec<f64> {
+        let mut out = Vec::new();
+        if self.known >= 1 {
+            out.extend_from_slice(&self.last);
+        }
+        if self.known >= 2 {
+            out.extend_from_slice(&self.before);
+        }
+        out
+    }
+
+    /// From [`Self::to_flat`] of a body with `n` DOFs.
+    pub fn from_flat(flat: &[f64], n: usize) -> Result<Self> {
+        if n == 0 || flat.len() % n != 0 || flat.len() > 2 * n {
+            return Err(GrancdError::InvalidInput(format!(
+                "checkpoint is corrupt: {} velocity-increment entries for a body of {n} DOFs \
+                 (allowed: 0, {n} or {})",
+                flat.len(),
+                2 * n
+            )));
+        }
+        let known = flat.len() / n;
+        let part = |k: usize| {
+            if k < known {
+                flat[k * n..(k + 1) * n].to_vec()
+            } else {
+                Vec::new()
+            }
+        };
+        Ok(VelocityIncrements {
+            last: part(0),
+            before: part(1),
+            known,
+        })
+    }
+
+    /// α of [`Predictor::Adaptive`], once two increments are known.
+    fn factor(&self) -> Option<f64> {
+        (self.known == 2).then(|| fitted_increment_factor(&self.last, &self.before))
+    }
+}
+
+/// α = d_n·d_{n−1} / |d_{n−1}|² clipped to [−1, 1] (0 when d_{n−1} vanishes): −1 continues a
+/// period-2 oscillation, +1 a constant trend.
+pub fn fitted_increment_factor(last: &[f64], before: &[f64]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (a, b) in last.iter().zip(before) {
+        num += a * b;
+        den += b * b;
+    }
+    if den > 0.0 {
+        (num / den).clamp(-1.0, 1.0)
+    } else {
+        0.0
+    }
 }
 
 impl Particle {
@@ -104,6 +188,7 @@ impl Particle {
             refreshed: false,
             compliance_updated: false,
             shifted: false,
+            increments: VelocityIncrements::default(),
         })
     }
 
@@ -113,6 +198,7 @@ impl Particle {
         self.f_at_refresh.clear();
         self.refresh_state = None;
         self.compliance_valid = false;
+        self.increments.clear();
     }
 
     /// The state was set from outside: the deformation reference no longer applies, so a
@@ -120,6 +206,7 @@ impl Particle {
     pub fn forget_deformation_reference(&mut self) {
         self.elastic_energy = None;
         self.f_at_refresh.clear();
+        self.increments.clear();
     }
 
     /// Boundary points of the detection configuration q_n + (1 − θ) h v_n.
@@ -132,13 +219,29 @@ impl Particle {
         );
     }
 
-    /// Start the Newton loop at the predictor v⁰ = v_n: R(v⁰).
-    pub fn predict(&mut self, tp: &ThetaParams) -> Result<()> {
-        self.v.copy_from_slice(self.stepper.body().v());
-        self.stepper.residual(&self.v, tp, &mut self.r)?;
+    /// Start the Newton loop at the predictor v⁰ (see [`Predictor`]): R(v⁰). An extrapolated
+    /// v⁰ that would invert an element is replaced by v_n: the predictor is only a starting
+    /// point, and v_n is the one the step is known to start from.
+    pub fn predict(&mut self, tp: &ThetaParams, predictor: Predictor) -> Result<()> {
         self.previous_change = f64::INFINITY;
         self.refresh_next = false;
-        Ok(())
+        self.v.copy_from_slice(self.stepper.body().v());
+        let alpha = match predictor {
+            Predictor::Constant => None,
+            Predictor::Adaptive => self.increments.factor(),
+        };
+        if let Some(alpha) = alpha {
+            for (v, d) in self.v.iter_mut().zip(&self.increments.last) {
+                *v += alpha * d;
+            }
+            match self.stepper.residual(&self.v, tp, &mut self.r) {
+                Err(GrancdError::ElementInverted { .. }) => {
+                    self.v.copy_from_slice(self.stepper.body().v());
+                }
+                other => return other.map(|_| ()),
+            }
+        }
+        self.stepper.residual(&self.v, tp, &mut self.r).map(|_| ())
     }
 
     /// Refresh the iteration matrix if `policy` says it is stale, then bring G_p up to date for
@@ -281,6 +384,7 @@ impl Particle {
         gather_boundary(body.boundary(), body.v(), &mut self.boundary_velocity_start);
         gather_boundary(body.boundary(), &self.v, &mut self.boundary_velocity);
         self.energy = self.stepper.step_energy(&self.v, tp)?;
+        self.increments.push(&self.v, self.stepper.body().v());
         self.stepper.accept_step(&self.v, tp)?;
         let body = self.stepper.body();
         let w_end = body.elastic_energy(body.q())?;
@@ -342,5 +446,53 @@ impl RefreshPolicy {
         let moved = body.max_deformation_change(body.q(), &part.f_at_refresh)?;
         // NaN (a broken state) refreshes, and the factorisation then reports it
         Ok(above(moved, self.delta_f))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_fitted_factor_continues_an_oscillation_or_a_trend() {
+        let d = [0.3, -0.1, 0.2];
+        let minus: Vec<f64> = d.iter().map(|x| -x).collect();
+        let half: Vec<f64> = d.iter().map(|x| 0.5 * x).collect();
+        // period 2: v_{n+1} = v_{n−1}
+        assert_eq!(fitted_increment_factor(&minus, &d), -1.0);
+        // constant trend: the next increment is the last one
+        assert_eq!(fitted_increment_factor(&d, &d), 1.0);
+        // a decaying trend: the ratio of the increments
+        assert!((fitted_increment_factor(&half, &d) - 0.5).abs() < 1e-15);
+        // clipped: a growing increment is not extrapolated beyond the last one
+        let triple: Vec<f64> = d.iter().map(|x| 3.0 * x).collect();
+        assert_eq!(fitted_increment_factor(&triple, &d), 1.0);
+        // orthogonal or no history: no extrapolation
+        assert_eq!(fitted_increment_factor(&[1.0, 0.0], &[0.0, 1.0]), 0.0);
+        assert_eq!(fitted_increment_factor(&[1.0, 0.0], &[0.0, 0.0]), 0.0);
+    }
+
+    #[test]
+    fn increments_are_kept_newest_first_and_round_trip() {
+        let mut inc = VelocityIncrements::default();
+        assert_eq!(inc.factor(), None);
+        inc.push(&[1.0, 2.0], &[0.0, 0.0]);
+        assert_eq!(inc.to_flat(), vec![1.0, 2.0]);
+        assert_eq!(inc.factor(), None, "one increment fits no factor");
+        inc.push(&[0.0, 0.0], &[1.0, 2.0]);
+        assert_eq!(inc.to_flat(), vec![-1.0, -2.0, 1.0, 2.0]);
+        assert_eq!(inc.factor(), Some(-1.0));
+        let back = VelocityIncrements::from_flat(&inc.to_flat(), 2).unwrap();
+        assert_eq!(back.to_flat(), inc.to_flat());
+        assert_eq!(back.factor(), Some(-1.0));
+        let e = VelocityIncrements::from_flat(&[1.0, 2.0, 3.0], 2)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("3 velocity-increment entries for a body of 2 DOFs"),
+            "{e}"
+        );
+        inc.clear();
+        assert!(inc.to_flat().is_empty());
     }
 }

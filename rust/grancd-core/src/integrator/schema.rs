@@ -7,7 +7,7 @@
 //! the documentation's configuration reference is generated from them: adding a knob is one
 //! entry here plus its use.
 
-use super::{ContactParams, SolverParams};
+use super::{ContactParams, Predictor, SolverParams};
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, ConvergenceNorm, NlgsVariant, SweepDirection};
 
@@ -247,6 +247,22 @@ impl Named for ConvergenceNorm {
     }
 }
 
+impl Named for Predictor {
+    const NAMES: &'static [&'static str] = &["constant", "adaptive"];
+    fn name(self) -> &'static str {
+        match self {
+            Predictor::Constant => "constant",
+            Predictor::Adaptive => "adaptive",
+        }
+    }
+    fn from_name(name: &str) -> Self {
+        match name {
+            "adaptive" => Predictor::Adaptive,
+            _ => Predictor::Constant,
+        }
+    }
+}
+
 impl Named for SweepDirection {
     const NAMES: &'static [&'static str] = &["forward", "backward", "alternating"];
     fn name(self) -> &'static str {
@@ -421,6 +437,12 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "inexact_newton",
         "loose contact tolerance while the bulk residual is large",
         inexact_newton
+    ),
+    choice!(
+        "predictor",
+        "Newton start: v_n, or v_n + α(v_n − v_{n−1}) with α fitted per particle",
+        Predictor,
+        predictor
     ),
     choice!(
         "contact_law",

@@ -249,15 +249,16 @@ impl ContactSystem {
         Ok(())
     }
 
-    /// Newton predictor v⁰ = v_n and its residual.
+    /// Newton predictor v⁰ (`params.predictor`) and its residual.
     fn predict(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
         let t0 = Instant::now();
         let step = self.step + 1;
+        let predictor = self.params.predictor;
         for_each_particle(
             &mut self.particles,
             &mut self.compliances,
             step,
-            |_, part, _| part.predict(tp),
+            |_, part, _| part.predict(tp, predictor),
         )?;
         report.time_bulk += t0.elapsed().as_secs_f64();
         Ok(())
