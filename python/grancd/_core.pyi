@@ -8,6 +8,7 @@ from grancd._param_types import ContactParamsDict, SolverParamsDict
 from grancd.reports import Checkpoint, Interval, NativeContacts, StepReport, Totals
 
 __all__ = [
+    "CONTACT_STATUS",
     "ContactSystem",
     "NeoHookean",
     "__version__",
@@ -102,5 +103,8 @@ class _ParamSpec(TypedDict):
 
 def solver_param_schema() -> list[_ParamSpec]: ...
 def check_solver_params(params: SolverParamsDict) -> None: ...
+
+CONTACT_STATUS: dict[str, int]
+
 def contact_param_schema() -> list[_ParamSpec]: ...
 def check_contact_params(params: ContactParamsDict) -> None: ...

@@ -26,8 +26,10 @@ from .reports import Checkpoint, Contacts, Interval, StepReport, Totals
 #: Wall indices of a box: bottom, top, left, right.
 BOTTOM, TOP, LEFT, RIGHT = 0, 1, 2, 3
 
-#: Status codes of :meth:`ContactSystem.contacts`.
-OPEN, STICK, SLIDE, FALLBACK = 0, 1, 2, 3
+#: Status codes of :meth:`ContactSystem.contacts` (the core's).
+OPEN, STICK, SLIDE, FALLBACK = (
+    _core.CONTACT_STATUS[name] for name in ("open", "stick", "slide", "fallback")
+)
 
 
 #: Python type of each kind of the native schema.

@@ -5,7 +5,9 @@ mod errors;
 mod material;
 mod system;
 
+use grancd_core::integrator::STATUS_NAMES;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 /// Size the native thread pool (0 = one thread per core). The pool can be sized once per process,
 /// before the first parallel computation; returns the number of threads actually in use, which
@@ -29,5 +31,10 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(system::check_solver_params, m)?)?;
     m.add_function(wrap_pyfunction!(system::contact_param_schema, m)?)?;
     m.add_function(wrap_pyfunction!(system::check_contact_params, m)?)?;
+    let status = PyDict::new(m.py());
+    for (code, name) in STATUS_NAMES.iter().enumerate() {
+        status.set_item(name, code)?;
+    }
+    m.add("CONTACT_STATUS", status)?;
     Ok(())
 }

@@ -5,8 +5,12 @@ use super::ContactSystem;
 use crate::contact::Antagonist;
 use crate::solver::LocalStatus;
 
-/// Status code of a contact in [`ContactTable::status`] (the same four in Python:
-/// `grancd.dynamics.OPEN` … `FALLBACK`); both sliding directions are "slide".
+/// The status codes' names, indexed by code (Python's `grancd.dynamics.OPEN` … `FALLBACK` are
+/// read from it).
+pub const STATUS_NAMES: [&str; 4] = ["open", "stick", "slide", "fallback"];
+
+/// Status code of a contact in [`ContactTable::status`] (its name is
+/// `STATUS_NAMES[code]`); both sliding directions are "slide".
 pub fn status_code(s: LocalStatus) -> i8 {
     match s {
         LocalStatus::Open => 0,
