@@ -349,10 +349,15 @@ def run_once(
 
         sim._write_output = write_output  # type: ignore[method-assign]
         runner = sim.run
+    # A run stopped by SIGINT/SIGTERM keeps its checkpoint; the bench still reports the
+    # outputs it saw, so that a long run (the paper preset) can be measured part-way.
+    interrupted = getattr(grancd.simulation, "Interrupted", KeyboardInterrupt)
     try:
         runner()
     except _StopBench:
         status = "stopped after the last state"
+    except interrupted as err:
+        status = f"interrupted ({err})"
     wall = time.perf_counter() - t0
     cpu = _cpu_s() - cpu0
     n = cfg.packing.n if cfg.packing.n is not None else len(cfg.packing.particles or ())
