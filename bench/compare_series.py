@@ -71,14 +71,15 @@ def _differences(signed: np.ndarray) -> dict:
     }
 
 
-def compare(ref: Curve, other: Curve, past_jam: float) -> dict:
-    """Φ_J shift and the relative differences of σ and Z past the later Φ_J + ``past_jam``, on
-    the reference's Φ grid (no entries for what cannot be compared)."""
+def compare(ref: Curve, other: Curve, past_jam: float, from_phi: float = 0.0) -> dict:
+    """Φ_J shift and the relative differences of σ and Z past the later Φ_J + ``past_jam`` (and
+    from ``from_phi`` on), on the reference's Φ grid (no entries for what cannot be compared)."""
     out: dict = {}
     if ref.phi_j is None or other.phi_j is None:
         return out
     out["delta_phi_j"] = other.phi_j - ref.phi_j
-    lo, hi = max(ref.phi_j, other.phi_j) + past_jam, min(ref.phi[-1], other.phi[-1])
+    lo = max(max(ref.phi_j, other.phi_j) + past_jam, from_phi)
+    hi = min(ref.phi[-1], other.phi[-1])
     keep = (ref.phi >= lo) & (ref.phi <= hi) & (ref.sigma > 0)
     grid = ref.phi[keep]
     order = np.argsort(other.phi)

@@ -15,7 +15,7 @@ deviation over the reference's packings of log σ at fixed Φ (median over Φ), 
 The ensemble-mean curves ⟨σ⟩(Φ) of both sweeps (over the packings that cover each Φ) are
 compared too: that is the observable a study reports. Counters per run come from the series:
 steps, rejected steps, Newton iterations and NLGS sweeps per step, and the sweep summary's wall
-time.
+time. Only pairs whose two runs finished enter the summary (an interrupted one is listed).
 """
 
 from __future__ import annotations
@@ -100,6 +100,12 @@ def main() -> None:
     ap.add_argument("other", help="out directory of the sweep with the change")
     ap.add_argument("--threshold", type=float, default=1e-4)
     ap.add_argument("--past-jam", type=float, default=0.01)
+    ap.add_argument(
+        "--from-phi",
+        type=float,
+        default=0.0,
+        help="compare only from this packing fraction on (e.g. the dense end of the curve)",
+    )
     ap.add_argument("--json", help="also write the figures here")
     ap.add_argument("--plot", help="PNG: paired σ ratios and the ensemble-mean curves")
     args = ap.parse_args()
@@ -119,14 +125,25 @@ def main() -> None:
             row[name] = {**_counters(curve, status), "wall_time": times.get(point.name)}
             curves.append(curve)
         # Compare only what both runs covered, so that an unfinished run is a shorter pair.
-        row.update(compare(*curves, args.past_jam))
+        row.update(compare(*curves, args.past_jam, args.from_phi))
         pairs.append(row)
         ref_curves.append(curves[0])
         other_curves.append(curves[1])
 
+    # Only pairs whose two runs both finished enter the summary: an interrupted run is listed
+    # but would compare a shorter stretch and count fewer steps.
+    done = [
+        i
+        for i, r in enumerate(pairs)
+        if r["reference"]["status"] == "finished" and r["other"]["status"] == "finished"
+    ]
+    ref_curves = [ref_curves[i] for i in done]
+    other_curves = [other_curves[i] for i in done]
+    finished = [pairs[i] for i in done]
+
     def paired(path: tuple[str, ...]) -> list[float]:
         out = []
-        for row in pairs:
+        for row in finished:
             v = row
             for k in path:
                 v = v.get(k) if isinstance(v, dict) else None
@@ -136,6 +153,7 @@ def main() -> None:
 
     summary: dict = {
         "pairs": len(pairs),
+        "pairs_finished": len(finished),
         "sigma_signed_median": _mean_se(paired(("sigma_rel_diff", "signed_median"))),
         "sigma_abs_median": _mean_se(paired(("sigma_rel_diff", "median"))),
         "z_signed_median": _mean_se(paired(("z_rel_diff", "signed_median"))),
@@ -143,12 +161,13 @@ def main() -> None:
     }
     for name in ("newton_per_step", "sweeps_per_step", "rejected_steps", "steps", "wall_time"):
         for side in ("reference", "other"):
-            vals = [r[side][name] for r in pairs if r[side].get(name) is not None]
+            vals = [r[side][name] for r in finished if r[side].get(name) is not None]
             summary[f"{side}_{name}_mean"] = statistics.fmean(vals) if vals else None
 
     # Packing-to-packing scatter and the ensemble-mean curves, on a common Φ grid.
     if ref_curves:
         lo = max(c.phi_j or np.inf for c in ref_curves + other_curves) + args.past_jam
+        lo = max(lo, args.from_phi)
         hi = min(float(c.phi[-1]) for c in ref_curves + other_curves)
         grid = np.linspace(lo, hi, 200) if hi > lo else np.array([])
         if grid.size:
@@ -173,7 +192,7 @@ def main() -> None:
             if len(jams) > 1:
                 summary["packing_scatter_phi_j"] = statistics.stdev(jams)
             if args.plot:
-                _plot(args.plot, ref_curves, other_curves, grid, mean_ref, mean_other, pairs)
+                _plot(args.plot, ref_curves, other_curves, grid, mean_ref, mean_other, finished)
 
     out = {"reference": str(ref_dir), "other": str(other_dir), "summary": summary, "pairs": pairs}
     print(json.dumps(summary, indent=2))

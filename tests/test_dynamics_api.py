@@ -247,9 +247,10 @@ def test_checkpoint_of_format_1_is_read_without_velocity_increments() -> None:
     dofs = np.diff(state["dof_offsets"])
     assert np.array_equal(np.diff(state["increment_offsets"]), 2 * dofs)
     old = {k: v for k, v in state.items() if k not in ("increments", "increment_offsets")}
-    for format_1 in (dict(old, format=np.array([1], dtype=np.int64)), {
-        k: v for k, v in old.items() if k != "format"
-    }):
+    for format_1 in (
+        dict(old, format=np.array([1], dtype=np.int64)),
+        {k: v for k, v in old.items() if k != "format"},
+    ):
         system.set_state_all(format_1)
         assert system.step == 3
         assert system.get_state()["increments"].size == 0

@@ -17,7 +17,7 @@ class SolverParams:
     #: θ of the Moreau–Jean scheme
     theta: float = 0.5
     #: Newton: scaled velocity-change tolerance
-    newton_tol_v: float = 1e-06
+    newton_tol_v: float = 1e-05
     #: Newton: scaled residual tolerance
     newton_tol_r: float = 1e-06
     #: Newton iterations before the step is cut
@@ -37,7 +37,7 @@ class SolverParams:
     #: loose contact tolerance while the bulk residual is large
     inexact_newton: bool = True
     #: Newton start: v_n, or v_n + α(v_n − v_{n−1}) with α fitted per particle
-    predictor: Literal["constant", "adaptive"] = "constant"
+    predictor: Literal["constant", "adaptive"] = "adaptive"
     #: how the gap enters the normal velocity (see Method)
     contact_law: Literal["gap_sgr", "iqs"] = "gap_sgr"
     #: multiplier of the gap term g/h
@@ -63,7 +63,7 @@ class SolverParams:
     #: Gauss–Seidel sweeps per contact solve (sweeps)
     nlgs_max_sweeps: int = 2000
     #: convergence is checked every this many sweeps (sweeps)
-    nlgs_check_every: int = 10
+    nlgs_check_every: int = 5
     #: relaxation ω of the Gauss–Seidel update
     nlgs_relaxation: float = 1.0
     #: convergence norm of the contact solver

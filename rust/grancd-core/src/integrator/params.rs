@@ -48,7 +48,11 @@ pub struct SolverParams {
     pub refresh_every: u64,
     /// ... or when the Newton contraction ratio exceeded this in the previous iteration.
     pub refresh_contraction: f64,
-    /// Contact solver knobs.
+    /// Contact solver knobs. The integrator checks a full-tolerance solve every 5 sweeps, not
+    /// LMGC90's 10 (the solver's own default): in a jammed packing every such solve stopped at
+    /// its first check, and judged over five packings the earlier stop, with `newton_tol_v` =
+    /// 1e-5 and the adaptive predictor, moves neither σ_yy/E*(Φ) nor Φ_J nor Z
+    /// (docs/method.md#defaults).
     pub nlgs: NlgsParams,
     /// Inexact Newton: loose contact tolerance while the bulk residual is large (§4.8).
     pub inexact_newton: bool,
@@ -101,7 +105,7 @@ impl Default for SolverParams {
         SolverParams {
             dt: 1.0179e-4,
             theta: 0.5,
-            newton_tol_v: 1e-6,
+            newton_tol_v: 1e-5,
             newton_tol_r: 1e-6,
             newton_max_iter: 15,
             newton_v_ref: 0.0,
@@ -110,10 +114,13 @@ impl Default for SolverParams {
             refresh_delta_f: 0.02,
             refresh_every: 50,
             refresh_contraction: 0.25,
-            nlgs: NlgsParams::default(),
+            nlgs: NlgsParams {
+                check_every: 5,
+                ..NlgsParams::default()
+            },
             inexact_newton: true,
             inexact_check_every: 4,
-            predictor: Predictor::Constant,
+            predictor: Predictor::Adaptive,
             contact_law: ContactLaw::GapSgr,
             gap_scale: 1.0,
             alert_distance: 0.0,
