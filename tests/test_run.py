@@ -597,3 +597,21 @@ def test_resume_after_a_kill_at_every_crash_point(kill_reference, tmp_path) -> N
     while _kill_and_resume(config, reference, tmp_path / f"kill{k}", f"*:{k}"):
         k += 1
     assert k > 60
+
+
+def test_a_run_from_before_the_predictor_option_resumes_with_the_constant_predictor(
+    tmp_path,
+) -> None:
+    """A run directory's config.toml names every solver key of the grancd that wrote it; one
+    without `solver.predictor` was made with the constant predictor, and resumes with it."""
+    from grancd.simulation import _legacy_predictor
+
+    old = tmp_path / "old.toml"
+    old.write_text('preset = "smoke"\n[solver]\ndt = 0.0002\nnewton_tol_v = 1e-06\n')
+    assert _legacy_predictor(old) == "constant"
+    new = tmp_path / "new.toml"
+    new.write_text('[solver]\ndt = 0.0002\npredictor = "adaptive"\n')
+    assert _legacy_predictor(new) is None
+    bare = tmp_path / "bare.toml"
+    bare.write_text('preset = "smoke"\n')
+    assert _legacy_predictor(bare) is None

@@ -42,7 +42,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._core import __version__
-from .config import Config
+from .config import Config, _toml
 from .dynamics import ContactSystem
 from .errors import ConfigError, GrancdError
 from .io import write_frame, write_pvd
@@ -664,7 +664,28 @@ def resume(path: str | os.PathLike[str], progress: bool = False) -> Run:
             "written by grancd run)"
         )
     cfg = Config.from_toml(path / "config.toml")
-    return Simulation(cfg, path).resume(progress)
+    legacy = _legacy_predictor(path / "config.toml")
+    if legacy is not None:
+        cfg = cfg.replace("solver.predictor", legacy)
+    sim = Simulation(cfg, path)
+    if legacy is not None:
+        sim._log(
+            "config.toml predates solver.predictor: resumed with predictor = "
+            f"{legacy!r}, as the run was made"
+        )
+    return sim.resume(progress)
+
+
+def _legacy_predictor(config_toml: pathlib.Path) -> str | None:
+    """``"constant"`` for a run written before ``solver.predictor`` existed: it ran with the
+    constant predictor, and its resolved configuration (which names every other solver key)
+    does not say so; resuming it with today's default would change its remaining steps."""
+    with open(config_toml, "rb") as f:
+        raw = _toml.load(f)
+    solver = raw.get("solver")
+    if isinstance(solver, dict) and solver and "predictor" not in solver:
+        return "constant"
+    return None
 
 
 def _energy_row(interval: dict[str, Any] | None) -> list[float]:
