@@ -1,30 +1,83 @@
-import csv, json, pathlib, sys
+"""Per-window counters and sampled wall times of two paper-preset runs stopped part-way (not a
+test). ``progress.csv`` rows: epoch, run label, last output, last step, last Φ (one per run
+every 20 s); the pause of the quiet measurements (``--pause START END``, epochs) is taken out.
+
+    python pair_windows.py progress.csv old_series.csv new_series.csv --pause 1797902152 1797902320
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import pathlib
+
 import numpy as np
-sys.path.insert(0, '/work/dev/python')
+
 from grancd.simulation import read_series
-ps, pe = float(open('/work/runs/pause_start').read()), float(open('/work/runs/pause_end').read())
-prog = {}
-for row in csv.reader(open('/work/runs/paper_progress.csv')):
-    t = float(row[0]); t = t - max(0.0, min(t, pe) - ps) if t > ps else t  # remove the quiet-window pause
-    prog.setdefault(row[1], []).append((t, float(row[2])))
-out = {}
-edges = [0.835, 0.85, 0.865, 0.875]
-for d in ('old', 'new'):
-    s = read_series(pathlib.Path(f'/work/runs/paper_{d}/run/series.csv'))
-    p = np.array(prog[d])
+
+EDGES = [0.835, 0.85, 0.865, 0.875]
+
+
+def sampled_times(path: str, pause: tuple[float, float]) -> dict[str, np.ndarray]:
+    """Run label → array of (wall time without the pause, output)."""
+    start, end = pause
+    found: dict[str, list[tuple[float, float]]] = {}
+    with open(path, newline="") as f:
+        for row in csv.reader(f):
+            t = float(row[0])
+            if t > start:
+                t -= min(t, end) - start
+            found.setdefault(row[1], []).append((t, float(row[2])))
+    return {k: np.array(v) for k, v in found.items()}
+
+
+def windows(series: dict[str, np.ndarray], times: np.ndarray) -> list[dict]:
     rows = []
-    for a, b in zip(edges[:-1], edges[1:]):
-        oa = np.interp(a, s['phi'], s['output']); ob = np.interp(b, s['phi'], s['output'])
-        ta, tb = np.interp(oa, p[:, 1], p[:, 0]), np.interp(ob, p[:, 1], p[:, 0])
-        m = (s['output'] > oa) & (s['output'] <= ob)
-        steps = s['step'][m].max() - s['step'][m].min() + 32
-        rows.append({'phi': f'{a}-{b}', 'wall_s': round(tb - ta), 'steps': int(steps),
-                     'ms_per_step': round(1e3 * (tb - ta) / steps, 1),
-                     'newton': round(s['newton_iterations'][m].sum() / steps, 2),
-                     'sweeps': round(s['nlgs_sweeps'][m].sum() / steps, 1),
-                     'rejected': int(s['rejected_steps'][m].sum())})
-    out[d] = {'outputs': int(s['output'][-1]), 'phi_last': round(float(s['phi'][-1]), 4),
-              'steps': int(s['step'][-1]), 'rejected_total': int(s['rejected_steps'].sum()),
-              'newton_per_step_total': round(s['newton_iterations'].sum() / s['step'][-1], 2),
-              'sweeps_per_step_total': round(s['nlgs_sweeps'].sum() / s['step'][-1], 1), 'windows': rows}
-print(json.dumps(out, indent=1))
+    for a, b in zip(EDGES[:-1], EDGES[1:], strict=False):
+        oa = np.interp(a, series["phi"], series["output"])
+        ob = np.interp(b, series["phi"], series["output"])
+        ta = np.interp(oa, times[:, 1], times[:, 0])
+        tb = np.interp(ob, times[:, 1], times[:, 0])
+        m = (series["output"] > oa) & (series["output"] <= ob)
+        steps = series["step"][m].max() - series["step"][m].min() + 32
+        rows.append(
+            {
+                "phi": f"{a}-{b}",
+                "wall_s": round(float(tb - ta)),
+                "steps": int(steps),
+                "ms_per_step": round(1e3 * float(tb - ta) / steps, 1),
+                "newton": round(float(series["newton_iterations"][m].sum()) / steps, 2),
+                "sweeps": round(float(series["nlgs_sweeps"][m].sum()) / steps, 1),
+                "rejected": int(series["rejected_steps"][m].sum()),
+            }
+        )
+    return rows
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("progress")
+    ap.add_argument("old")
+    ap.add_argument("new")
+    ap.add_argument("--pause", type=float, nargs=2, default=(0.0, 0.0))
+    args = ap.parse_args()
+    times = sampled_times(args.progress, tuple(args.pause))
+    out = {}
+    for label, path in (("old", args.old), ("new", args.new)):
+        s = read_series(pathlib.Path(path))
+        steps = float(s["step"][-1])
+        out[label] = {
+            "outputs": int(s["output"][-1]),
+            "phi_last": round(float(s["phi"][-1]), 4),
+            "steps": int(steps),
+            "rejected_total": int(s["rejected_steps"].sum()),
+            "newton_per_step_total": round(float(s["newton_iterations"].sum()) / steps, 2),
+            "sweeps_per_step_total": round(float(s["nlgs_sweeps"].sum()) / steps, 1),
+            "windows": windows(s, times[label]),
+        }
+    print(json.dumps(out, indent=1))
+
+
+if __name__ == "__main__":
+    main()
