@@ -46,6 +46,13 @@ from grancd.analysis import jamming_point
 
 STAGES = ["detection", "bulk", "factorisation", "free_velocity", "nlgs", "update"]
 COUNTERS = ["steps", "rejections", "newton_iterations", "refactorisations", "nlgs_sweeps"]
+
+
+def _extra_counters(totals: dict[str, float]) -> list[str]:
+    """Counters of newer builds: rejections by cause, the contact solver's sweep time."""
+    return [k for k in totals if k.startswith("rejected_") or k == "time_nlgs_sweeps"]
+
+
 JAM_WINDOW = 0.05
 
 
@@ -182,8 +189,12 @@ class Recorder:
             **{k: float(tot[k]) for k in COUNTERS},
             **{f"time_{s}": float(tot[f"time_{s}"]) for s in STAGES},
             "time_total": float(tot["time_total"]),
+            **{k: float(tot[k]) for k in _extra_counters(tot)},
         }
         self.rows.append(row)
+        # one line per output as it happens: a run cut short (a session ending) keeps its figures
+        with open(self.out / "bench_rows.jsonl", "a") as f:
+            f.write(json.dumps(row) + "\n")
         if load > self.jam_threshold:
             if self._run_start is None:
                 self._run_start = row["output"]
@@ -239,6 +250,7 @@ class Recorder:
 
 def _diff(a: dict[str, float] | None, b: dict[str, float]) -> dict[str, float]:
     keys = COUNTERS + [f"time_{s}" for s in STAGES] + ["time_total", "wall_clock"]
+    keys += _extra_counters(b)
     return {k: b[k] - (a[k] if a is not None else 0.0) for k in keys}
 
 
@@ -271,6 +283,10 @@ def window_figures(rows: list[dict[str, Any]], n_particles: int) -> dict[str, An
         "step_ms": 1e3 * native / steps if steps else None,
         "stage_s": stage_s,
         "stage_fraction": {s: (v / native if native else None) for s, v in stage_s.items()},
+        "nlgs_sweeps_s": acc.get("time_nlgs_sweeps"),
+        "rejections_by_cause": {
+            k[len("rejected_") :]: int(v) for k, v in acc.items() if k.startswith("rejected_") and v
+        },
     }
 
 
@@ -448,6 +464,11 @@ def print_summary(res: dict[str, Any], info: dict[str, Any]) -> None:
             f"{w['refactorisations']:>8}{_fmt(w['newton_iterations_per_step'], '.2f'):>8}"
             f"{_fmt(w['nlgs_sweeps_per_step'], '.1f'):>9}{_fmt(w['step_ms'], '.1f'):>9}  {split}"
         )
+    for name in ("before", "jamming", "beyond"):
+        w = res["windows"].get(name)
+        if w and w.get("rejections_by_cause"):
+            causes = ", ".join(f"{k} {n}" for k, n in w["rejections_by_cause"].items())
+            print(f"  rejected in {name}: {causes}")
     for s in res["saved_states"]:
         print(f"  state {s['path']} phi {s['phi']:.4f} step {s['step']}")
 

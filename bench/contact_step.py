@@ -33,6 +33,7 @@ import grancd
 from grancd.packing import PAPER_BOX
 
 STAGES = ["detection", "bulk", "factorisation", "free_velocity", "nlgs", "update"]
+SUBSTAGES = ["nlgs_sweeps"]
 
 
 def build(args: argparse.Namespace) -> tuple[grancd.ContactSystem, float, float]:
@@ -99,7 +100,9 @@ def parse_override(item: str) -> tuple[str, Any]:
 
 def time_blocks(system: grancd.ContactSystem, blocks: int, steps: int) -> dict[str, Any]:
     """Medians over ``blocks`` blocks of ``steps`` accepted steps."""
-    per_step, stages, newton, sweeps, refact, contacts = [], {s: [] for s in STAGES}, [], [], [], []
+    # the sweeps' share of the contact stage (not in builds before it was counted)
+    timed = STAGES + [s for s in SUBSTAGES if f"time_{s}" in system.totals()]
+    per_step, stages, newton, sweeps, refact, contacts = [], {s: [] for s in timed}, [], [], [], []
     rejections = 0
     for _ in range(blocks):
         t_block = time.perf_counter()
@@ -107,7 +110,7 @@ def time_blocks(system: grancd.ContactSystem, blocks: int, steps: int) -> dict[s
         system.advance(steps)
         after = system.totals()
         per_step.append((time.perf_counter() - t_block) / steps)
-        for s in STAGES:
+        for s in timed:
             stages[s].append((after[f"time_{s}"] - before[f"time_{s}"]) / steps)
         newton.append((after["newton_iterations"] - before["newton_iterations"]) / steps)
         sweeps.append((after["nlgs_sweeps"] - before["nlgs_sweeps"]) / steps)

@@ -49,6 +49,8 @@ class StageTimes(TypedDict):
     time_factorisation: float
     time_free_velocity: float
     time_nlgs: float
+    #: the part of ``time_nlgs`` spent in contact-solver sweeps
+    time_nlgs_sweeps: float
     time_update: float
     time_total: float
 
@@ -116,6 +118,14 @@ class Totals(StageTimes):
     max_penetration: float
     new_penetration: float
     unguarded: float
+    #: rejected steps by the failure that cut them (together: ``rejections``)
+    rejected_element_inverted: float
+    rejected_factorisation_failed: float
+    rejected_newton_not_converged: float
+    rejected_contact_not_converged: float
+    rejected_velocity_blow_up: float
+    rejected_penetration_created: float
+    rejected_compliance_poorly_conditioned: float
 
 
 class NativeContacts(TypedDict):

@@ -221,4 +221,9 @@ fn cut_step_is_completed_within_its_interval() {
         sim.step_count()
     );
     assert!(sim.step_count() > n, "the cut interval took sub-steps");
+    // every rejection is counted under the failure that caused it
+    let by_cause = sim.totals().rejections_by_cause;
+    assert_eq!(by_cause.iter().sum::<u64>(), rejections, "{by_cause:?}");
+    let reason = sim.last_report().last_rejection.clone();
+    println!("rejections by cause {by_cause:?}; a reason: {reason:?}");
 }

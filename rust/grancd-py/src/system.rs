@@ -8,7 +8,7 @@ use grancd_core::fem::{bodies_from_templates, Body, ElementKind, MassKind, MeshT
 use grancd_core::integrator::{
     self, find_spec, params_from_values, unknown_key, Checkpoint, ContactParams, EnergyBalance,
     ParamKind, ParamSection, ParamSpec, ParamValue, SolverParams, StepReport, SystemState,
-    WALL_COLUMNS, WARM_KEY_COLUMNS,
+    REJECTION_CAUSES, WALL_COLUMNS, WARM_KEY_COLUMNS,
 };
 use grancd_core::material::NeoHookean;
 use grancd_core::GrancdError;
@@ -129,6 +129,7 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     d.set_item("time_factorisation", r.time_factorisation)?;
     d.set_item("time_free_velocity", r.time_free_velocity)?;
     d.set_item("time_nlgs", r.time_nlgs)?;
+    d.set_item("time_nlgs_sweeps", r.time_nlgs_sweeps)?;
     d.set_item("time_update", r.time_update)?;
     d.set_item("time_total", r.time_total)?;
     Ok(d)
@@ -586,11 +587,15 @@ impl ContactSystem {
             ("time_factorisation", t.time_factorisation),
             ("time_free_velocity", t.time_free_velocity),
             ("time_nlgs", t.time_nlgs),
+            ("time_nlgs_sweeps", t.time_nlgs_sweeps),
             ("time_update", t.time_update),
             ("time_total", t.time_total),
         ]);
         for (k, v) in items {
             d.set_item(k, v)?;
+        }
+        for (cause, n) in REJECTION_CAUSES.iter().zip(t.rejections_by_cause) {
+            d.set_item(format!("rejected_{cause}"), n as f64)?;
         }
         Ok(d)
     }

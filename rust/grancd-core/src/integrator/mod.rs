@@ -333,14 +333,17 @@ impl ContactSystem {
                     return Ok(&self.last_report);
                 }
                 // Halve, and try the smallest step itself before giving up.
-                Err(e) if is_recoverable(&e) && self.h > h_min * (1.0 + 1e-12) => {
-                    rejections += 1;
-                    self.totals.rejections += 1;
-                    last_reason = Some(e.to_string());
-                    self.h = (self.h * 0.5).max(h_min);
-                    self.good_steps_since_cut = 0;
-                }
-                Err(e) => return Err(e.at_step(self.step)),
+                Err(e) => match rejection_cause(&e) {
+                    Some(cause) if self.h > h_min * (1.0 + 1e-12) => {
+                        rejections += 1;
+                        self.totals.rejections += 1;
+                        self.totals.rejections_by_cause[cause] += 1;
+                        last_reason = Some(e.to_string());
+                        self.h = (self.h * 0.5).max(h_min);
+                        self.good_steps_since_cut = 0;
+                    }
+                    _ => return Err(e.at_step(self.step)),
+                },
             }
         }
     }
@@ -486,17 +489,30 @@ pub struct SystemState {
     pub good_steps_since_cut: u64,
 }
 
-fn is_recoverable(e: &GrancdError) -> bool {
-    matches!(
-        e,
-        GrancdError::ElementInverted { .. }
-            | GrancdError::FactorisationFailed { .. }
-            | GrancdError::NewtonNotConverged { .. }
-            | GrancdError::ContactNotConverged { .. }
-            | GrancdError::VelocityBlowUp { .. }
-            | GrancdError::PenetrationCreated { .. }
-            | GrancdError::CompliancePoorlyConditioned { .. }
-    )
+/// The failures that cut a step, as they are counted in [`RunCounters::rejections_by_cause`].
+pub const REJECTION_CAUSES: [&str; 7] = [
+    "element_inverted",
+    "factorisation_failed",
+    "newton_not_converged",
+    "contact_not_converged",
+    "velocity_blow_up",
+    "penetration_created",
+    "compliance_poorly_conditioned",
+];
+
+/// Index in [`REJECTION_CAUSES`] of a failure that cuts the step; `None` for one that ends the
+/// run.
+fn rejection_cause(e: &GrancdError) -> Option<usize> {
+    match e {
+        GrancdError::ElementInverted { .. } => Some(0),
+        GrancdError::FactorisationFailed { .. } => Some(1),
+        GrancdError::NewtonNotConverged { .. } => Some(2),
+        GrancdError::ContactNotConverged { .. } => Some(3),
+        GrancdError::VelocityBlowUp { .. } => Some(4),
+        GrancdError::PenetrationCreated { .. } => Some(5),
+        GrancdError::CompliancePoorlyConditioned { .. } => Some(6),
+        _ => None,
+    }
 }
 
 fn shortest_boundary_segment(bodies: &[Body]) -> f64 {

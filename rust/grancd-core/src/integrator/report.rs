@@ -70,6 +70,9 @@ pub struct StepReport {
     pub time_factorisation: f64,
     pub time_free_velocity: f64,
     pub time_nlgs: f64,
+    /// The part of `time_nlgs` spent in contact-solver sweeps (the rest: building the solver
+    /// form, free velocities, impulses onto the boundaries).
+    pub time_nlgs_sweeps: f64,
     pub time_update: f64,
     pub time_total: f64,
 }
@@ -129,6 +132,9 @@ impl EnergyBalance {
 pub struct RunCounters {
     pub steps: u64,
     pub rejections: u64,
+    /// Rejected steps by the failure that cut them, in the order of
+    /// [`super::REJECTION_CAUSES`].
+    pub rejections_by_cause: [u64; 7],
     pub newton_iterations: u64,
     pub refactorisations: u64,
     pub compliance_updates: u64,
@@ -143,6 +149,9 @@ pub struct RunCounters {
     pub time_factorisation: f64,
     pub time_free_velocity: f64,
     pub time_nlgs: f64,
+    /// The part of `time_nlgs` spent in contact-solver sweeps (the rest: building the solver
+    /// form, free velocities, impulses onto the boundaries).
+    pub time_nlgs_sweeps: f64,
     pub time_update: f64,
     pub time_total: f64,
 }
@@ -164,6 +173,7 @@ impl RunCounters {
         self.time_factorisation += r.time_factorisation;
         self.time_free_velocity += r.time_free_velocity;
         self.time_nlgs += r.time_nlgs;
+        self.time_nlgs_sweeps += r.time_nlgs_sweeps;
         self.time_update += r.time_update;
         self.time_total += r.time_total;
     }

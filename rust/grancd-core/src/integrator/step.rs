@@ -362,6 +362,7 @@ impl ContactSystem {
         };
         report.nlgs_sweeps += nlgs.sweeps as u64;
         report.nlgs_solves += 1;
+        report.time_nlgs_sweeps += nlgs.sweep_time;
         report.law_residual = nlgs.law_residual;
         if !nlgs.converged {
             return Err(nlgs.to_error(&s.contacts).at_step(self.step + 1));

@@ -11,6 +11,7 @@
 use std::time::Instant;
 
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 
 use super::local::{gs_update, LocalCounts, LocalStatus};
 use super::prepared::{
@@ -221,6 +222,9 @@ pub struct NlgsReport {
     pub n_slide: usize,
     /// Wall-clock time of the solve, in seconds.
     pub wall_time: f64,
+    /// The part of `wall_time` spent in sweeps; the rest (validation, solver form, initial
+    /// corrections, law residual) is the solve's fixed cost.
+    pub sweep_time: f64,
 }
 
 impl NlgsReport {
@@ -256,6 +260,10 @@ const PARALLEL_MIN_PAIRS: usize = 8;
 /// one); 16 cut the 2-thread contact solve of a 100-disk packing at Φ = 0.86 from 16.5 to
 /// 10–13 ms per step (48 leaves most colours of that packing unsplit: 12–14 ms).
 const LEAF_PAIRS: usize = 16;
+
+/// Particles per rayon task in the per-particle parts of a solve's fixed cost (initial
+/// corrections, compact compliances).
+pub(crate) const PARALLEL_MIN_PARTICLES: usize = 8;
 
 /// Read-only context of the pair kernels.
 #[derive(Clone, Copy)]
@@ -552,8 +560,10 @@ impl NlgsSolver {
         let t0 = Instant::now();
         problem.validate()?;
         check_impulses(problem, impulses)?;
-        self.rebuild(problem)?;
-        self.run(problem, impulses, t0)
+        self.in_pool(|solver| {
+            solver.rebuild(problem)?;
+            solver.run(problem, impulses, t0)
+        })
     }
 
     /// Build the solver form of `problem` (structure and every `W`) without solving, e.g. once
@@ -561,7 +571,7 @@ impl NlgsSolver {
     /// recomputes what its `changed` flags require.
     pub fn prepare(&mut self, problem: &ContactProblem) -> Result<()> {
         problem.validate()?;
-        self.rebuild(problem)
+        self.in_pool(|solver| solver.rebuild(problem))
     }
 
     /// As [`Self::solve`], reusing the solver form of the last solved or prepared problem when
@@ -594,20 +604,34 @@ impl NlgsSolver {
                 problem.compliance.len()
             )));
         }
-        let (coloured, with_blocks) = self.layout();
-        if self.prepared && self.prep.matches(problem, coloured, with_blocks) {
-            self.prep.update_velocities(problem);
-            if changed.iter().any(|&ch| ch) {
-                self.prepared = false;
-                self.prep.update_numbers(problem, Some(changed));
-                check_diagonal(problem, &self.prep.data)?;
-                self.prepared = true;
+        self.in_pool(|solver| {
+            let (coloured, with_blocks) = solver.layout();
+            if solver.prepared && solver.prep.matches(problem, coloured, with_blocks) {
+                solver.prep.update_velocities(problem);
+                if changed.iter().any(|&ch| ch) {
+                    solver.prepared = false;
+                    solver.prep.update_numbers(problem, Some(changed));
+                    check_diagonal(problem, &solver.prep.data)?;
+                    solver.prepared = true;
+                }
+                solver.rebuilt = false;
+            } else {
+                solver.rebuild(problem)?;
             }
-            self.rebuilt = false;
+            solver.run(problem, impulses, t0)
+        })
+    }
+
+    /// Run `work` inside the thread pool when the solve is parallel: one entry into the pool
+    /// per solve (from outside it, each entry is a job injected through rayon's global queue),
+    /// so that the parallel parts of the solver form, the corrections and the colour splits of
+    /// the sweeps all run as worker-local joins.
+    fn in_pool<R: Send>(&mut self, work: impl FnOnce(&mut Self) -> R + Send) -> R {
+        if self.params.parallel {
+            rayon::scope(|_| work(self))
         } else {
-            self.rebuild(problem)?;
+            work(self)
         }
-        self.run(problem, impulses, t0)
     }
 
     /// Whether the last solve rebuilt the solver form entirely (always for [`Self::solve`]).
@@ -625,7 +649,8 @@ impl NlgsSolver {
         Ok(())
     }
 
-    /// The sweeps on the solver form in `self.prep`, which matches `problem`.
+    /// The sweeps on the solver form in `self.prep`, which matches `problem` (inside
+    /// [`Self::in_pool`]).
     fn run(
         &mut self,
         problem: &ContactProblem,
@@ -651,17 +676,13 @@ impl NlgsSolver {
             },
             ..Default::default()
         };
+        let t_sweeps = Instant::now();
         if n > 0 {
-            if params.parallel {
-                // one entry into the pool per solve: the colour splits below then run as
-                // worker-local joins instead of one injection (and allocation) per colour
-                rayon::scope(|_| self.sweeps(&params, &mut report));
-            } else {
-                self.sweeps(&params, &mut report);
-            }
+            self.sweeps(&params, &mut report);
         } else {
             report.converged = true;
         }
+        report.sweep_time = t_sweeps.elapsed().as_secs_f64();
         self.finish(impulses, &mut report);
         report.wall_time = t0.elapsed().as_secs_f64();
         Ok(report)
@@ -694,10 +715,20 @@ impl NlgsSolver {
                 rp[e.cdof + 1] += e.weight * dg[1];
             }
         }
-        for (i, cp) in self.c.iter_mut().enumerate() {
-            if self.r_touched[i] {
-                compliance_times(&g[i], &self.r[i], cp);
+        let (r, touched) = (&self.r, &self.r_touched);
+        let correct = |(i, cp): (usize, &mut Vec<f64>)| {
+            if touched[i] {
+                compliance_times(&g[i], &r[i], cp);
             }
+        };
+        if self.params.parallel {
+            self.c
+                .par_iter_mut()
+                .enumerate()
+                .with_min_len(PARALLEL_MIN_PARTICLES)
+                .for_each(correct);
+        } else {
+            self.c.iter_mut().enumerate().for_each(correct);
         }
     }
 

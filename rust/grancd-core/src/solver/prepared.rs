@@ -4,8 +4,10 @@
 //! convergence sums.
 
 use nalgebra::{DMatrix, Matrix2};
+use rayon::prelude::*;
 
 use super::local::{natural_map_residual, LocalStatus};
+use super::nlgs::PARALLEL_MIN_PARTICLES;
 use super::problem::ContactProblem;
 use super::rng::SplitMix64;
 use crate::contact::Antagonist;
@@ -441,36 +443,49 @@ impl Prepared {
             self.dirty.extend_from_slice(ch);
         }
         let dirty = &self.dirty;
-        let touches = |mut particles: std::slice::Iter<usize>| all || particles.any(|&p| dirty[p]);
+        let touched = |p: usize| all || dirty[p];
+        // the coloured (parallel) layout computes its numbers in parallel too: every number is
+        // written by one task from the same products, so the result does not depend on it
+        let parallel = self.coloured;
         if self.with_blocks {
-            for pair in &self.pairs {
-                if !touches(pair.bodies[..pair.n_bodies].iter()) {
-                    continue;
-                }
-                let (start, m) = (pair.start, pair.len());
-                let dim = 2 * m;
-                let blk = &mut self.blocks[pair.block_offset..pair.block_offset + dim * dim];
-                for a in 0..m {
-                    for b in 0..m {
-                        let wab = coupling(&self.data[start + a], &self.data[start + b], g);
-                        for i in 0..2 {
-                            for j in 0..2 {
-                                blk[(2 * a + i) * dim + 2 * b + j] = wab[(i, j)];
-                            }
-                        }
-                    }
-                }
-            }
+            fill_pair_blocks(
+                &self.pairs,
+                &self.data,
+                g,
+                &mut self.blocks,
+                0,
+                &touched,
+                parallel,
+            );
         }
-        for d in &mut self.data {
-            if all || d.entries().iter().any(|e| dirty[e.particle]) {
+        let update_w = |d: &mut ContactData| {
+            if d.entries().iter().any(|e| touched(e.particle)) {
                 d.w = coupling(d, d, g);
             }
-        }
-        for (p, (gc, active)) in self.compact.iter_mut().zip(&self.active).enumerate() {
-            if all || dirty[p] {
+        };
+        let update_compact = |(p, (gc, active)): (usize, (&mut DMatrix<f64>, &Vec<usize>))| {
+            if touched(p) {
                 restrict(&g[p], active, gc);
             }
+        };
+        if parallel {
+            self.data
+                .par_iter_mut()
+                .with_min_len(PARALLEL_MIN_CONTACTS)
+                .for_each(update_w);
+            self.compact
+                .par_iter_mut()
+                .zip(self.active.par_iter())
+                .enumerate()
+                .with_min_len(PARALLEL_MIN_PARTICLES)
+                .for_each(update_compact);
+        } else {
+            self.data.iter_mut().for_each(update_w);
+            self.compact
+                .iter_mut()
+                .zip(&self.active)
+                .enumerate()
+                .for_each(update_compact);
         }
     }
 
@@ -489,6 +504,60 @@ impl Prepared {
             self.colour_start[unit]..self.colour_start[unit + 1]
         } else {
             unit..unit + 1
+        }
+    }
+}
+
+/// Contacts per rayon task when the `W_αα` are computed in parallel.
+const PARALLEL_MIN_CONTACTS: usize = 256;
+
+/// Pairs per rayon task when the pair blocks are computed in parallel.
+const LEAF_BLOCK_PAIRS: usize = 64;
+
+/// `W_PP` of every pair with a touched particle into `blocks` (the block storage from the
+/// offset `base` on), split recursively into `rayon::join` tasks when `parallel`: block offsets
+/// grow with the pair order, so each half owns a contiguous part of the storage (no allocation).
+fn fill_pair_blocks(
+    pairs: &[Pair],
+    data: &[ContactData],
+    g: &[DMatrix<f64>],
+    blocks: &mut [f64],
+    base: usize,
+    touched: &(impl Fn(usize) -> bool + Sync),
+    parallel: bool,
+) {
+    if !parallel || pairs.len() <= LEAF_BLOCK_PAIRS {
+        for pair in pairs {
+            if pair.bodies[..pair.n_bodies].iter().any(|&p| touched(p)) {
+                let dim = 2 * pair.len();
+                let start = pair.block_offset - base;
+                pair_block(pair, data, g, &mut blocks[start..start + dim * dim]);
+            }
+        }
+        return;
+    }
+    let mid = pairs.len() / 2;
+    let split = pairs[mid].block_offset;
+    let (left, right) = blocks.split_at_mut(split - base);
+    let (first, second) = pairs.split_at(mid);
+    rayon::join(
+        || fill_pair_blocks(first, data, g, left, base, touched, true),
+        || fill_pair_blocks(second, data, g, right, split, touched, true),
+    );
+}
+
+/// The dense `W_PP` of one pair, row-major `2m × 2m`.
+fn pair_block(pair: &Pair, data: &[ContactData], g: &[DMatrix<f64>], blk: &mut [f64]) {
+    let (start, m) = (pair.start, pair.len());
+    let dim = 2 * m;
+    for a in 0..m {
+        for b in 0..m {
+            let wab = coupling(&data[start + a], &data[start + b], g);
+            for i in 0..2 {
+                for j in 0..2 {
+                    blk[(2 * a + i) * dim + 2 * b + j] = wab[(i, j)];
+                }
+            }
         }
     }
 }
