@@ -52,6 +52,18 @@ class Curve:
         jp = jamming_point(s["strain"], s["phi"], load, threshold)
         return cls(path, s, s["phi"], load, s["z"], None if jp is None else jp.phi)
 
+    def log_sigma_on(self, grid: np.ndarray, phi_from: float = -np.inf) -> np.ndarray:
+        """log σ on ``grid``, linear in Φ between the points with σ > 0 and Φ ≥ ``phi_from``
+        (NaN outside their range)."""
+        order = np.argsort(self.phi)
+        phi, sig = self.phi[order], self.sigma[order]
+        ok = (sig > 0) & (phi >= phi_from)
+        out = np.full(grid.size, np.nan)
+        if ok.sum() >= 2:
+            inside = (grid >= phi[ok][0]) & (grid <= phi[ok][-1])
+            out[inside] = np.interp(grid[inside], phi[ok], np.log(sig[ok]))
+        return out
+
     def summary(self) -> dict:
         return {
             "path": str(self.path),
@@ -81,11 +93,12 @@ def compare(ref: Curve, other: Curve, past_jam: float, from_phi: float = 0.0) ->
     lo = max(max(ref.phi_j, other.phi_j) + past_jam, from_phi)
     hi = min(ref.phi[-1], other.phi[-1])
     keep = (ref.phi >= lo) & (ref.phi <= hi) & (ref.sigma > 0)
+    log_sigma = other.log_sigma_on(ref.phi)
+    keep &= np.isfinite(log_sigma)
     grid = ref.phi[keep]
-    order = np.argsort(other.phi)
-    ok = other.sigma[order] > 0
-    if grid.size and ok.sum() >= 2:
-        sigma = np.exp(np.interp(grid, other.phi[order][ok], np.log(other.sigma[order][ok])))
+    if grid.size:
+        sigma = np.exp(log_sigma[keep])
+        order = np.argsort(other.phi)
         out["sigma_rel_diff"] = {
             "phi_range": [float(grid[0]), float(grid[-1])],
             "points": int(grid.size),

@@ -81,17 +81,7 @@ def _mean_se(values: list[float]) -> dict:
 
 def _on_grid(curves: list[Curve], grid: np.ndarray) -> np.ndarray:
     """log σ of each curve on ``grid`` (NaN outside the part past its Φ_J where σ > 0)."""
-    rows = []
-    for c in curves:
-        order = np.argsort(c.phi)
-        phi, sig = c.phi[order], c.sigma[order]
-        ok = (sig > 0) & (phi >= (c.phi_j or np.inf))
-        row = np.full(grid.size, np.nan)
-        if ok.sum() >= 2:
-            inside = (grid >= phi[ok][0]) & (grid <= phi[ok][-1])
-            row[inside] = np.interp(grid[inside], phi[ok], np.log(sig[ok]))
-        rows.append(row)
-    return np.array(rows)
+    return np.array([c.log_sigma_on(grid, c.phi_j or np.inf) for c in curves])
 
 
 def main() -> None:

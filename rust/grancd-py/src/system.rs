@@ -477,31 +477,31 @@ impl ContactSystem {
             d: &Bound<'py, PyDict>,
             key: &str,
         ) -> PyResult<Vec<T>> {
-            let item = d
-                .get_item(key)?
-                .ok_or_else(|| config_error(py, format!("checkpoint lacks `{key}`")))?;
+            match get_optional(py, d, key)? {
+                Some(values) => Ok(values),
+                None => Err(config_error(py, format!("checkpoint lacks `{key}`"))),
+            }
+        }
+        /// The field's values, or `None` when the checkpoint has no such field.
+        fn get_optional<'py, T: numpy::Element + Copy>(
+            py: Python<'py>,
+            d: &Bound<'py, PyDict>,
+            key: &str,
+        ) -> PyResult<Option<Vec<T>>> {
+            let Some(item) = d.get_item(key)? else {
+                return Ok(None);
+            };
             let arr = item.cast_into::<numpy::PyArrayDyn<T>>().map_err(|_| {
                 config_error(py, format!("checkpoint field `{key}` has the wrong type"))
             })?;
             let ro = arr.readonly();
-            Ok(ro.as_array().iter().copied().collect())
+            Ok(Some(ro.as_array().iter().copied().collect()))
         }
-        // a checkpoint from before format versions has no `format`: the core says so
-        let format = match state.get_item("format")? {
-            Some(_) => get(py, state, "format")?,
-            None => Vec::new(),
-        };
-        // format 1 has no velocity increments: the core checks that they are absent there and
-        // present from format 2 on
-        let optional = |key: &str| -> PyResult<Option<()>> { Ok(state.get_item(key)?.map(|_| ())) };
-        let increments = match optional("increments")? {
-            Some(()) => get(py, state, "increments")?,
-            None => Vec::new(),
-        };
-        let increment_offsets = match optional("increment_offsets")? {
-            Some(()) => get(py, state, "increment_offsets")?,
-            None => Vec::new(),
-        };
+        // A checkpoint from before format versions has no `format`, and format 1 has no velocity
+        // increments: they are read as empty, and the core says which format lacks what.
+        let format = get_optional(py, state, "format")?.unwrap_or_default();
+        let increments = get_optional(py, state, "increments")?.unwrap_or_default();
+        let increment_offsets = get_optional(py, state, "increment_offsets")?.unwrap_or_default();
         let flat = Checkpoint {
             format,
             positions: get(py, state, "positions")?,
