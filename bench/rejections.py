@@ -1,0 +1,83 @@
+"""Why steps are rejected (a diagnostic, not a test): steps a configuration one accepted step at a
+time and prints, for every step that needed a cut, the failure that cut it (the native error
+message: for the penetration guard, the node, the segment, its local coordinate ξ and the depth),
+then how often each kind occurred and where on their segments the guard's nodes were.
+
+    python bench/rejections.py --packing-json disks100_clean.json --steps 1100
+    python bench/rejections.py --preset paper --set solver.dt=2.0358e-4 --steps 3000
+
+Only the last failure before each accepted step is seen (``last_report()["last_rejection"]``);
+``totals()`` counts all of them by cause.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import pathlib
+import re
+import sys
+
+import numpy as np
+
+import grancd
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from compaction import _parse_value, config_from_packing_json  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    src = ap.add_mutually_exclusive_group()
+    src.add_argument("--preset", default="paper")
+    src.add_argument("--config", help="configuration TOML file instead of a preset")
+    ap.add_argument("--packing-json", help="shared packing file run with its stored setup")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--steps", type=int, default=1000, help="accepted steps to take")
+    ap.add_argument("--show", type=int, default=10, help="messages to print")
+    args = ap.parse_args()
+
+    cfg = grancd.Config.from_toml(args.config) if args.config else grancd.Config.preset(args.preset)
+    if args.packing_json:
+        cfg, _ = config_from_packing_json(args.packing_json, cfg)
+    overrides = {"output.frames": False}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        overrides[key.strip()] = _parse_value(value)
+    cfg = cfg.with_overrides(overrides)
+    system = cfg.build_system(cfg.make_packing())
+    if cfg.solver.dt_regrow_after == 0:
+        raise SystemExit(
+            "solver.dt_regrow_after = 0 completes a cut interval in sub-steps, and the step "
+            "that reports the cut is not the last one: run with dt_regrow_after >= 1"
+        )
+
+    messages: list[tuple[int, str]] = []
+    for _ in range(args.steps):
+        system.advance(1)
+        r = system.last_report()
+        if r["rejections"] and r["last_rejection"]:
+            messages.append((system.step, r["last_rejection"]))
+    totals = system.totals()
+    print(
+        f"{system.step} steps, {int(totals['rejections'])} rejected; by cause: "
+        + ", ".join(
+            f"{k[len('rejected_') :]} {int(v)}"
+            for k, v in totals.items()
+            if k.startswith("rejected_") and v
+        )
+    )
+    for step, m in messages[: args.show]:
+        print(f"  step {step}: {m}")
+    xi = [float(x.group(1)) for _, m in messages if (x := re.search(r"xi = ([-0-9.e]+)", m))]
+    if xi:
+        q = np.quantile(xi, [0.0, 0.1, 0.5, 0.9, 1.0])
+        print(f"  guard nodes' xi on their segments (0, 10, 50, 90, 100 %): {np.round(q, 3)}")
+    number = r"-?\d[\d.]*(?:e[-+]?\d+)?"
+    kinds = collections.Counter(re.sub(number, "#", m)[:60] for _, m in messages)
+    for kind, n in kinds.most_common():
+        print(f"  {n:5d} x {kind}…")
+
+
+if __name__ == "__main__":
+    main()
