@@ -20,10 +20,8 @@ import sys
 
 import numpy as np
 
-import grancd
-
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from compaction import _parse_value, config_from_packing_json  # noqa: E402
+from compaction import build_config  # noqa: E402
 
 
 def main() -> None:
@@ -37,14 +35,8 @@ def main() -> None:
     ap.add_argument("--show", type=int, default=10, help="messages to print")
     args = ap.parse_args()
 
-    cfg = grancd.Config.from_toml(args.config) if args.config else grancd.Config.preset(args.preset)
-    if args.packing_json:
-        cfg, _ = config_from_packing_json(args.packing_json, cfg)
-    overrides = {"output.frames": False}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        overrides[key.strip()] = _parse_value(value)
-    cfg = cfg.with_overrides(overrides)
+    args.stop_phi, args.threads = None, None
+    cfg, _ = build_config(args)
     system = cfg.build_system(cfg.make_packing())
     if cfg.solver.dt_regrow_after == 0:
         raise SystemExit(
