@@ -50,7 +50,11 @@ COUNTERS = ["steps", "rejections", "newton_iterations", "refactorisations", "nlg
 
 def _extra_counters(totals: dict[str, float]) -> list[str]:
     """Counters of newer builds: rejections by cause, the contact solver's sweep time."""
-    return [k for k in totals if k.startswith("rejected_") or k == "time_nlgs_sweeps"]
+    return [
+        k
+        for k in totals
+        if k.startswith("rejected_") or k in ("time_nlgs_sweeps", "relinearisations", "unguarded")
+    ]
 
 
 JAM_WINDOW = 0.05

@@ -81,6 +81,8 @@ class StepReport(StageTimes):
     max_penetration: float
     new_penetration: float
     unguarded: int
+    #: 1 if the step was re-solved on a contact set re-detected on its end geometry
+    relinearisations: int
     energy: EnergyBalance
 
 
@@ -118,6 +120,8 @@ class Totals(StageTimes):
     max_penetration: float
     new_penetration: float
     unguarded: float
+    #: steps re-solved on a contact set re-detected on their end geometry (not rejections)
+    relinearisations: float
     #: rejected steps by the failure that cut them (together: ``rejections``)
     rejected_element_inverted: float
     rejected_factorisation_failed: float

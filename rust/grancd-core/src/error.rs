@@ -71,6 +71,8 @@ pub enum GrancdError {
         contact: String,
         increase: f64,
         depth: f64,
+        /// The depth the step's own frozen contact predicted (NaN: not in the contact set).
+        predicted_depth: f64,
         limit: f64,
     },
 }
@@ -222,14 +224,22 @@ impl fmt::Display for GrancdError {
                 contact,
                 increase,
                 depth,
+                predicted_depth,
                 limit,
-            } => write!(
-                f,
-                "the step pushed {contact} {increase:.3e} m deeper, to {depth:.3e} m{} \
-                 (penetration guard: {limit:.3e} m in a step, {:.3e} m in all)",
-                at(step),
-                2.0 * limit
-            ),
+            } => {
+                let predicted = if predicted_depth.is_nan() {
+                    "the node was not in the step's contact set".to_string()
+                } else {
+                    format!("the step's linearised contact predicted {predicted_depth:.3e} m")
+                };
+                write!(
+                    f,
+                    "the step pushed {contact} {increase:.3e} m deeper, to {depth:.3e} m{} \
+                     ({predicted}; penetration guard: {limit:.3e} m in a step, {:.3e} m in all)",
+                    at(step),
+                    2.0 * limit
+                )
+            }
         }
     }
 }

@@ -227,3 +227,53 @@ fn cut_step_is_completed_within_its_interval() {
     let reason = sim.last_report().last_rejection.clone();
     println!("rejections by cause {by_cause:?}; a reason: {reason:?}");
 }
+
+/// A node resting on a disk that spins fast slides over segments that turn by ω h per step: the
+/// step's frozen frames miss the end geometry (the node ends inside the antagonist although the
+/// linearised law holds it on the surface). The guard finds it, the step is re-solved at the same
+/// h on a contact set re-detected on its end geometry, and no step is cut.
+#[test]
+fn a_step_whose_frames_miss_its_end_geometry_is_resolved_on_it() {
+    let r = 0.005;
+    let n_b = 24;
+    let params = SolverParams {
+        dt: 5e-4,
+        theta: 0.5,
+        gravity: [0.0, -2000.0],
+        ..Default::default()
+    };
+    let centre = [0.02, r];
+    let mut spinning = disk_body(r, n_b, centre, 0.34);
+    let omega = 300.0;
+    let q = spinning.q().to_vec();
+    let v: Vec<f64> = (0..q.len() / 2)
+        .flat_map(|i| {
+            let (dx, dy) = (q[2 * i] - centre[0], q[2 * i + 1] - centre[1]);
+            [-omega * dy, omega * dx]
+        })
+        .collect();
+    spinning.set_velocities(&v).unwrap();
+    // a node of the resting disk on the spinning one's top, mid-segment
+    let resting = disk_body(r, n_b, [centre[0], centre[1] + 2.0 * r], 0.34);
+    let walls = box_walls(0.04, 0.04, [0.0, 0.0]).unwrap();
+    let guard = params.penetration_guard;
+    let mut sim = ContactSystem::new(vec![spinning, resting], walls, 0.0, params).unwrap();
+    let limit = guard * 2.0 * r * (std::f64::consts::PI / n_b as f64).sin();
+    let mut resolved = 0;
+    for _ in 0..20 {
+        sim.step_once(None).unwrap();
+        let rep = sim.last_report();
+        if rep.relinearisations > 0 {
+            resolved += 1;
+            assert_eq!(rep.rejections, 0, "step {} was cut", rep.step);
+            assert!(
+                rep.new_penetration <= limit,
+                "step {}: {:e} m created, limit {limit:e}",
+                rep.step,
+                rep.new_penetration
+            );
+        }
+    }
+    assert!(resolved >= 1, "{:?}", sim.totals());
+    assert_eq!(sim.totals().relinearisations, resolved);
+}

@@ -363,14 +363,14 @@ impl Particle {
         gather_points(body.boundary(), body.q(), &mut self.boundary_points);
     }
 
-    /// Boundary points of q(v) at the current iterate (the end-of-step geometry).
+    /// Boundary points of q(v) at the current iterate (the end-of-step geometry), and its
+    /// boundary velocity in `boundary_velocity` (which holds the free velocity during the
+    /// Newton loop: this is for after it).
     pub fn place_boundary_at_iterate(&mut self, tp: &ThetaParams) {
         self.stepper.positions_for(&self.v, tp, &mut self.q);
-        gather_points(
-            self.stepper.body().boundary(),
-            &self.q,
-            &mut self.boundary_points,
-        );
+        let boundary = self.stepper.body().boundary();
+        gather_points(boundary, &self.q, &mut self.boundary_points);
+        gather_boundary(boundary, &self.v, &mut self.boundary_velocity);
     }
 
     /// End the step at the current iterate; the boundary velocity is left in

@@ -62,6 +62,10 @@ pub struct StepReport {
     pub new_penetration: f64,
     /// 1 if this step exceeded the penetration guard at the smallest step and was accepted.
     pub unguarded: u32,
+    /// 1 if the guard found end-of-step penetration that the step's frozen contact frames did
+    /// not predict, and the step was re-solved, at the same h, on a contact set re-detected on
+    /// its end geometry.
+    pub relinearisations: u32,
     pub energy: EnergyBalance,
     pub wall_forces: Vec<WallForce>,
     /// Wall-clock seconds per stage.
@@ -144,6 +148,8 @@ pub struct RunCounters {
     pub max_penetration: f64,
     pub new_penetration: f64,
     pub unguarded: u64,
+    /// Accepted steps re-solved on a contact set re-detected on their end geometry.
+    pub relinearisations: u64,
     pub time_detection: f64,
     pub time_bulk: f64,
     pub time_factorisation: f64,
@@ -168,6 +174,7 @@ impl RunCounters {
         self.max_penetration = crate::numeric::nan_max(self.max_penetration, r.max_penetration);
         self.new_penetration = crate::numeric::nan_max(self.new_penetration, r.new_penetration);
         self.unguarded += r.unguarded as u64;
+        self.relinearisations += r.relinearisations as u64;
         self.time_detection += r.time_detection;
         self.time_bulk += r.time_bulk;
         self.time_factorisation += r.time_factorisation;

@@ -173,16 +173,42 @@ impl ContactSystem {
         let fastest = self.fastest_nodal_speed();
         self.detect(&tp, fastest, &mut report)?;
         self.predict(&tp, &mut report)?;
-        let mut newton = NewtonControl::new(&self.params, &tp);
         // far above both the driving speed and the speeds the particles already have
         let speed_limit = self.params.max_velocity_ratio * tp.v_ref.max(fastest).max(1e-3);
+        let mut converged = self
+            .newton(&tp, true, speed_limit, &mut report)
+            .and_then(|()| self.measure_penetration(&tp, &mut report));
+        if matches!(&converged, Err(e) if frame_error(e)) {
+            self.follow_end_geometry(&tp, fastest)?;
+            report.relinearisations += 1;
+            converged = self
+                .newton(&tp, false, speed_limit, &mut report)
+                .and_then(|()| self.measure_penetration(&tp, &mut report));
+        }
+        converged?;
+        self.accept(&tp, &mut report)?;
+        report.time_total = t_start.elapsed().as_secs_f64();
+        Ok(report)
+    }
+
+    /// Newton iterations on the step's contact set from the current iterate, until the stopping
+    /// rule holds and no contact's last local solve fell back to a projection. The solver's
+    /// prepared form is built at its first iteration; `first_pass` is false when the step
+    /// continues on a contact set re-detected within the step.
+    fn newton(
+        &mut self,
+        tp: &ThetaParams,
+        first_pass: bool,
+        speed_limit: f64,
+        report: &mut StepReport,
+    ) -> Result<()> {
+        let mut newton = NewtonControl::new(&self.params, tp);
         for k in 0..tp.max_iter {
             let (sweeps, refreshes) = (report.nlgs_sweeps, report.refactorisations);
-            self.refresh_stale(&tp, k == 0, &mut report)?;
-            self.free_velocities(speed_limit, &mut report)?;
-            self.solve_contacts(h, k == 0, newton.contact_tolerance(k), &mut report)?;
-            let (change, residual) =
-                self.update_velocities(&tp, newton.velocity_tol, &mut report)?;
+            self.refresh_stale(tp, first_pass && k == 0, report)?;
+            self.free_velocities(speed_limit, report)?;
+            self.solve_contacts(tp.h, k == 0, newton.contact_tolerance(k), report)?;
+            let (change, residual) = self.update_velocities(tp, newton.velocity_tol, report)?;
             report.newton_trace.push(NewtonIteration {
                 velocity_change: change,
                 residual,
@@ -190,11 +216,7 @@ impl ContactSystem {
                 refactorisations: report.refactorisations - refreshes,
             });
             if newton.converged(change, residual) {
-                self.reject_fallbacks()?;
-                self.measure_penetration(&tp, &mut report)?;
-                self.accept(&tp, &mut report)?;
-                report.time_total = t_start.elapsed().as_secs_f64();
-                return Ok(report);
+                return self.reject_fallbacks();
             }
         }
         Err(GrancdError::NewtonNotConverged {
@@ -217,36 +239,89 @@ impl ContactSystem {
         self.particles
             .par_iter_mut()
             .for_each(|part| part.prepare_detection(tp));
+        let detection = self.step_detection(tp, fastest);
         let walls = &mut self.scratch.walls;
         walls.clone_from(&self.walls);
         for w in walls.iter_mut() {
             w.advance((1.0 - tp.theta) * tp.h);
         }
-        // A node must not cross the alert band in one step unseen: the band is at least 5 times
-        // the largest nodal travel of a step at the current speeds.
-        let detection = DetectionParams {
-            alert_distance: self
-                .alert_distance
-                .max(5.0 * tp.h * fastest * std::f64::consts::SQRT_2),
-            friction: self.friction,
-            symmetric: self.params.symmetric_detection,
-        };
         let contacts = &mut self.scratch.contacts;
         self.detector
             .detect_into(&self.particles, walls, &detection, contacts)?;
         self.warm.fetch_into(contacts, &mut self.scratch.impulses);
+        self.mark_touching();
+        report.contacts = self.scratch.contacts.len();
+        report.time_detection = t0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// `touching`: the particle has a contact in the step's set.
+    fn mark_touching(&mut self) {
         for part in &mut self.particles {
             part.touching = false;
         }
-        for c in contacts.iter() {
+        for c in &self.scratch.contacts {
             self.particles[c.candidate].touching = true;
             if let Some(q) = c.antagonist_particle() {
                 self.particles[q].touching = true;
             }
         }
-        report.contacts = contacts.len();
-        report.time_detection = t0.elapsed().as_secs_f64();
+    }
+
+    /// The contact set of a step whose end geometry its frozen frames did not follow (a node
+    /// sliding fast over a segment that turns), re-detected on the end-of-step geometry q(v) of
+    /// the current iterate with the step's rules. The law stays the step's: each gap is taken
+    /// back to the detection configuration along the new frame, g − θ h U_n(v), since
+    /// q(v) = q_pred + θ h v. Impulses start from this step's solution where the contact was
+    /// already in the set. Needs the boundaries at the iterate and their velocities
+    /// (`measure_penetration` leaves both).
+    fn follow_end_geometry(&mut self, tp: &ThetaParams, fastest: f64) -> Result<()> {
+        let detection = self.step_detection(tp, fastest);
+        let s = &mut self.scratch;
+        self.end_detector.detect_into(
+            &self.particles,
+            &s.walls,
+            &detection,
+            &mut s.end_contacts,
+        )?;
+        let particles = &self.particles;
+        for c in s.end_contacts.iter_mut() {
+            let ant: &[f64] = c
+                .antagonist_particle()
+                .map_or(&[], |q| &particles[q].boundary_velocity);
+            let u = c.local_velocity(&particles[c.candidate].boundary_velocity, ant);
+            c.gap -= tp.theta * tp.h * u[1];
+        }
+        // both lists are sorted by key (the detector's order)
+        let mut warm = Vec::with_capacity(s.end_contacts.len());
+        let mut j = 0;
+        for c in &s.end_contacts {
+            let key = c.key();
+            while j < s.contacts.len() && s.contacts[j].key() < key {
+                j += 1;
+            }
+            warm.push(match s.contacts.get(j) {
+                Some(old) if old.key() == key => s.impulses[j],
+                _ => [0.0, 0.0],
+            });
+        }
+        std::mem::swap(&mut s.contacts, &mut s.end_contacts);
+        s.impulses = warm;
+        self.mark_touching();
         Ok(())
+    }
+
+    /// Detection rules of a step.
+    fn step_detection(&self, tp: &ThetaParams, fastest: f64) -> DetectionParams {
+        // A node must not cross the alert band in one step unseen: the band is at least 5 times
+        // the largest nodal travel of a step at the current speeds.
+        DetectionParams {
+            alert_distance: self
+                .alert_distance
+                .max(5.0 * tp.h * fastest * std::f64::consts::SQRT_2),
+            friction: self.friction,
+            symmetric: self.params.symmetric_detection,
+        }
     }
 
     /// Newton predictor v⁰ (`params.predictor`) and its residual.
@@ -515,7 +590,7 @@ impl ContactSystem {
         if let (true, Some(i)) = (limit > 0.0, worst) {
             let h_min = self.params.dt * self.params.dt_min_factor;
             if tp.h > h_min * (1.0 + 1e-12) {
-                let c = &s.end_contacts[i];
+                let c = s.end_contacts[i];
                 let before = s
                     .previous_end_contacts
                     .iter()
@@ -523,9 +598,10 @@ impl ContactSystem {
                     .map_or(0.0, |b| (-b.gap).max(0.0));
                 return Err(GrancdError::PenetrationCreated {
                     step: Some(self.step + 1),
-                    contact: describe_contact(c),
+                    contact: describe_contact(&c),
                     increase: -c.gap - before,
                     depth: -c.gap,
+                    predicted_depth: self.linearised_end_depth(&c, tp),
                     limit,
                 });
             }
@@ -536,6 +612,24 @@ impl ContactSystem {
 }
 
 impl ContactSystem {
+    /// End-of-step depth of `end`'s node as the step's own frozen contact predicts it,
+    /// −(g + θ h U_n) with the iterate's velocities: when it matches the re-detected depth, the
+    /// penetration is the gap law's (under θ < 1 a node arriving at normal speed V ends about
+    /// (1 − θ)² h V deep), not a frame the step could not follow. NaN when the node was not in
+    /// the step's contact set. Needs the iterate's boundary velocities (`measure_penetration`
+    /// leaves them).
+    fn linearised_end_depth(&self, end: &Contact, tp: &ThetaParams) -> f64 {
+        let key = end.key();
+        let Some(c) = self.scratch.contacts.iter().find(|c| c.key() == key) else {
+            return f64::NAN;
+        };
+        let ant: &[f64] = c
+            .antagonist_particle()
+            .map_or(&[], |q| &self.particles[q].boundary_velocity);
+        let u = c.local_velocity(&self.particles[c.candidate].boundary_velocity, ant);
+        -(c.gap + tp.theta * tp.h * u[1])
+    }
+
     /// A converged contact solution whose last update of some contact found no consistent
     /// branch of the local law (it kept a projected fixed point instead) is not a solution of
     /// the law: the step is rejected and cut.
@@ -581,6 +675,22 @@ impl ContactSystem {
             }
         }
         e
+    }
+}
+
+/// A guard trip that a contact set re-detected within the step can remove: the re-detected
+/// depth exceeds what the step's own frozen contact predicted by more than half the per-step
+/// limit, or the node was not in the set. (A depth the linearised law predicted is the gap
+/// law's own penetration: a new contact set does not change it, a shorter step does.)
+fn frame_error(e: &GrancdError) -> bool {
+    match e {
+        GrancdError::PenetrationCreated {
+            depth,
+            predicted_depth,
+            limit,
+            ..
+        } => predicted_depth.is_nan() || depth - predicted_depth.max(0.0) > 0.5 * limit,
+        _ => false,
     }
 }
 
@@ -716,6 +826,32 @@ mod tests {
             gap,
             friction: 0.0,
         }
+    }
+
+    #[test]
+    fn a_trip_is_a_frame_error_when_the_linearised_contact_did_not_predict_it() {
+        let trip = |depth: f64, predicted_depth: f64| GrancdError::PenetrationCreated {
+            step: Some(1),
+            contact: String::new(),
+            increase: depth,
+            depth,
+            predicted_depth,
+            limit: 2.18e-6,
+        };
+        // the gap law's own penetration (a trip of the shared 100-disk packing): cut, not re-solved
+        assert!(!frame_error(&trip(4.209e-6, 4.195e-6)));
+        // the linearised contact held the node on the surface: the frame missed 7.4e-6 m
+        assert!(frame_error(&trip(7.419e-6, -1.5e-12)));
+        assert!(frame_error(&trip(4.209e-6, 4.209e-6 - 1.2e-6)));
+        assert!(!frame_error(&trip(4.209e-6, 4.209e-6 - 1.0e-6)));
+        // the node was not in the step's contact set
+        assert!(frame_error(&trip(3e-6, f64::NAN)));
+        let other = GrancdError::NewtonNotConverged {
+            step: Some(1),
+            iterations: 15,
+            residual: 1.0,
+        };
+        assert!(!frame_error(&other));
     }
 
     #[test]
