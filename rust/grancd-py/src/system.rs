@@ -7,8 +7,8 @@ use grancd_core::contact::{check_friction, Wall};
 use grancd_core::fem::{bodies_from_templates, Body, ElementKind, MassKind, MeshTemplate};
 use grancd_core::integrator::{
     self, find_spec, params_from_values, unknown_key, Checkpoint, ContactParams, EnergyBalance,
-    ParamKind, ParamSection, ParamSpec, ParamValue, SolverParams, StepReport, SystemState,
-    REJECTION_CAUSES, WALL_COLUMNS, WARM_KEY_COLUMNS,
+    ParamKind, ParamSection, ParamSpec, ParamValue, RejectionCause, SolverParams, StepReport,
+    SystemState, WALL_COLUMNS, WARM_KEY_COLUMNS,
 };
 use grancd_core::material::NeoHookean;
 use grancd_core::GrancdError;
@@ -596,8 +596,8 @@ impl ContactSystem {
         for (k, v) in items {
             d.set_item(k, v)?;
         }
-        for (cause, n) in REJECTION_CAUSES.iter().zip(t.rejections_by_cause) {
-            d.set_item(format!("rejected_{cause}"), n as f64)?;
+        for (cause, n) in RejectionCause::ALL.iter().zip(t.rejections_by_cause) {
+            d.set_item(format!("rejected_{}", cause.name()), n as f64)?;
         }
         Ok(d)
     }

@@ -333,11 +333,11 @@ impl ContactSystem {
                     return Ok(&self.last_report);
                 }
                 // Halve, and try the smallest step itself before giving up.
-                Err(e) => match rejection_cause(&e) {
+                Err(e) => match RejectionCause::of(&e) {
                     Some(cause) if self.h > h_min * (1.0 + 1e-12) => {
                         rejections += 1;
                         self.totals.rejections += 1;
-                        self.totals.rejections_by_cause[cause] += 1;
+                        self.totals.rejections_by_cause[cause as usize] += 1;
                         last_reason = Some(e.to_string());
                         self.h = (self.h * 0.5).max(h_min);
                         self.good_steps_since_cut = 0;
@@ -489,29 +489,56 @@ pub struct SystemState {
     pub good_steps_since_cut: u64,
 }
 
-/// The failures that cut a step, as they are counted in [`RunCounters::rejections_by_cause`].
-pub const REJECTION_CAUSES: [&str; 7] = [
-    "element_inverted",
-    "factorisation_failed",
-    "newton_not_converged",
-    "contact_not_converged",
-    "velocity_blow_up",
-    "penetration_created",
-    "compliance_poorly_conditioned",
-];
+/// The failures that cut a step (the others end the run), as they are counted in
+/// [`RunCounters::rejections_by_cause`] (indexed by `cause as usize`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RejectionCause {
+    ElementInverted,
+    FactorisationFailed,
+    NewtonNotConverged,
+    ContactNotConverged,
+    VelocityBlowUp,
+    PenetrationCreated,
+    CompliancePoorlyConditioned,
+}
 
-/// Index in [`REJECTION_CAUSES`] of a failure that cuts the step; `None` for one that ends the
-/// run.
-fn rejection_cause(e: &GrancdError) -> Option<usize> {
-    match e {
-        GrancdError::ElementInverted { .. } => Some(0),
-        GrancdError::FactorisationFailed { .. } => Some(1),
-        GrancdError::NewtonNotConverged { .. } => Some(2),
-        GrancdError::ContactNotConverged { .. } => Some(3),
-        GrancdError::VelocityBlowUp { .. } => Some(4),
-        GrancdError::PenetrationCreated { .. } => Some(5),
-        GrancdError::CompliancePoorlyConditioned { .. } => Some(6),
-        _ => None,
+impl RejectionCause {
+    pub const COUNT: usize = 7;
+    pub const ALL: [RejectionCause; Self::COUNT] = [
+        Self::ElementInverted,
+        Self::FactorisationFailed,
+        Self::NewtonNotConverged,
+        Self::ContactNotConverged,
+        Self::VelocityBlowUp,
+        Self::PenetrationCreated,
+        Self::CompliancePoorlyConditioned,
+    ];
+
+    /// The cause of a failure that cuts the step; `None` for one that ends the run.
+    pub fn of(e: &GrancdError) -> Option<Self> {
+        Some(match e {
+            GrancdError::ElementInverted { .. } => Self::ElementInverted,
+            GrancdError::FactorisationFailed { .. } => Self::FactorisationFailed,
+            GrancdError::NewtonNotConverged { .. } => Self::NewtonNotConverged,
+            GrancdError::ContactNotConverged { .. } => Self::ContactNotConverged,
+            GrancdError::VelocityBlowUp { .. } => Self::VelocityBlowUp,
+            GrancdError::PenetrationCreated { .. } => Self::PenetrationCreated,
+            GrancdError::CompliancePoorlyConditioned { .. } => Self::CompliancePoorlyConditioned,
+            _ => return None,
+        })
+    }
+
+    /// Snake-case name, as in `totals()` keys (`rejected_<name>`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::ElementInverted => "element_inverted",
+            Self::FactorisationFailed => "factorisation_failed",
+            Self::NewtonNotConverged => "newton_not_converged",
+            Self::ContactNotConverged => "contact_not_converged",
+            Self::VelocityBlowUp => "velocity_blow_up",
+            Self::PenetrationCreated => "penetration_created",
+            Self::CompliancePoorlyConditioned => "compliance_poorly_conditioned",
+        }
     }
 }
 
@@ -527,4 +554,36 @@ fn shortest_boundary_segment(bodies: &[Body]) -> f64 {
             })
         })
         .fold(f64::INFINITY, f64::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rejection_causes_index_their_counters_and_have_distinct_names() {
+        for (i, cause) in RejectionCause::ALL.iter().enumerate() {
+            assert_eq!(*cause as usize, i);
+        }
+        let mut names: Vec<_> = RejectionCause::ALL.iter().map(|c| c.name()).collect();
+        names.sort_unstable();
+        names.dedup();
+        assert_eq!(names.len(), RejectionCause::COUNT);
+        let trip = GrancdError::PenetrationCreated {
+            step: None,
+            contact: String::new(),
+            increase: 1e-6,
+            depth: 1e-6,
+            predicted_depth: f64::NAN,
+            limit: 1e-7,
+        };
+        assert_eq!(
+            RejectionCause::of(&trip),
+            Some(RejectionCause::PenetrationCreated)
+        );
+        assert_eq!(
+            RejectionCause::of(&GrancdError::InvalidInput("x".into())),
+            None
+        );
+    }
 }

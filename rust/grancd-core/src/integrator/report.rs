@@ -136,9 +136,8 @@ impl EnergyBalance {
 pub struct RunCounters {
     pub steps: u64,
     pub rejections: u64,
-    /// Rejected steps by the failure that cut them, in the order of
-    /// [`super::REJECTION_CAUSES`].
-    pub rejections_by_cause: [u64; 7],
+    /// Rejected steps by the failure that cut them, indexed by [`super::RejectionCause`].
+    pub rejections_by_cause: [u64; super::RejectionCause::COUNT],
     pub newton_iterations: u64,
     pub refactorisations: u64,
     pub compliance_updates: u64,
