@@ -11,7 +11,8 @@ Scales (``--scale``):
 - ``smoke``: the ``smoke`` preset, ν ∈ {0.05, 0.495} × μ_f ∈ {0, 0.8}, one seed, to Φ = 0.80 —
   a minute; a test of the pipeline, not physics (16 disks).
 - ``quick``: the ``quick`` preset (50 disks), the full ν × μ_f grid, one seed, to Φ = 0.90.
-- ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.93.
+- ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.95. One point
+  (ν = 0.34, μ_f = 0.2) took 323 s of one core; the 36 points are about 2 h on 2 cores.
 - ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
   Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
 
@@ -95,7 +96,7 @@ SCALES: dict[str, Scale] = {
             "packing.n": 150,
             "packing.phi0": 0.76,
             "mesh.n_boundary": 32,
-            "loading.stop_phi": 0.93,
+            "loading.stop_phi": 0.95,
             "output.frames": False,
         },
         NU,
