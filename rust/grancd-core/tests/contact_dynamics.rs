@@ -272,6 +272,15 @@ fn a_step_whose_frames_miss_its_end_geometry_is_resolved_on_it() {
                 rep.step,
                 rep.new_penetration
             );
+            // the budget of the re-solved step closes on its final contact set
+            let e = &rep.energy;
+            let scale = e.kinetic_change.abs() + e.external_work.abs() + e.elastic_change.abs();
+            println!(
+                "step {}: residual {:e} of {scale:e}",
+                rep.step,
+                e.residual()
+            );
+            assert!(e.residual().abs() <= 1e-6 * scale, "{e:?}");
         }
     }
     assert!(resolved >= 1, "{:?}", sim.totals());
