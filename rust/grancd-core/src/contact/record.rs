@@ -138,6 +138,11 @@ impl Contact {
         ]
     }
 
+    /// Local components `(P_t, P_n)` of a global impulse vector in this contact's frame.
+    pub fn local_impulse(&self, global: [f64; 2]) -> [f64; 2] {
+        [dot(global, self.tangent), dot(global, self.normal)]
+    }
+
     /// Add `H_p^T P` to the candidate's boundary impulse vector and `H_q^T P` to the
     /// antagonist's (ignored for walls, which are rigid and driven).
     pub fn scatter_impulse(

@@ -3,7 +3,6 @@
 
 use std::collections::HashMap;
 
-use super::geom::dot;
 use super::record::{Contact, ContactKey};
 use crate::error::{GrancdError, Result};
 
@@ -46,7 +45,7 @@ impl WarmStart {
     pub fn fetch_into(&self, contacts: &[Contact], out: &mut Vec<[f64; 2]>) {
         out.clear();
         out.extend(contacts.iter().map(|c| match self.map.get(&c.key()) {
-            Some(&g) => [dot(g, c.tangent), dot(g, c.normal)],
+            Some(&g) => c.local_impulse(g),
             None => [0.0, 0.0],
         }));
     }

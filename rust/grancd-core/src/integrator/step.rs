@@ -147,6 +147,15 @@ fn for_each_particle(
     first.map_or(Ok(()), Err)
 }
 
+/// Local velocity (U_t, U_n) of a contact from the particles' `boundary_velocity` (the free
+/// velocity during the Newton loop, the iterate's after `measure_penetration`).
+fn boundary_local_velocity(particles: &[Particle], c: &Contact) -> [f64; 2] {
+    let ant: &[f64] = c
+        .antagonist_particle()
+        .map_or(&[], |q| &particles[q].boundary_velocity);
+    c.local_velocity(&particles[c.candidate].boundary_velocity, ant)
+}
+
 /// Two distinct particles, mutably.
 fn two_mut(particles: &mut [Particle], a: usize, b: usize) -> (&mut Particle, &mut Particle) {
     debug_assert_ne!(a, b);
@@ -284,27 +293,18 @@ impl ContactSystem {
             &detection,
             &mut s.end_contacts,
         )?;
-        let particles = &self.particles;
         for c in s.end_contacts.iter_mut() {
-            let ant: &[f64] = c
-                .antagonist_particle()
-                .map_or(&[], |q| &particles[q].boundary_velocity);
-            let u = c.local_velocity(&particles[c.candidate].boundary_velocity, ant);
-            c.gap -= tp.theta * tp.h * u[1];
+            c.gap -= tp.theta * tp.h * boundary_local_velocity(&self.particles, c)[1];
         }
-        // both lists are sorted by key (the detector's order)
-        let mut warm = Vec::with_capacity(s.end_contacts.len());
-        let mut j = 0;
-        for c in &s.end_contacts {
-            let key = c.key();
-            while j < s.contacts.len() && s.contacts[j].key() < key {
-                j += 1;
-            }
-            warm.push(match s.contacts.get(j) {
-                Some(old) if old.key() == key => s.impulses[j],
-                _ => [0.0, 0.0],
-            });
-        }
+        // as the warm start across steps does: the global impulse, in the new frame
+        let warm = s
+            .end_contacts
+            .iter()
+            .map(|c| match find_by_key(&s.contacts, c) {
+                Some(i) => c.local_impulse(s.contacts[i].global_impulse(s.impulses[i])),
+                None => [0.0, 0.0],
+            })
+            .collect();
         std::mem::swap(&mut s.contacts, &mut s.end_contacts);
         s.impulses = warm;
         self.mark_touching();
@@ -413,12 +413,11 @@ impl ContactSystem {
         let s = &mut self.scratch;
         let particles = &self.particles;
         s.free_velocity.clear();
-        s.free_velocity.extend(s.contacts.iter().map(|c| {
-            let ant: &[f64] = c
-                .antagonist_particle()
-                .map_or(&[], |q| &particles[q].boundary_velocity);
-            c.local_velocity(&particles[c.candidate].boundary_velocity, ant)
-        }));
+        s.free_velocity.extend(
+            s.contacts
+                .iter()
+                .map(|c| boundary_local_velocity(particles, c)),
+        );
         let nlgs = &self.params.nlgs;
         let check_every = if tol > nlgs.tol {
             self.params.inexact_check_every.min(nlgs.check_every)
@@ -619,15 +618,11 @@ impl ContactSystem {
     /// the step's contact set. Needs the iterate's boundary velocities (`measure_penetration`
     /// leaves them).
     fn linearised_end_depth(&self, end: &Contact, tp: &ThetaParams) -> f64 {
-        let key = end.key();
-        let Some(c) = self.scratch.contacts.iter().find(|c| c.key() == key) else {
+        let Some(i) = find_by_key(&self.scratch.contacts, end) else {
             return f64::NAN;
         };
-        let ant: &[f64] = c
-            .antagonist_particle()
-            .map_or(&[], |q| &self.particles[q].boundary_velocity);
-        let u = c.local_velocity(&self.particles[c.candidate].boundary_velocity, ant);
-        -(c.gap + tp.theta * tp.h * u[1])
+        let c = &self.scratch.contacts[i];
+        -(c.gap + tp.theta * tp.h * boundary_local_velocity(&self.particles, c)[1])
     }
 
     /// A converged contact solution whose last update of some contact found no consistent
@@ -676,6 +671,11 @@ impl ContactSystem {
         }
         e
     }
+}
+
+/// Index of the contact with `c`'s key in `contacts`, sorted by key (the detector's order).
+fn find_by_key(contacts: &[Contact], c: &Contact) -> Option<usize> {
+    contacts.binary_search_by_key(&c.key(), Contact::key).ok()
 }
 
 /// A guard trip that a contact set re-detected within the step can remove: the re-detected
