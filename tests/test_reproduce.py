@@ -5,6 +5,8 @@ on synthetic measures with known answers."""
 from __future__ import annotations
 
 import csv
+import json
+import os
 import re
 
 import numpy as np
@@ -23,6 +25,7 @@ from claims_data import (
 from grancd import Config, analysis, reproduce
 from grancd.analysis import series_jamming_point
 from grancd.cli import main
+from grancd.provenance import source_commit
 
 FIGURES = [
     "fig2_phi_strain",
@@ -110,10 +113,27 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
             assert verdict == analysis.DOES_NOT_HOLD
         else:
             assert verdict == (analysis.HOLDS if shift >= 0.015 else analysis.INCONCLUSIVE)
-    # a second call reuses the finished points
-    assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
+    # a second call reuses the finished points, and exports what is small enough to commit
+    dest = tmp_path / "results"
+    argv = ["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]
+    assert main([*argv, "--export", str(dest)]) == 0
     with open(out / "summary.csv") as f:
-        assert {r["status"] for r in csv.DictReader(f)} == {"skipped"}
+        summary = list(csv.DictReader(f))
+    assert {r["status"] for r in summary} == {"skipped"}
+    check_outputs(dest, 4)
+    assert (dest / "report.md").read_bytes() == (out / "report.md").read_bytes()
+    provenance = (dest / "PROVENANCE.md").read_text()
+    assert f"Made by `grancd {' '.join(argv)} --export {dest}`" in provenance
+    assert f"source commit {source_commit()})" in provenance
+    for row in summary:
+        src, exported = out / "points" / row["hash"], dest / "points" / reproduce.point_label(row)
+        assert sorted(p.name for p in exported.iterdir()) == sorted(reproduce.POINT_FILES)
+        assert (exported / "series.csv").read_bytes() == (src / "series.csv").read_bytes()
+        timing = json.loads((exported / "timing.json").read_text())
+        assert timing["sessions"] == 1 and timing["cpu_seconds"] > 0
+        assert timing["wall_seconds"] >= 0.5 * timing["cpu_seconds"] / os.cpu_count()
+        assert f"| {exported.name} | finished | {row['phi_J']} |" in provenance
+    assert not list(dest.rglob("*.h5")) and not list(dest.rglob("*.npz"))
 
 
 def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:

@@ -21,6 +21,7 @@ import pytest
 
 import grancd
 from grancd.observe import measure
+from grancd.provenance import source_commit
 from grancd.simulation import SERIES_COLUMNS, StopNotReached, _Progress, read_series
 
 CLI = [sys.executable, "-m", "grancd.cli"]
@@ -72,6 +73,7 @@ def test_run_directory_contract(smoke_run) -> None:
     assert s["max_penetration"].max() < 0.01 * _shortest_segment(smoke_run)
     text = (smoke_run / "config.toml").read_text()
     assert "grancd_version" in text and "config_hash" in text and "threads" in text
+    assert f"# source_commit = {source_commit()}\n" in text
     assert grancd.Config.from_toml(smoke_run / "config.toml") == cfg
     log = (smoke_run / "log.txt").read_text()
     assert "finished: phi" in log
@@ -190,6 +192,12 @@ def test_resume_after_signal_gives_identical_series(smoke_run, tmp_path, sig) ->
     assert done.returncode == 0, done.stderr
     assert (out / "series.csv").read_bytes() == (smoke_run / "series.csv").read_bytes()
     assert "resumed at output" in (out / "log.txt").read_text()
+    # the compute time adds up over the two sessions
+    timing = json.loads((out / "timing.json").read_text())
+    uninterrupted = json.loads((smoke_run / "timing.json").read_text())
+    assert timing["sessions"] == 2 and uninterrupted["sessions"] == 1
+    assert timing["outputs"] == uninterrupted["outputs"] == len(grancd.load(out))
+    assert timing["cpu_seconds"] > 0.5 * uninterrupted["cpu_seconds"]
 
 
 def test_existing_run_directory_is_refused(smoke_run) -> None:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import shlex
 import sys
 import time
 from typing import TYPE_CHECKING
@@ -44,6 +45,7 @@ def demo(out: pathlib.Path, n_boundary: int = 64, nu: float = 0.34, strain: floa
     from .io import write_frame, write_pvd
     from .material import NeoHookean
     from .mesh import disk_mesh
+    from .provenance import provenance
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "frames").mkdir(exist_ok=True)
@@ -93,7 +95,7 @@ def demo(out: pathlib.Path, n_boundary: int = 64, nu: float = 0.34, strain: floa
     at = [0.01, 0.02]
     measured = np.interp(at, data[:, 0], data[:, 1])
     summary = {
-        "grancd_version": __version__,
+        **provenance(),
         "n_boundary": n_boundary,
         "nu": nu,
         "steps": system.step,
@@ -193,6 +195,13 @@ def main(argv: list[str] | None = None) -> int:
     p_rep.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="a Dask scheduler")
     p_rep.add_argument("--workers", type=int, help="processes of the local pool")
     p_rep.add_argument("--quiet", action="store_true")
+    p_rep.add_argument(
+        "--export",
+        type=pathlib.Path,
+        metavar="DEST",
+        help="also copy the report, figures, tidy data and each point's series into DEST, "
+        "with PROVENANCE.md (command, version, commit, time per point): the part to commit",
+    )
     args = parser.parse_args(argv)
     from .config import Config
     from .plot import plot_run
@@ -254,6 +263,11 @@ def main(argv: list[str] | None = None) -> int:
                 progress=not args.quiet,
             )
             print(f"wrote {report} and the figures in {report.parent / 'figures'}")
+            if args.export is not None:
+                from .reproduce import export_results
+
+                command = shlex.join(["grancd", *(sys.argv[1:] if argv is None else argv)])
+                print(f"exported to {export_results(out, args.export, command)}")
     except Interrupted as err:
         print(f"grancd: {err}", file=sys.stderr)
         return 130

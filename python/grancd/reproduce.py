@@ -23,6 +23,7 @@ scale has its own targets; the report states the ones used.
 from __future__ import annotations
 
 import csv
+import json
 import os
 import pathlib
 from collections.abc import Callable
@@ -179,6 +180,118 @@ def reproduce(
         else:
             failed.append(r)
     return _figures_and_report(sc, scale, out, runs, failed)
+
+
+#: What :func:`export_results` copies from each point: small, tidy, and enough to check the
+#: point against the code (its series) and to run it again (its resolved configuration).
+POINT_FILES = ("series.csv", "config.toml", "status.json", "timing.json")
+
+
+def _config_header(path: pathlib.Path) -> dict[str, str]:
+    """The ``# key = value`` metadata lines grancd writes at the top of a run's config.toml."""
+    meta = {}
+    for line in path.read_text().splitlines():
+        if not line.startswith("#"):
+            break
+        key, sep, value = line[1:].partition(" = ")
+        if sep:
+            meta[key.strip()] = value.strip()
+    return meta
+
+
+def point_label(values: dict[str, Any]) -> str:
+    """The directory name of a point in an export: ``nu0.34_mu0.2_seed1``."""
+    nu, mu = float(values["material.nu"]), float(values["contact.friction"])
+    return f"nu{nu:g}_mu{mu:g}_seed{int(values['packing.seed'])}"
+
+
+def export_results(
+    out: str | os.PathLike[str], dest: str | os.PathLike[str], command: str
+) -> pathlib.Path:
+    """Copy into ``dest`` what the reproduce directory ``out`` holds that is small enough to
+    commit: ``report.md``, ``figures/*.png``, ``data/*.csv``, ``summary.csv``, and per point
+    ``points/<label>/`` with :data:`POINT_FILES` (no frames, no HDF5, no checkpoint); write
+    ``dest/PROVENANCE.md``: ``command``, the version and source commit each point was run with
+    (from its config.toml), and its wall and CPU time. ``dest``'s figures, data and points are
+    replaced, so a re-export leaves nothing stale. Returns ``dest``."""
+    import datetime
+    import shutil
+
+    from .provenance import provenance
+
+    out, dest = pathlib.Path(out), pathlib.Path(dest)
+    if not (out / "report.md").exists() or not (out / "summary.csv").exists():
+        raise ConfigError(
+            f"invalid value for `out`: {str(out)!r} holds no report (allowed: a directory "
+            "written by grancd reproduce)"
+        )
+    dest.mkdir(parents=True, exist_ok=True)
+    for sub in ("figures", "data", "points"):
+        shutil.rmtree(dest / sub, ignore_errors=True)
+    shutil.copytree(out / "figures", dest / "figures")
+    shutil.copytree(out / "data", dest / "data")
+    for name in ("report.md", "summary.csv"):
+        shutil.copy2(out / name, dest / name)
+    with open(out / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    table, totals = [], {"wall": 0.0, "cpu": 0.0}
+    versions, commits = set(), set()
+    for row in rows:
+        src = out / "points" / row["hash"]
+        label = point_label(row)
+        target = dest / "points" / label
+        target.mkdir(parents=True)
+        for name in POINT_FILES:
+            if (src / name).exists():
+                shutil.copy2(src / name, target / name)
+        meta = _config_header(src / "config.toml") if (src / "config.toml").exists() else {}
+        version = meta.get("grancd_version", "?")
+        commit = meta.get("source_commit", "not recorded")
+        versions.add(version)
+        commits.add(commit)
+        status = (
+            json.loads((src / "status.json").read_text()) if (src / "status.json").exists() else {}
+        )
+        if (src / "timing.json").exists():
+            timing = json.loads((src / "timing.json").read_text())
+            wall, cpu, sessions = timing["wall_seconds"], timing["cpu_seconds"], timing["sessions"]
+        elif (src / "metrics.json").exists():  # runs that predate timing.json
+            wall = json.loads((src / "metrics.json").read_text())["wall_time"]
+            cpu, sessions = float("nan"), "?"
+        else:
+            wall, cpu, sessions = float("nan"), float("nan"), "?"
+        totals["wall"] += wall if np.isfinite(wall) else 0.0
+        totals["cpu"] += cpu if np.isfinite(cpu) else 0.0
+        table.append(
+            f"| {label} | {status.get('status', row['status'])} | {row['phi_J']} | {row['phi_final']} | "
+            f"{status.get('outputs', '?')} | {status.get('steps', '?')} | {wall:.0f} | "
+            f"{cpu:.0f} | {sessions} | {meta.get('threads', '?')} | {meta.get('host', '?')} | "
+            f"{commit} |"
+        )
+    now = provenance()
+    lines = [
+        "# Provenance",
+        "",
+        f"Made by `{command}` (grancd {', '.join(sorted(versions))}; source "
+        f"commit{'s' if len(commits) > 1 else ''} {', '.join(sorted(commits))}).",
+        f"Exported on {datetime.date.today().isoformat()} by grancd {now['grancd_version']} at "
+        f"{now['source_commit']}.",
+        "",
+        "Per point: its status (`status.json`) and the Φ_J of the sweep's summary; wall and CPU seconds summed over "
+        "the sessions that ran it (`timing.json`; a point without one gives the wall time of "
+        "the call that finished it, and no CPU time); the native threads, host and commit "
+        "from its `config.toml`.",
+        "",
+        "| point | status | Φ_J | Φ final | outputs | steps | wall s | CPU s | sessions | "
+        "threads | host | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        *table,
+        "",
+        f"Total: {totals['wall'] / 3600:.2f} h wall, {totals['cpu'] / 3600:.2f} h CPU.",
+        "",
+    ]
+    (dest / "PROVENANCE.md").write_text("\n".join(lines))
+    return dest
 
 
 def _figures_and_report(

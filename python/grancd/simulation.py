@@ -29,7 +29,6 @@ import csv
 import json
 import os
 import pathlib
-import platform
 import signal
 import sys
 import time
@@ -48,6 +47,7 @@ from .errors import ConfigError, GrancdError
 from .io import write_frame, write_pvd
 from .observe import State, measure, non_affine_mean
 from .packing import Packing
+from .provenance import provenance
 
 #: Columns of series.csv, in order (SI units, stresses positive in compression).
 #: Version of the meaning of the series columns. 2: an output every whole number of steps; the
@@ -106,9 +106,43 @@ SERIES_COLUMNS = [
 ]
 
 CHECKPOINT = "checkpoint/state.npz"
+#: Compute time spent on a run, summed over the sessions that made it (see :class:`_RunClock`).
+TIMING = "timing.json"
 
 #: ``on_output(system, state)`` of :meth:`Simulation.run`: called after each output is written.
 OnOutput = Callable[[ContactSystem, State], None]
+
+
+class _RunClock:
+    """Wall and CPU seconds a run has cost, summed over its sessions (a resumed run adds to
+    them), written to ``timing.json`` with every checkpoint and at the end. Work done after the
+    last checkpoint of a stopped session is redone on resume and counted once; a paused process
+    (SIGSTOP) adds wall time but no CPU time. Not part of the run's results: it alone differs
+    between a resumed and an uninterrupted run."""
+
+    def __init__(self, out: pathlib.Path, resumed: bool) -> None:
+        self.path = out / TIMING
+        base: dict[str, Any] = {}
+        if resumed and self.path.exists():
+            try:
+                base = json.loads(self.path.read_text())
+            except ValueError:
+                base = {}
+        self.wall = float(base.get("wall_seconds", 0.0))
+        self.cpu = float(base.get("cpu_seconds", 0.0))
+        self.sessions = int(base.get("sessions", 0)) + 1
+        self.t0_wall, self.t0_cpu = time.perf_counter(), time.process_time()
+
+    def write(self, outputs: int) -> None:
+        payload = {
+            "wall_seconds": self.wall + time.perf_counter() - self.t0_wall,
+            "cpu_seconds": self.cpu + time.process_time() - self.t0_cpu,
+            "sessions": self.sessions,
+            "outputs": outputs,
+        }
+        tmp = self.path.with_name(TIMING + ".tmp")
+        tmp.write_text(json.dumps(payload, indent=2))
+        tmp.replace(self.path)
 
 
 class Interrupted(GrancdError):
@@ -260,6 +294,7 @@ class Simulation:
                 "(allowed: a new or empty directory; use `grancd resume` to continue it)"
             )
         self.out.mkdir(parents=True, exist_ok=True)
+        self._clock = _RunClock(self.out, resumed=False)
         (self.out / "frames").mkdir(exist_ok=True)
         (self.out / "checkpoint").mkdir(exist_ok=True)
         with self._end_recorded():
@@ -297,6 +332,7 @@ class Simulation:
             for name in ("series.csv", "results.h5"):
                 (self.out / name).unlink(missing_ok=True)
             return self.run(progress)
+        self._clock = _RunClock(self.out, resumed=True)
         with self._end_recorded():
             with np.load(self.out / "packing.npz") as f:
                 packing = _packing_from_arrays(dict(f))
@@ -330,9 +366,7 @@ class Simulation:
 
     def _resolved_config(self, threads: int) -> None:
         meta = {
-            "grancd_version": __version__,
-            "host": platform.node(),
-            "python": platform.python_version(),
+            **provenance(),
             "threads": threads,
             "config_hash": self.cfg.hash(),
             "series_format": SERIES_FORMAT,
@@ -472,6 +506,7 @@ class Simulation:
             raise StopNotReached(f"{reason}; outputs and checkpoint kept in {self.out}")
         write_frame(self.out / "final.vtu", system)
         _crash_point("final_frame")
+        self._clock.write(outputs)
         self._log(f"finished: {reason} at output {outputs - 1}, step {system.step}")
         self._set_status("finished", reason=reason, outputs=outputs, steps=system.step)
         return load(self.out)
@@ -626,6 +661,7 @@ class Simulation:
         tmp.replace(target)
         self._checkpointed = next_output
         _crash_point("checkpoint")
+        self._clock.write(next_output)
         self._set_status("running", outputs=next_output, steps=system.step)
         return progress_state
 
