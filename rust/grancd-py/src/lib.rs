@@ -5,7 +5,7 @@ mod errors;
 mod material;
 mod system;
 
-use grancd_core::integrator::STATUS_NAMES;
+use grancd_core::integrator::ContactStatus;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -32,8 +32,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(system::contact_param_schema, m)?)?;
     m.add_function(wrap_pyfunction!(system::check_contact_params, m)?)?;
     let status = PyDict::new(m.py());
-    for (code, name) in STATUS_NAMES.iter().enumerate() {
-        status.set_item(name, code)?;
+    for s in ContactStatus::ALL {
+        status.set_item(s.name(), s.code())?;
     }
     m.add("CONTACT_STATUS", status)?;
     Ok(())

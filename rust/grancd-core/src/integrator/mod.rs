@@ -30,7 +30,7 @@ pub use schema::{
     find_spec, param_spec, params_from_values, unknown_key, CountBound, ParamKind, ParamSection,
     ParamSpec, ParamValue, CONTACT_PARAMS, SOLVER_PARAMS,
 };
-pub use table::{status_code, ContactTable, STATUS_NAMES};
+pub use table::{ContactStatus, ContactTable};
 
 use nalgebra::DMatrix;
 use rayon::prelude::*;

@@ -5,18 +5,42 @@ use super::ContactSystem;
 use crate::contact::Antagonist;
 use crate::solver::LocalStatus;
 
-/// The status codes' names, indexed by code (Python's `grancd.dynamics.OPEN` … `FALLBACK` are
-/// read from it).
-pub const STATUS_NAMES: [&str; 4] = ["open", "stick", "slide", "fallback"];
+/// What a contact did in the last accepted step, as [`ContactTable::status`] codes it (Python's
+/// `grancd.dynamics.OPEN` … `FALLBACK` are read from [`ContactStatus::ALL`]): the code, the
+/// name and the local solution it stands for are defined together here.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ContactStatus {
+    Open = 0,
+    Stick = 1,
+    /// Both sliding directions.
+    Slide = 2,
+    Fallback = 3,
+}
 
-/// Status code of a contact in [`ContactTable::status`] (its name is
-/// `STATUS_NAMES[code]`); both sliding directions are "slide".
-pub fn status_code(s: LocalStatus) -> i8 {
-    match s {
-        LocalStatus::Open => 0,
-        LocalStatus::Stick => 1,
-        LocalStatus::SlideForward | LocalStatus::SlideBackward => 2,
-        LocalStatus::Fallback => 3,
+impl ContactStatus {
+    /// Every status, in code order.
+    pub const ALL: [ContactStatus; 4] = [Self::Open, Self::Stick, Self::Slide, Self::Fallback];
+
+    pub fn of(s: LocalStatus) -> Self {
+        match s {
+            LocalStatus::Open => Self::Open,
+            LocalStatus::Stick => Self::Stick,
+            LocalStatus::SlideForward | LocalStatus::SlideBackward => Self::Slide,
+            LocalStatus::Fallback => Self::Fallback,
+        }
+    }
+
+    pub fn code(self) -> i8 {
+        self as i8
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Open => "open",
+            Self::Stick => "stick",
+            Self::Slide => "slide",
+            Self::Fallback => "fallback",
+        }
     }
 }
 
@@ -37,7 +61,7 @@ pub struct ContactTable {
     pub gap: Vec<f64>,
     pub impulse_t: Vec<f64>,
     pub impulse_n: Vec<f64>,
-    /// [`status_code`] of the local solution (−1: not solved).
+    /// [`ContactStatus`] code of the local solution (−1: not solved).
     pub status: Vec<i8>,
 }
 
@@ -95,9 +119,36 @@ impl ContactSystem {
             let p = self.impulses.get(i).copied().unwrap_or([0.0; 2]);
             t.impulse_t.push(p[0]);
             t.impulse_n.push(p[1]);
-            t.status
-                .push(self.statuses.get(i).copied().map(status_code).unwrap_or(-1));
+            t.status.push(
+                self.statuses
+                    .get(i)
+                    .copied()
+                    .map(|st| ContactStatus::of(st).code())
+                    .unwrap_or(-1),
+            );
         }
         t
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn status_codes_index_their_list_in_name_order() {
+        for (i, s) in ContactStatus::ALL.iter().enumerate() {
+            assert_eq!(s.code() as usize, i);
+        }
+        let names: Vec<_> = ContactStatus::ALL.iter().map(|s| s.name()).collect();
+        assert_eq!(names, ["open", "stick", "slide", "fallback"]);
+        assert_eq!(
+            ContactStatus::of(LocalStatus::SlideBackward),
+            ContactStatus::Slide
+        );
+        assert_eq!(
+            ContactStatus::of(LocalStatus::SlideForward),
+            ContactStatus::Slide
+        );
     }
 }
