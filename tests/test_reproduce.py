@@ -224,6 +224,19 @@ def test_report_claim_lines_on_synthetic_measures() -> None:
     sc = reproduce.Scale("smoke", {}, NU, (0.0, 0.8), (1, 2, 3), 0.86, 0.91)
     report = reproduce._report(sc, "synthetic", {}, [], synthetic_measures(), 0.0, 0.8)
     claims = claim_lines(report)
+    # the calibration: the scatter one seed contributes, and the single-seed tolerance from it
+    verdicts = reproduce.claim_verdicts(sc, synthetic_measures(), 0.0, 0.8)
+    calibration = {row[0]: row[1:] for row in reproduce.calibration_rows(verdicts)}
+    assert list(calibration) == [claim for claim, _ in verdicts]
+    n, tol, rule, scatter, one_seed = calibration["σ_yy/E* against Φ collapses over ν at μ_f = 0.0"]
+    assert n == 3 and scatter == pytest.approx(expected_seed_sd(offsets()), rel=0.01)
+    assert tol == pytest.approx(2 * scatter) and one_seed == pytest.approx(2 * scatter)
+    _, _, _, scatter, one_seed = calibration["Z is a function of Φ − Φ_J alone at μ_f = 0.0"]
+    assert scatter == pytest.approx(0.0101, abs=5e-5) and one_seed == pytest.approx(2 * scatter)
+    # identical ε_J over seeds: no scatter; C_v's ρ = −1 for every seed: none either
+    assert calibration["ε_J independent of ν at μ_f = 0.0"][3] == 0.0
+    assert calibration["C_v decreases beyond Φ_J + 0.01"][3] == 0.0
+    assert "## Calibration" in report and "| one seed's scatter |" in report
     assert reproduce.RULES in report
     verdict, calibration, text = claims["σ_yy/E* against Φ collapses over ν at μ_f = 0.0"]
     assert (verdict, calibration) == (analysis.HOLDS, "calibrated on 3 seeds")

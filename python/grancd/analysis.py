@@ -925,6 +925,9 @@ class ClaimVerdict:
     reason: str
     #: One line: statistic, tolerance and its rule, controls, reason.
     text: str
+    #: The claim's numbers. Every claim gives ``one_seed_scatter``: the seed-to-seed s.d. of what
+    #: one seed contributes (a curve; a paired difference; a rank correlation; nan with one
+    #: seed), from which a tolerance for single-seed runs of the same setup is calibrated.
     details: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -1227,7 +1230,12 @@ def claim_collapse(
         f"against {control_what} {ctrl.spread:.3g}{unit} = {c_times:.2f}× tolerance (needs ≥ "
         f"{factor:g}×), label shuffle {shuffled}; {reason}"
     )
-    details = {"seed_sd": seed_sd, "x_low": float(fam.grid[0]), "x_high": float(fam.grid[-1])}
+    details = {
+        "seed_sd": seed_sd,
+        "one_seed_scatter": seed_sd if n_seeds > 1 else float("nan"),
+        "x_low": float(fam.grid[0]),
+        "x_high": float(fam.grid[-1]),
+    }
     details.update(shuffle_details)
     return ClaimVerdict(
         verdict,
@@ -1347,6 +1355,7 @@ def claim_independent(
     details = {
         "mean_difference": d.mean,
         "difference_se": d.se,
+        "one_seed_scatter": d.se * np.sqrt(d.n) if d.n > 1 else float("nan"),
         "widest_tolerance": widest,
         "control_se": control_se,
     }
@@ -1522,7 +1531,12 @@ def claim_decreasing(
         f"ρ̄ below the {alpha:g} quantile of shuffled orders",
         reason,
         text,
-        {"rho_se": se, "n_points": float(min(counts)), "negative_slope_fraction": frac},
+        {
+            "rho_se": se,
+            "one_seed_scatter": se * np.sqrt(n_seeds),
+            "n_points": float(min(counts)),
+            "negative_slope_fraction": frac,
+        },
     )
 
 
@@ -1620,6 +1634,7 @@ def claim_more_events(
         details[f"difference_at_{f:g}"] = d.mean
         details[f"control_at_{f:g}"] = c.mean
     f, d, c, tol, rule, _, reason = per_f[len(per_f) // 2]
+    details["one_seed_scatter"] = d.se * np.sqrt(d.n) if d.n > 1 else float("nan")
     verdicts = {v for *_, v, _ in per_f}
     if len(verdicts) == 1:
         verdict = verdicts.pop()

@@ -263,7 +263,8 @@ def export_results(
         totals["wall"] += wall if np.isfinite(wall) else 0.0
         totals["cpu"] += cpu if np.isfinite(cpu) else 0.0
         table.append(
-            f"| {label} | {status.get('status', row['status'])} | {row['phi_J']} | {row['phi_final']} | "
+            f"| {label} | {status.get('status', row['status'])} | {row['phi_J']} | "
+            f"{row['phi_final']} | "
             f"{status.get('outputs', '?')} | {status.get('steps', '?')} | {wall:.0f} | "
             f"{cpu:.0f} | {sessions} | {meta.get('threads', '?')} | {meta.get('host', '?')} | "
             f"{commit} |"
@@ -277,10 +278,10 @@ def export_results(
         f"Exported on {datetime.date.today().isoformat()} by grancd {now['grancd_version']} at "
         f"{now['source_commit']}.",
         "",
-        "Per point: its status (`status.json`) and the Φ_J of the sweep's summary; wall and CPU seconds summed over "
-        "the sessions that ran it (`timing.json`; a point without one gives the wall time of "
-        "the call that finished it, and no CPU time); the native threads, host and commit "
-        "from its `config.toml`.",
+        "Per point: its status (`status.json`) and the Φ_J of the sweep's summary; wall and "
+        "CPU seconds summed over the sessions that ran it (`timing.json`; a point without one "
+        "gives the wall time of the call that finished it, and no CPU time); the native "
+        "threads, host and commit from its `config.toml`.",
         "",
         "| point | status | Φ_J | Φ final | outputs | steps | wall s | CPU s | sessions | "
         "threads | host | commit |",
@@ -507,7 +508,9 @@ def _figures_and_report(
         u_na,
         map_note,
     )
-    report = _report(sc, scale, runs, failed, measures, mu_lo, mu_hi)
+    verdicts = claim_verdicts(sc, measures, mu_lo, mu_hi)
+    _write_csv(data / "calibration.csv", list(CALIBRATION_COLUMNS), calibration_rows(verdicts))
+    report = _report(sc, scale, runs, failed, measures, mu_lo, mu_hi, verdicts)
     path = out / "report.md"
     path.write_text(report)
     return path
@@ -674,7 +677,53 @@ def claim_verdicts(
     return out
 
 
-def _report(sc, scale, runs, failed, m: _Measures, mu_lo, mu_hi) -> str:
+#: Columns of data/calibration.csv, one row per tested claim.
+CALIBRATION_COLUMNS = (
+    "claim",
+    "n_seeds",
+    "tolerance",
+    "tolerance_rule",
+    "one_seed_scatter",
+    "one_seed_tolerance",
+)
+
+
+def calibration_rows(verdicts: list[tuple[str, analysis.ClaimVerdict | str]]) -> list[list[Any]]:
+    """Per tested claim: the seeds, the tolerance it was judged with and its rule, the
+    seed-to-seed scatter of what one seed contributes, and the tolerance a single-seed run of
+    the same setup would get from that scatter by the same rule (k × scatter; below zero for a
+    "decreases" claim, whose statistic must fall below −k × its scatter). Without two seeds the
+    scatter is nan."""
+    rows = []
+    for claim, v in verdicts:
+        if isinstance(v, str):
+            continue
+        scatter = v.details["one_seed_scatter"]
+        one_seed = analysis.K_SEED * scatter * (-1.0 if v.tolerance < 0 else 1.0)
+        rows.append([claim, v.n_seeds, v.tolerance, v.tolerance_rule, scatter, one_seed])
+    return rows
+
+
+def _calibration_table(verdicts: list[tuple[str, analysis.ClaimVerdict | str]]) -> list[str]:
+    lines = [
+        "| claim | seeds | tolerance (rule) | one seed's scatter | one-seed tolerance |",
+        "|---|---|---|---|---|",
+    ]
+    for claim, n, tol, rule, scatter, one_seed in calibration_rows(verdicts):
+        lines.append(f"| {claim} | {n} | {tol:.3g} ({rule}) | {scatter:.3g} | {one_seed:.3g} |")
+    return lines
+
+
+def _report(
+    sc: Scale,
+    scale: str,
+    runs: dict[tuple[float, float], list[Run]],
+    failed: list[Any],
+    m: _Measures,
+    mu_lo: float,
+    mu_hi: float,
+    verdicts: list[tuple[str, analysis.ClaimVerdict | str]] | None = None,
+) -> str:
     lines = [f"# grancd reproduce --scale {scale}", ""]
     n_runs = sum(len(v) for v in runs.values())
     lines += [
@@ -694,8 +743,21 @@ def _report(sc, scale, runs, failed, m: _Measures, mu_lo, mu_hi) -> str:
     lines += ["", "Φ_J read on min(top, bottom) plate stress:", ""]
     lines += _phi_j_table(sc, m.phi_j_min)
     lines += ["", "## The paper's claims", "", RULES, ""]
-    for claim, v in claim_verdicts(sc, m, mu_lo, mu_hi):
+    if verdicts is None:
+        verdicts = claim_verdicts(sc, m, mu_lo, mu_hi)
+    for claim, v in verdicts:
         lines.append(claim_line(claim, v))
     lines.append(m.map_note)
+    lines += [
+        "",
+        "## Calibration",
+        "",
+        f"Each tolerance is k = {analysis.K_SEED:g} × the scatter between seeds. The last two "
+        "columns are the seed-to-seed s.d. of what one seed contributes (a curve, a paired "
+        "difference, a rank correlation) and the tolerance it gives a single-seed run of the "
+        "same setup; nan with one seed (`data/calibration.csv`).",
+        "",
+        *_calibration_table(verdicts),
+    ]
     lines += ["", "Figures: `figures/`; the data behind every curve: `data/`.", ""]
     return "\n".join(lines)
