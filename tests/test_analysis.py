@@ -751,3 +751,18 @@ def test_non_affine_readers(smoke: grancd.Run) -> None:
     assert non_affine_map(smoke, phi + 0.004)[2] == phi  # nearest stored map within tolerance
     with pytest.raises(ConfigError, match="phi.*no non-affine map"):
         non_affine_map(smoke, 0.95)
+
+
+def test_range_quantile_against_closed_form_and_sampling() -> None:
+    # two normals: the range is √2 |N(0, 1)|, whose 95 % quantile is √2 · 1.95996
+    assert grancd.analysis.range_quantile(2) == pytest.approx(np.sqrt(2) * 1.959964, rel=1e-6)
+    # three and four: against a seeded sample of 400 000 ranges (quantile s.e. ≈ 0.004)
+    rng = np.random.default_rng(7)
+    for groups in (3, 4):
+        x = rng.standard_normal((400_000, groups))
+        sampled = np.quantile(x.max(axis=1) - x.min(axis=1), 0.95)
+        assert grancd.analysis.range_quantile(groups) == pytest.approx(sampled, abs=0.015)
+    assert grancd.analysis.null_factor("difference") == pytest.approx(1.959964, rel=1e-6)
+    assert grancd.analysis.null_factor("one_sided") == pytest.approx(1.644854, rel=1e-6)
+    with pytest.raises(grancd.ConfigError, match="`kind`: 'two'"):
+        grancd.analysis.null_factor("two")

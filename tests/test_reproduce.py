@@ -228,11 +228,20 @@ def test_report_claim_lines_on_synthetic_measures() -> None:
     verdicts = reproduce.claim_verdicts(sc, synthetic_measures(), 0.0, 0.8)
     calibration = {row[0]: row[1:] for row in reproduce.calibration_rows(verdicts)}
     assert list(calibration) == [claim for claim, _ in verdicts]
-    n, tol, rule, scatter, one_seed = calibration["σ_yy/E* against Φ collapses over ν at μ_f = 0.0"]
+    row = calibration["σ_yy/E* against Φ collapses over ν at μ_f = 0.0"]
+    n, tol, _, scatter, factor, one_seed = row
     assert n == 3 and scatter == pytest.approx(expected_seed_sd(offsets()), rel=0.01)
-    assert tol == pytest.approx(2 * scatter) and one_seed == pytest.approx(2 * scatter)
-    _, _, _, scatter, one_seed = calibration["Z is a function of Φ − Φ_J alone at μ_f = 0.0"]
-    assert scatter == pytest.approx(0.0101, abs=5e-5) and one_seed == pytest.approx(2 * scatter)
+    # three single-seed curves: the 95 % quantile of the range of 3 normals, 3.314
+    assert tol == pytest.approx(2 * scatter) and factor == pytest.approx(3.314, abs=1e-3)
+    assert one_seed == pytest.approx(factor * scatter)
+    _, _, _, scatter, factor, one_seed = calibration[
+        "Z is a function of Φ − Φ_J alone at μ_f = 0.0"
+    ]
+    assert scatter == pytest.approx(0.0101, abs=5e-5) and one_seed == pytest.approx(
+        factor * scatter
+    )
+    assert calibration["ε_J independent of ν at μ_f = 0.0"][4] == pytest.approx(1.960, abs=1e-3)
+    assert calibration["C_v decreases beyond Φ_J + 0.01"][4] == pytest.approx(1.645, abs=1e-3)
     # identical ε_J over seeds: no scatter; C_v's ρ = −1 for every seed: none either
     assert calibration["ε_J independent of ν at μ_f = 0.0"][3] == 0.0
     assert calibration["C_v decreases beyond Φ_J + 0.01"][3] == 0.0

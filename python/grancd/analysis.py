@@ -900,6 +900,50 @@ MAX_SHUFFLES = 4096
 EVENT_FACTORS = (3.0, 5.0, 8.0)
 
 
+#: Coverage of the single-seed tolerances of :func:`null_factor`: a claim that is true in fact
+#: passes its test this often when the statistic varies by seed scatter alone.
+NULL_COVERAGE = 0.95
+
+
+def range_quantile(groups: int, coverage: float = NULL_COVERAGE) -> float:
+    """The ``coverage`` quantile of the range (max − min) of ``groups`` independent standard
+    normal values: P(R ≤ r) = G ∫ φ(x) [Φ(x + r) − Φ(x)]^(G−1) dx, solved for r.
+
+    A collapse of G single-seed curves that differ by seed scatter σ alone spreads by about
+    this × σ (exactly, for curves offset by a constant): 2.77 for 2 groups, 3.31 for 3."""
+    from scipy import integrate, optimize, stats
+
+    groups = check_int("groups", groups, low=2)
+    coverage = check_range("coverage", coverage, low=0.0, high=1.0)
+
+    def below(r: float) -> float:
+        def f(x: float) -> float:
+            return stats.norm.pdf(x) * (stats.norm.cdf(x + r) - stats.norm.cdf(x)) ** (groups - 1)
+
+        return groups * integrate.quad(f, -10.0, 10.0, epsabs=1e-12)[0] - coverage
+
+    return float(optimize.brentq(below, 1e-6, 20.0, xtol=1e-10))
+
+
+def null_factor(kind: str, groups: int = 2, coverage: float = NULL_COVERAGE) -> float:
+    """The factor f such that a single-seed statistic stays within f × its seed scatter with
+    probability ``coverage`` when the claim is true and only seed scatter moves it (Gaussian
+    scatter): ``"collapse"`` (the range of ``groups`` curves, :func:`range_quantile`),
+    ``"difference"`` (two-sided, |d| of one paired difference) or ``"one_sided"`` (a trend or
+    an excess that must clear zero)."""
+    from scipy import stats
+
+    if kind == "collapse":
+        return range_quantile(groups, coverage)
+    if kind == "difference":
+        return float(stats.norm.ppf(0.5 + coverage / 2))
+    if kind == "one_sided":
+        return float(stats.norm.ppf(coverage))
+    raise ConfigError(
+        f"invalid value for `kind`: {kind!r} (allowed: collapse, difference, one_sided)"
+    )
+
+
 @dataclass(frozen=True)
 class ClaimVerdict:
     """A verdict on one of the paper's claims and the numbers it rests on.
@@ -927,7 +971,8 @@ class ClaimVerdict:
     text: str
     #: The claim's numbers. Every claim gives ``one_seed_scatter``: the seed-to-seed s.d. of what
     #: one seed contributes (a curve; a paired difference; a rank correlation; nan with one
-    #: seed), from which a tolerance for single-seed runs of the same setup is calibrated.
+    #: seed), and ``one_seed_factor`` (:func:`null_factor`): a single-seed run of the same setup
+    #: is judged against one_seed_factor × one_seed_scatter.
     details: dict[str, float] = field(default_factory=dict)
 
     @property
@@ -1233,6 +1278,7 @@ def claim_collapse(
     details = {
         "seed_sd": seed_sd,
         "one_seed_scatter": seed_sd if n_seeds > 1 else float("nan"),
+        "one_seed_factor": null_factor("collapse", len(fam.labels)),
         "x_low": float(fam.grid[0]),
         "x_high": float(fam.grid[-1]),
     }
@@ -1356,6 +1402,7 @@ def claim_independent(
         "mean_difference": d.mean,
         "difference_se": d.se,
         "one_seed_scatter": d.se * np.sqrt(d.n) if d.n > 1 else float("nan"),
+        "one_seed_factor": null_factor("difference"),
         "widest_tolerance": widest,
         "control_se": control_se,
     }
@@ -1534,6 +1581,7 @@ def claim_decreasing(
         {
             "rho_se": se,
             "one_seed_scatter": se * np.sqrt(n_seeds),
+            "one_seed_factor": null_factor("one_sided"),
             "n_points": float(min(counts)),
             "negative_slope_fraction": frac,
         },
@@ -1635,6 +1683,7 @@ def claim_more_events(
         details[f"control_at_{f:g}"] = c.mean
     f, d, c, tol, rule, _, reason = per_f[len(per_f) // 2]
     details["one_seed_scatter"] = d.se * np.sqrt(d.n) if d.n > 1 else float("nan")
+    details["one_seed_factor"] = null_factor("one_sided")
     verdicts = {v for *_, v, _ in per_f}
     if len(verdicts) == 1:
         verdict = verdicts.pop()

@@ -684,33 +684,38 @@ CALIBRATION_COLUMNS = (
     "tolerance",
     "tolerance_rule",
     "one_seed_scatter",
+    "one_seed_factor",
     "one_seed_tolerance",
 )
 
 
 def calibration_rows(verdicts: list[tuple[str, analysis.ClaimVerdict | str]]) -> list[list[Any]]:
     """Per tested claim: the seeds, the tolerance it was judged with and its rule, the
-    seed-to-seed scatter of what one seed contributes, and the tolerance a single-seed run of
-    the same setup would get from that scatter by the same rule (k × scatter; below zero for a
-    "decreases" claim, whose statistic must fall below −k × its scatter). Without two seeds the
-    scatter is nan."""
+    seed-to-seed scatter of what one seed contributes, the factor a single seed's statistic
+    needs to stay within that scatter 95 % of the time when the claim is true
+    (:func:`grancd.analysis.null_factor`), and their product: the tolerance a single-seed run
+    of the same setup is to be judged against (below zero for a "decreases" claim, whose
+    statistic must fall below it). Without two seeds the scatter is nan."""
     rows = []
     for claim, v in verdicts:
         if isinstance(v, str):
             continue
-        scatter = v.details["one_seed_scatter"]
-        one_seed = analysis.K_SEED * scatter * (-1.0 if v.tolerance < 0 else 1.0)
-        rows.append([claim, v.n_seeds, v.tolerance, v.tolerance_rule, scatter, one_seed])
+        scatter, factor = v.details["one_seed_scatter"], v.details["one_seed_factor"]
+        one_seed = factor * scatter * (-1.0 if v.tolerance < 0 else 1.0)
+        rows.append([claim, v.n_seeds, v.tolerance, v.tolerance_rule, scatter, factor, one_seed])
     return rows
 
 
 def _calibration_table(verdicts: list[tuple[str, analysis.ClaimVerdict | str]]) -> list[str]:
     lines = [
-        "| claim | seeds | tolerance (rule) | one seed's scatter | one-seed tolerance |",
-        "|---|---|---|---|---|",
+        "| claim | seeds | tolerance (rule) | one seed's scatter | factor | one-seed tolerance |",
+        "|---|---|---|---|---|---|",
     ]
-    for claim, n, tol, rule, scatter, one_seed in calibration_rows(verdicts):
-        lines.append(f"| {claim} | {n} | {tol:.3g} ({rule}) | {scatter:.3g} | {one_seed:.3g} |")
+    for claim, n, tol, rule, scatter, factor, one_seed in calibration_rows(verdicts):
+        lines.append(
+            f"| {claim} | {n} | {tol:.3g} ({rule}) | {scatter:.3g} | {factor:.3g} | "
+            f"{one_seed:.3g} |"
+        )
     return lines
 
 
@@ -752,10 +757,13 @@ def _report(
         "",
         "## Calibration",
         "",
-        f"Each tolerance is k = {analysis.K_SEED:g} × the scatter between seeds. The last two "
-        "columns are the seed-to-seed s.d. of what one seed contributes (a curve, a paired "
-        "difference, a rank correlation) and the tolerance it gives a single-seed run of the "
-        "same setup; nan with one seed (`data/calibration.csv`).",
+        f"Each tolerance is k = {analysis.K_SEED:g} × the scatter between seeds. The last "
+        "three columns are the seed-to-seed s.d. of what one seed contributes (a curve, a "
+        "paired difference, a rank correlation), the factor within which a single seed's "
+        f"statistic stays {analysis.NULL_COVERAGE:.0%} of the time when the claim is true and "
+        "seed scatter alone moves it (Gaussian), and their product: the tolerance a "
+        "single-seed run of the same setup is to be judged against. nan with one seed "
+        "(`data/calibration.csv`).",
         "",
         *_calibration_table(verdicts),
     ]
