@@ -300,3 +300,30 @@ def test_report_says_why_a_claim_is_not_tested() -> None:
         "`curves`: their x ranges"
     )
     assert "do not overlap" in lines[0]
+
+
+def one_seed(measures: reproduce._Measures) -> reproduce._Measures:
+    """``measures`` with seed 1 alone."""
+    fields = {}
+    for name in reproduce._Measures.__dataclass_fields__:
+        value = getattr(measures, name)
+        if isinstance(value, dict):
+            value = {k: ({1: v[1]} if isinstance(v, dict) else v) for k, v in value.items()}
+        fields[name] = value
+    return reproduce._Measures(**fields)
+
+
+def test_one_seed_scale_borrows_its_tolerances(monkeypatch) -> None:
+    sc = reproduce.Scale("smoke", {}, NU, (0.0, 0.8), (1,), 0.86, 0.91, borrow="calibrated")
+    stress_claim = "σ_yy/E* against Φ collapses over ν at μ_f = 0.0"
+    monkeypatch.setitem(reproduce.BORROWED_CALIBRATIONS, "calibrated", {stress_claim: 0.0123})
+    monkeypatch.setitem(reproduce.BORROWED_SOURCES, "calibrated", "a 3-seed scale")
+    verdicts = dict(reproduce.claim_verdicts(sc, one_seed(synthetic_measures()), 0.0, 0.8))
+    stress = verdicts[stress_claim]
+    assert stress.n_seeds == 1 and stress.tolerance == 0.0123
+    assert stress.tolerance_rule == "0.0123 borrowed from a 3-seed scale (1 seed)"
+    assert stress.calibration == "borrowed calibration (1 seed)"
+    # a claim the table lacks keeps its declared default
+    z = verdicts["Z is a function of Φ − Φ_J alone at μ_f = 0.0"]
+    assert z.tolerance == reproduce.Z_DEFAULT_TOLERANCE
+    assert z.calibration == "uncalibrated (1 seed)"

@@ -982,6 +982,8 @@ class ClaimVerdict:
     @property
     def calibration(self) -> str:
         if self.n_seeds < 2:
+            if " borrowed from " in self.tolerance_rule:
+                return f"borrowed calibration ({self.n_seeds} seed)"
             return f"uncalibrated ({self.n_seeds} seed)"
         return f"calibrated on {self.n_seeds} seeds"
 
@@ -1015,18 +1017,53 @@ def _decide(
     return HOLDS, "meets its tolerance, and every control fails clearly"
 
 
+@dataclass(frozen=True)
+class BorrowedTolerance:
+    """A single-seed tolerance calibrated elsewhere: ``value`` = the null factor × the scatter
+    one seed contributes in the runs named by ``source`` (e.g. the medium scale's three seeds),
+    for claims tested on one seed, which has no scatter of its own."""
+
+    value: float
+    source: str
+
+
+#: A claim's tolerance with a single seed: a declared number, or one borrowed from a
+#: calibration on several seeds.
+DefaultTolerance = float | BorrowedTolerance
+
+
+def _default_tolerance(
+    value: DefaultTolerance,
+    low: float = 0.0,
+    high: float | None = None,
+    low_inclusive: bool = True,
+) -> DefaultTolerance:
+    """Check ``default_tolerance`` (a number, or a :class:`BorrowedTolerance`'s value)."""
+    bounds: dict[str, Any] = {"low": low, "high": high, "low_inclusive": low_inclusive}
+    if isinstance(value, BorrowedTolerance):
+        check_range("default_tolerance.value", value.value, **bounds)
+        return value
+    return check_range("default_tolerance", value, **bounds)
+
+
+def _one_seed_rule(default: DefaultTolerance) -> tuple[float, str]:
+    if isinstance(default, BorrowedTolerance):
+        return default.value, f"{default.value:.3g} borrowed from {default.source} (1 seed)"
+    return default, f"declared default {default:.3g}, uncalibrated (1 seed)"
+
+
 def _seed_tolerance(
     seed_sd: float,
     n_seeds: int,
     k: float,
-    default: float,
+    default: DefaultTolerance,
     resolution: float = 0.0,
     scatter: str = "seed s.d.",
 ) -> tuple[float, str]:
     """k × ``seed_sd`` (at least ``resolution``) with two seeds or more, else ``default``;
     ``scatter`` names what ``seed_sd`` is in the rule's text."""
     if n_seeds < 2:
-        tol, rule = default, f"declared default {default:.3g}, uncalibrated (1 seed)"
+        tol, rule = _one_seed_rule(default)
     else:
         tol, rule = k * seed_sd, f"{k:g} × {scatter} {seed_sd:.3g}"
     if resolution > tol:
@@ -1186,7 +1223,7 @@ def claim_collapse(
     curves: Mapping[Any, Mapping[Any, Curve]],
     control: Mapping[Any, Mapping[Any, Curve]],
     *,
-    default_tolerance: float,
+    default_tolerance: DefaultTolerance,
     k: float = K_SEED,
     factor: float = CONTROL_FACTOR,
     alpha: float = SHUFFLE_ALPHA,
@@ -1240,9 +1277,7 @@ def claim_collapse(
         holds ``seed_sd``, ``x_low``, ``x_high`` and, when available, ``shuffle_p``,
         ``shuffle_median_spread`` and ``shuffle_assignments``.
     """
-    default_tolerance = check_range(
-        "default_tolerance", default_tolerance, low=0.0, low_inclusive=True
-    )
+    default_tolerance = _default_tolerance(default_tolerance)
     k = check_range("k", k, low=0.0)
     factor = check_range("factor", factor, low=1.0, low_inclusive=True)
     alpha = check_range("alpha", alpha, low=0.0, high=1.0)
@@ -1322,7 +1357,7 @@ def claim_independent(
     values_by_group: Mapping[Any, Mapping[Any, float]],
     control_by_group: Mapping[Any, Mapping[Any, float]] | None = None,
     *,
-    default_tolerance: float,
+    default_tolerance: DefaultTolerance,
     k: float = K_SEED,
     factor: float = CONTROL_FACTOR,
     resolution: float = 0.0,
@@ -1363,9 +1398,7 @@ def claim_independent(
         shift| under the control condition; ``details`` holds ``mean_difference``,
         ``difference_se``, ``widest_tolerance`` and ``control_se``.
     """
-    default_tolerance = check_range(
-        "default_tolerance", default_tolerance, low=0.0, low_inclusive=True
-    )
+    default_tolerance = _default_tolerance(default_tolerance)
     k = check_range("k", k, low=0.0)
     factor = check_range("factor", factor, low=1.0, low_inclusive=True)
     resolution = check_range("resolution", resolution, low=0.0, low_inclusive=True)
@@ -1471,7 +1504,7 @@ def claim_decreasing(
     curves: Mapping[Any, Curve],
     beyond: float | Mapping[Any, float],
     *,
-    default_tolerance: float = 0.0,
+    default_tolerance: DefaultTolerance = 0.0,
     k: float = K_SEED,
     alpha: float = SHUFFLE_ALPHA,
     n_shuffle: int = 999,
@@ -1511,7 +1544,9 @@ def claim_decreasing(
     """
     from scipy.stats import rankdata
 
-    default_tolerance = check_range("default_tolerance", default_tolerance, low=-1.0, high=1.0)
+    default_tolerance = _default_tolerance(
+        default_tolerance, low=-1.0, high=1.0, low_inclusive=False
+    )
     k = check_range("k", k, low=0.0)
     alpha = check_range("alpha", alpha, low=0.0, high=1.0)
     n_shuffle = check_int("n_shuffle", n_shuffle, low=1)
@@ -1545,8 +1580,7 @@ def claim_decreasing(
     if n_seeds > 1:
         tol, rule = 0.0 - k * se, f"−{k:g} × s.e. {se:.3g} of ρ̄ over seeds"
     else:
-        tol = default_tolerance
-        rule = f"declared default {default_tolerance:g}, uncalibrated (1 seed)"
+        tol, rule = _one_seed_rule(default_tolerance)
     q = float(np.quantile(shuffled / n_seeds, alpha))
     shuffle = _Check(
         rho < q,
@@ -1596,7 +1630,7 @@ def claim_more_events(
     *,
     factors: Sequence[float] = EVENT_FACTORS,
     window: int | None = None,
-    default_tolerance: float = 0.0,
+    default_tolerance: DefaultTolerance = 0.0,
     k: float = K_SEED,
     factor: float = CONTROL_FACTOR,
     what: str = "events",
@@ -1633,9 +1667,7 @@ def claim_more_events(
         At the middle threshold: ``statistic`` = d̄, ``control`` = |d̄| under the control;
         ``details`` holds ``difference_at_<f>`` and ``control_at_<f>`` for every f.
     """
-    default_tolerance = check_range(
-        "default_tolerance", default_tolerance, low=0.0, low_inclusive=True
-    )
+    default_tolerance = _default_tolerance(default_tolerance)
     k = check_range("k", k, low=0.0)
     factor = check_range("factor", factor, low=1.0, low_inclusive=True)
     fs = [check_range("factors", f, low=0.0) for f in factors]

@@ -73,6 +73,16 @@ class _Measures:
     map_note: str
 
 
+#: Single-seed tolerances calibrated on a scale with several seeds: scale → claim → the
+#: ``one_seed_tolerance`` of its report's calibration table (``data/calibration.csv``), for the
+#: scales whose :attr:`Scale.borrow` names it. The event counts are not borrowed: they grow
+#: with the number of particles and the length of the run, so another size's scatter does not
+#: apply.
+BORROWED_CALIBRATIONS: dict[str, dict[str, float]] = {}
+#: How a borrowed tolerance names where it comes from, per scale.
+BORROWED_SOURCES: dict[str, str] = {}
+
+
 @dataclass(frozen=True)
 class Scale:
     preset: str
@@ -83,6 +93,9 @@ class Scale:
     #: Φ of the stress pdf (paper: 0.86) and of the non-affine map (paper: 0.91).
     phi_pdf: float
     phi_map: float
+    #: The scale whose calibration gives this one-seed scale its tolerances
+    #: (:data:`BORROWED_CALIBRATIONS`), or None for the declared defaults.
+    borrow: str | None = None
 
 
 NU = (0.05, 0.34, 0.495)
@@ -617,27 +630,38 @@ def claim_verdicts(
     """The paper's claims with their verdicts (or why one could not be tested), in report
     order."""
     out: list[tuple[str, analysis.ClaimVerdict | str]] = []
+
+    def default(claim: str, declared: float) -> analysis.DefaultTolerance:
+        """The claim's single-seed tolerance: borrowed from the calibration table of
+        ``sc.borrow`` if the scale names one and the table has the claim, else declared."""
+        table = BORROWED_CALIBRATIONS.get(sc.borrow or "", {})
+        if claim in table:
+            return analysis.BorrowedTolerance(table[claim], BORROWED_SOURCES[sc.borrow])
+        return declared
+
     if len(m.stress_curves) > 1:
+        claim = f"σ_yy/E* against Φ collapses over ν at μ_f = {mu_lo}"
         v = _attempt(
             analysis.claim_collapse,
             m.stress_curves,
             m.stress_control,
-            default_tolerance=STRESS_DEFAULT_TOLERANCE,
+            default_tolerance=default(claim, STRESS_DEFAULT_TOLERANCE),
             log=True,
             what="log10 σ_yy/E* vs Φ",
             control_what="ε",
         )
-        out.append((f"σ_yy/E* against Φ collapses over ν at μ_f = {mu_lo}", v))
+        out.append((claim, v))
     if len(m.z_curves) > 1:
+        claim = f"Z is a function of Φ − Φ_J alone at μ_f = {mu_lo}"
         v = _attempt(
             analysis.claim_collapse,
             m.z_curves,
             m.z_control,
-            default_tolerance=Z_DEFAULT_TOLERANCE,
+            default_tolerance=default(claim, Z_DEFAULT_TOLERANCE),
             what="Z vs Φ − Φ_J",
             control_what="ε − ε_J",
         )
-        out.append((f"Z is a function of Φ − Φ_J alone at μ_f = {mu_lo}", v))
+        out.append((claim, v))
     for mu in sc.friction:
         groups = {nu: m.eps_j[(nu, mu)] for nu in sc.nu if (nu, mu) in m.eps_j}
         if len(groups) < 2:
@@ -645,20 +669,27 @@ def claim_verdicts(
         # the control: the friction farthest from mu, where ε_J should differ
         far = max(sc.friction, key=lambda f: abs(f - mu))
         shifted = {nu: m.eps_j[(nu, far)] for nu in groups if (nu, far) in m.eps_j}
+        claim = f"ε_J independent of ν at μ_f = {mu}"
         v = _attempt(
             analysis.claim_independent,
             groups,
             shifted if far != mu and shifted else None,
-            default_tolerance=EPS_J_DEFAULT_TOLERANCE,
+            default_tolerance=default(claim, EPS_J_DEFAULT_TOLERANCE),
             resolution=m.strain_step,
             what="ε_J",
             control_what=f"μ_f = {far}",
         )
-        out.append((f"ε_J independent of ν at μ_f = {mu}", v))
+        out.append((claim, v))
     if m.cv_curves:
         per_point = {}
         for (nu, mu), curves in sorted(m.cv_curves.items()):
-            w = _attempt(analysis.claim_decreasing, curves, m.cv_beyond[(nu, mu)], what="C_v")
+            w = _attempt(
+                analysis.claim_decreasing,
+                curves,
+                m.cv_beyond[(nu, mu)],
+                default_tolerance=default("C_v decreases beyond Φ_J + 0.01", 0.0),
+                what="C_v",
+            )
             if isinstance(w, str):
                 out.append((f"C_v decreases beyond Φ_J + 0.01 at ν = {nu}, μ_f = {mu}", w))
             else:
