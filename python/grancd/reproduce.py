@@ -11,8 +11,11 @@ Scales (``--scale``):
 - ``smoke``: the ``smoke`` preset, ν ∈ {0.05, 0.495} × μ_f ∈ {0, 0.8}, one seed, to Φ = 0.80 —
   a minute; a test of the pipeline, not physics (16 disks).
 - ``quick``: the ``quick`` preset (50 disks), the full ν × μ_f grid, one seed, to Φ = 0.90.
-- ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.95. One point
-  (ν = 0.34, μ_f = 0.2) took 323 s of one core; the 36 points are about 2 h on 2 cores.
+- ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.95. A point at
+  ν = 0.34 takes about 6 min of one core (323 s at μ_f = 0.2), one at ν = 0.05 about an hour:
+  it needs ε ≈ 0.4 and, past Φ ≈ 0.86, runs about half its steps at a cut h (nodes sliding over
+  the concave kinks of its compressed boundaries trip the penetration guard). The 36 points are
+  about 7 h on 2 cores; `grancd reproduce` continues a stopped grid.
 - ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
   Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
 
