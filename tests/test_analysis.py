@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import h5py
 import numpy as np
 import pytest
@@ -19,6 +21,7 @@ from claims_data import (
     stress_family,
     u_na,
 )
+from grancd import digest
 from grancd.analysis import (
     CONTROL_FACTOR,
     DOES_NOT_HOLD,
@@ -751,6 +754,36 @@ def test_non_affine_readers(smoke: grancd.Run) -> None:
     assert non_affine_map(smoke, phi + 0.004)[2] == phi  # nearest stored map within tolerance
     with pytest.raises(ConfigError, match="phi.*no non-affine map"):
         non_affine_map(smoke, 0.95)
+
+
+def test_digest_answers_as_results_h5_does(smoke: grancd.Run, tmp_path) -> None:
+    # a copy of the run without results.h5: the readers fall back to nothing but the digest
+    # the run wrote when it finished, and give the same numbers
+    bare = tmp_path / "bare"
+    bare.mkdir()
+    for name in ("series.csv", "config.toml", "status.json", *digest.FILES):
+        shutil.copy2(smoke.path / name, bare / name)
+    for reader in (cv_series, non_affine_series):
+        full, small = reader(smoke), reader(bare)
+        assert set(full) == set(small)
+        for key in full:
+            np.testing.assert_array_equal(small[key], full[key], err_msg=key)
+    phis = smoke.series["phi"]
+    grid = [k / 100 for k in range(int(np.ceil(phis.min() * 100)), int(phis.max() * 100) + 1)]
+    assert len(grid) >= 2
+    for target in grid:
+        full_s, full_info = particle_stress_samples(smoke, target, tolerance=0.01)
+        small_s, small_info = particle_stress_samples(bare, target, tolerance=0.01)
+        np.testing.assert_array_equal(small_s, full_s)
+        assert small_info == full_info
+    with pytest.raises(ConfigError, match="phi_target.*0.01 k only"):
+        particle_stress_samples(bare, grid[0] + 0.005, tolerance=0.01)
+    from_digest, from_h5 = non_affine_map(bare, MAP_PHI), non_affine_map(smoke, MAP_PHI)
+    for got, want in zip(from_digest, from_h5, strict=True):
+        np.testing.assert_array_equal(got, want)
+    (bare / digest.OBSERVABLES).unlink()  # neither results.h5 nor a whole digest
+    with pytest.raises(ConfigError, match="no results.h5"):
+        cv_series(bare)
 
 
 def test_range_quantile_against_closed_form_and_sampling() -> None:

@@ -5,6 +5,7 @@ on synthetic measures with known answers."""
 from __future__ import annotations
 
 import csv
+import gzip
 import json
 import os
 import re
@@ -22,7 +23,7 @@ from claims_data import (
     stress_family,
     u_na,
 )
-from grancd import Config, analysis, reproduce
+from grancd import Config, analysis, digest, reproduce
 from grancd.analysis import series_jamming_point
 from grancd.cli import main
 from grancd.provenance import source_commit
@@ -127,13 +128,33 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert f"source commit {source_commit()})" in provenance
     for row in summary:
         src, exported = out / "points" / row["hash"], dest / "points" / reproduce.point_label(row)
-        assert sorted(p.name for p in exported.iterdir()) == sorted(reproduce.POINT_FILES)
-        assert (exported / "series.csv").read_bytes() == (src / "series.csv").read_bytes()
+        kept = [n for n in reproduce.POINT_FILES if n not in reproduce.GZIPPED]
+        zipped = [f"{n}.gz" for n in reproduce.GZIPPED]
+        assert sorted(p.name for p in exported.iterdir()) == sorted(
+            [*kept, *zipped, digest.NON_AFFINE_MAP]  # one seed: it is the lowest
+        )
+        with gzip.open(exported / "series.csv.gz", "rb") as z:
+            assert z.read() == (src / "series.csv").read_bytes()
         timing = json.loads((exported / "timing.json").read_text())
         assert timing["sessions"] == 1 and timing["cpu_seconds"] > 0
         assert timing["wall_seconds"] >= 0.5 * timing["cpu_seconds"] / os.cpu_count()
         assert f"| {exported.name} | finished | {row['phi_J']} |" in provenance
-    assert not list(dest.rglob("*.h5")) and not list(dest.rglob("*.npz"))
+    assert not list(dest.rglob("*.h5")) and not list(dest.rglob("checkpoint"))
+    # a new machine continues from the export alone: nothing is run again, and the analyses
+    # read from the digests give the same report
+    again = tmp_path / "again"
+    assert (
+        main(["reproduce", "--scale", "smoke", "--out", str(again), "--resume-from", str(dest)])
+        == 0
+    )
+    with open(again / "summary.csv") as f:
+        assert {r["status"] for r in csv.DictReader(f)} == {"skipped"}
+    assert not list(again.rglob("*.h5"))
+    assert (again / "report.md").read_text() == (out / "report.md").read_text()
+    tables = sorted(p.name for p in (out / "data").glob("*.csv"))
+    assert len(tables) >= 7 and sorted(p.name for p in (again / "data").glob("*.csv")) == tables
+    for name in tables:
+        assert (again / "data" / name).read_bytes() == (out / "data" / name).read_bytes(), name
 
 
 def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:

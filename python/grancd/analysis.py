@@ -15,7 +15,7 @@ import itertools
 import math
 import os
 import pathlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Union
 
@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ConfigError, check_int, check_range
-from .simulation import Run, load
+from .simulation import Run, csv_file, load
 
 
 @dataclass(frozen=True)
@@ -82,7 +82,7 @@ def _as_run(run_or_dir: RunLike) -> Run:
     if isinstance(run_or_dir, Run):
         return run_or_dir
     path = pathlib.Path(run_or_dir)
-    if not (path / "series.csv").is_file() or not (path / "config.toml").is_file():
+    if csv_file(path / "series.csv") is None or not (path / "config.toml").is_file():
         raise ConfigError(
             f"invalid value for `run_or_dir`: {str(path)!r} "
             "(allowed: a Run or a run directory with series.csv and config.toml)"
@@ -172,6 +172,45 @@ class StressSamples:
     particle_mean: float
 
 
+def _stress_outputs(
+    run: Run, phi_target: float
+) -> tuple[NDArray[Any], FloatArray, FloatArray, Callable[[int], FloatArray]]:
+    """Output indices, Φ and ε of the outputs whose particle stresses are stored, and a reader
+    of σ^p_yy at one of them: every output of results.h5, or the digest's grid outputs (which
+    answer only a target on its Φ grid: another output could be the closer one)."""
+    from . import digest
+
+    if digest.has_results(run.path) or not digest.has_digest(run.path):
+        import h5py
+
+        with h5py.File(_results_path(run), "r") as h5:
+            groups = _output_groups(h5)
+            phis = np.array([float(h5[name].attrs["phi"]) for _, name in groups])
+            strains = np.array([float(h5[name].attrs["strain"]) for _, name in groups])
+        names = dict(groups)
+
+        def read(index: int) -> FloatArray:
+            with h5py.File(_results_path(run), "r") as h5:
+                return np.asarray(h5[names[index]]["particle_stress"], dtype=float)[:, 1, 1]
+
+        return np.array([i for i, _ in groups], dtype=int), phis, strains, read
+    if not digest.on_grid(phi_target):
+        raise ConfigError(
+            f"invalid value for `phi_target`: {phi_target:g} — {str(run.path)!r} has no "
+            f"results.h5 and its digest keeps particle stresses at Φ = {digest.PHI_STEP:g} k "
+            "only (allowed: a multiple of 0.01, or a run directory with results.h5)"
+        )
+    obs = digest.read_observables(run.path)
+    stored = digest.read_particle_stress(run.path)
+    keep = np.isin(obs["output"].astype(int), list(stored))
+    return (
+        obs["output"][keep].astype(int),
+        obs["phi"][keep],
+        obs["strain"][keep],
+        lambda index: stored[index],
+    )
+
+
 def particle_stress_samples(
     run_or_dir: RunLike, phi_target: float, tolerance: float = 5e-3
 ) -> tuple[FloatArray, StressSamples]:
@@ -200,31 +239,24 @@ def particle_stress_samples(
         If ``phi_target`` or ``tolerance`` is out of range, or no output lies within
         ``tolerance`` of ``phi_target`` (the message gives the Φ range the run covers).
     """
-    import h5py
-
     phi_target = check_range("phi_target", phi_target, low=0.0, high=1.0)
     tolerance = check_range("tolerance", tolerance, low=0.0)
     run = _as_run(run_or_dir)
-    with h5py.File(_results_path(run), "r") as h5:
-        groups = _output_groups(h5)
-        if not groups:
-            raise ConfigError(
-                f"invalid value for `run_or_dir`: {str(run.path)!r} has no outputs in "
-                "results.h5 (allowed: a run with at least one output)"
-            )
-        phis = np.array([float(h5[name].attrs["phi"]) for _, name in groups])
-        k = int(np.argmin(np.abs(phis - phi_target)))
-        if abs(phis[k] - phi_target) > tolerance:
-            raise ConfigError(
-                f"invalid value for `phi_target`: {phi_target:g} — the run {str(run.path)!r} "
-                f"covers Φ in [{phis.min():.6g}, {phis.max():.6g}], closest output Φ = "
-                f"{phis[k]:.6g} (allowed: within tolerance {tolerance:g} of an output's Φ)"
-            )
-        index, name = groups[k]
-        g = h5[name]
-        stress = np.asarray(g["particle_stress"], dtype=float)
-        strain = float(g.attrs["strain"])
-    samples = -stress[:, 1, 1]
+    indices, phis, strains, stress_yy = _stress_outputs(run, phi_target)
+    if not indices.size:
+        raise ConfigError(
+            f"invalid value for `run_or_dir`: {str(run.path)!r} has no outputs in "
+            "results.h5 (allowed: a run with at least one output)"
+        )
+    k = int(np.argmin(np.abs(phis - phi_target)))
+    if abs(phis[k] - phi_target) > tolerance:
+        raise ConfigError(
+            f"invalid value for `phi_target`: {phi_target:g} — the run {str(run.path)!r} "
+            f"covers Φ in [{phis.min():.6g}, {phis.max():.6g}], closest output Φ = "
+            f"{phis[k]:.6g} (allowed: within tolerance {tolerance:g} of an output's Φ)"
+        )
+    index, strain = int(indices[k]), float(strains[k])
+    samples = -stress_yy(index)
     rows = np.flatnonzero(run.series["output"] == index)
     wall = float(run.series["sigma_yy_top"][rows[0]]) if rows.size else float("nan")
     info = StressSamples(
@@ -390,9 +422,22 @@ def cv_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
         ``output`` (indices), ``phi``, ``strain``, ``cv_paper``, ``cv_std`` and ``mean``
         (⟨s_p⟩ in Pa), arrays in output order.
     """
-    import h5py
+    from . import digest
 
     run = _as_run(run_or_dir)
+    if not digest.has_results(run.path) and digest.has_digest(run.path):
+        obs = digest.read_observables(run.path)
+        keep = obs["particle_stress_mean"] > 0
+        return {
+            "output": obs["output"][keep],
+            "phi": obs["phi"][keep],
+            "strain": obs["strain"][keep],
+            "cv_paper": obs["cv_paper"][keep],
+            "cv_std": obs["cv_std"][keep],
+            "mean": obs["particle_stress_mean"][keep],
+        }
+    import h5py
+
     cols: dict[str, list[float]] = {
         k: [] for k in ("output", "phi", "strain", "cv_paper", "cv_std", "mean")
     }
@@ -554,9 +599,20 @@ def non_affine_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
         ``output``, ``phi``, ``strain`` and ``u_na`` arrays; ``phi`` is Φ at the end of the
         increment.
     """
-    import h5py
+    from . import digest
 
     run = _as_run(run_or_dir)
+    if not digest.has_results(run.path) and digest.has_digest(run.path):
+        obs = digest.read_observables(run.path)
+        keep = obs["output"] != 0
+        return {
+            "output": obs["output"][keep],
+            "phi": obs["phi"][keep],
+            "strain": obs["strain"][keep],
+            "u_na": obs["non_affine_mean"][keep],
+        }
+    import h5py
+
     out: dict[str, list[float]] = {"output": [], "phi": [], "strain": [], "u_na": []}
     with h5py.File(_results_path(run), "r") as h5:
         for index, name in _output_groups(h5):
@@ -591,39 +647,48 @@ def non_affine_map(
         Node positions (n_nodes, 2) at the end of the increment, |u_na|/(vδt) per node
         (n_nodes,), and Φ of that output.
     """
-    import h5py
-
     phi = check_range("phi", phi, low=0.0, high=1.0)
     tolerance = check_range("tolerance", tolerance, low=0.0)
     run = _as_run(run_or_dir)
+    maps = _stored_maps(run)
+    chosen = next((m for m in maps if np.any(np.abs(m["targets"] - phi) <= 1e-12)), None)
+    if chosen is None and maps:
+        k = int(np.argmin([abs(m["phi"] - phi) for m in maps]))
+        if abs(maps[k]["phi"] - phi) <= tolerance:
+            chosen = maps[k]
+    if chosen is None:
+        stored = ", ".join(f"{m['phi']:.4f}" for m in maps) or "none"
+        raise ConfigError(
+            f"invalid value for `phi`: {phi:g} — no non-affine map stored within tolerance "
+            f"{tolerance:g} in {str(run.path)!r} (allowed: Φ of a stored map: {stored}; "
+            "set analysis.nonaffine_map_phi before the run)"
+        )
+    return chosen["positions"], chosen["values"], chosen["phi"]
+
+
+def _stored_maps(run: Run) -> list[dict[str, Any]]:
+    """The nodal non-affine maps a run stored, in output order (as
+    :func:`grancd.digest.read_maps` gives them), from results.h5 or else from the digest."""
+    from . import digest
+
+    if not digest.has_results(run.path) and digest.has_digest(run.path):
+        return digest.read_maps(run.path)
+    import h5py
+
     with h5py.File(_results_path(run), "r") as h5:
-        maps = [
-            (name, float(h5[name].attrs["phi"]))
-            for _, name in _output_groups(h5)
+        return [
+            {
+                "output": index,
+                "phi": float(h5[name].attrs["phi"]),
+                "targets": np.atleast_1d(
+                    np.asarray(h5[name].attrs.get("non_affine_map_phi", []), dtype=float)
+                ),
+                "positions": np.asarray(h5[name]["positions"], dtype=float),
+                "values": np.asarray(h5[name]["non_affine_nodes"], dtype=float),
+            }
+            for index, name in _output_groups(h5)
             if "non_affine_nodes" in h5[name]
         ]
-        chosen = None
-        for name, _ in maps:
-            targets = np.atleast_1d(h5[name].attrs.get("non_affine_map_phi", []))
-            if np.any(np.abs(targets - phi) <= 1e-12):
-                chosen = name
-                break
-        if chosen is None and maps:
-            k = int(np.argmin([abs(p - phi) for _, p in maps]))
-            if abs(maps[k][1] - phi) <= tolerance:
-                chosen = maps[k][0]
-        if chosen is None:
-            stored = ", ".join(f"{p:.4f}" for _, p in maps) or "none"
-            raise ConfigError(
-                f"invalid value for `phi`: {phi:g} — no non-affine map stored within tolerance "
-                f"{tolerance:g} in {str(run.path)!r} (allowed: Φ of a stored map: {stored}; "
-                "set analysis.nonaffine_map_phi before the run)"
-            )
-        g = h5[chosen]
-        positions = np.asarray(g["positions"], dtype=float)
-        values = np.asarray(g["non_affine_nodes"], dtype=float)
-        phi_actual = float(g.attrs["phi"])
-    return positions, values, phi_actual
 
 
 def _running_median(u: FloatArray, window: int) -> FloatArray:

@@ -202,6 +202,13 @@ def main(argv: list[str] | None = None) -> int:
         help="also copy the report, figures, tidy data and each point's series into DEST, "
         "with PROVENANCE.md (command, version, commit, time per point): the part to commit",
     )
+    p_rep.add_argument(
+        "--resume-from",
+        type=pathlib.Path,
+        metavar="RESULTS",
+        help="first copy the finished points of an export RESULTS into OUT: they are not run "
+        "again (a grid continues from committed results on another machine)",
+    )
     args = parser.parse_args(argv)
     from .config import Config
     from .plot import plot_run
@@ -261,6 +268,7 @@ def main(argv: list[str] | None = None) -> int:
                 scheduler=args.scheduler,
                 workers=args.workers,
                 progress=not args.quiet,
+                resume_from=args.resume_from,
             )
             print(f"wrote {report} and the figures in {report.parent / 'figures'}")
             if args.export is not None:

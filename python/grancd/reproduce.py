@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from . import analysis
+from . import analysis, digest
 from .config import Config
 from .errors import ConfigError
 from .simulation import Run, load
@@ -178,13 +178,17 @@ def reproduce(
     scheduler: Any = None,
     workers: int | None = None,
     progress: bool = False,
+    resume_from: str | os.PathLike[str] | None = None,
 ) -> pathlib.Path:
-    """Run the grid of ``scale`` into ``out/`` (skipping finished points), then write
+    """Run the grid of ``scale`` into ``out/`` (skipping finished points, and first restoring
+    those an export ``resume_from`` holds: :func:`restore_points`), then write
     ``out/figures/*.png``, ``out/data/*.csv`` and ``out/report.md``; returns the report path."""
     from .sweep import run_sweep
 
     out = pathlib.Path(out)
     spec = sweep_spec(scale, out)
+    if resume_from is not None:
+        restore_points(scale, resume_from, out)
     results = run_sweep(spec, scheduler=scheduler, workers=workers, progress=progress)
     sc = SCALES[scale]
     runs: dict[tuple[float, float], list[Run]] = {}
@@ -198,9 +202,11 @@ def reproduce(
     return _figures_and_report(sc, scale, out, runs, failed)
 
 
-#: What :func:`export_results` copies from each point: small, tidy, and enough to check the
-#: point against the code (its series) and to run it again (its resolved configuration).
-POINT_FILES = ("series.csv", "config.toml", "status.json", "timing.json")
+#: What an export keeps of each finished point: small, tidy, and enough to check the point
+#: against the code (its series), to run it again (its resolved configuration) and to
+#: analyse it without results.h5 (its digest, :mod:`grancd.digest`). Tables are gzipped.
+POINT_FILES = ("series.csv", "config.toml", "status.json", "timing.json", "metrics.json")
+GZIPPED = ("series.csv", digest.OBSERVABLES, digest.PARTICLE_STRESS)
 
 
 def _config_header(path: pathlib.Path) -> dict[str, str]:
@@ -221,15 +227,97 @@ def point_label(values: dict[str, Any]) -> str:
     return f"nu{nu:g}_mu{mu:g}_seed{int(values['packing.seed'])}"
 
 
+def _gzip_copy(src: pathlib.Path, dest: pathlib.Path) -> None:
+    """``dest`` = gzip of ``src``, byte-identical for the same content (no time stamp)."""
+    import gzip
+
+    with open(src, "rb") as f, open(dest, "wb") as raw:
+        with gzip.GzipFile(filename="", mode="wb", fileobj=raw, mtime=0) as z:
+            z.write(f.read())
+
+
+def _status(path: pathlib.Path) -> dict[str, Any]:
+    try:
+        return dict(json.loads((path / "status.json").read_text()))
+    except (OSError, ValueError):
+        return {}
+
+
+def export_points(out: str | os.PathLike[str], dest: str | os.PathLike[str]) -> list[str]:
+    """Copy every finished point of the reproduce directory ``out`` into
+    ``dest/points/<label>/`` (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine
+    map only for the lowest seed of each (ν, μ_f), the one the report draws), writing a point's
+    digest first if it has none. Points not finished are left out; a point already exported
+    is replaced. Safe to call while the grid runs. Returns the labels exported."""
+    import shutil
+
+    out, dest = pathlib.Path(out), pathlib.Path(dest)
+    found = []
+    for src in sorted((out / "points").glob("*/point.json")):
+        info = json.loads(src.read_text())
+        found.append((src.parent, info["values"]))
+    lowest: dict[tuple[float, float], int] = {}
+    for _, values in found:
+        key = (float(values["material.nu"]), float(values["contact.friction"]))
+        lowest[key] = min(lowest.get(key, 10**9), int(values["packing.seed"]))
+    labels = []
+    for src, values in found:
+        if _status(src).get("status") != "finished":
+            continue
+        if not digest.has_digest(src):
+            digest.write(src)
+        label = point_label(values)
+        target = dest / "points" / label
+        shutil.rmtree(target, ignore_errors=True)
+        target.mkdir(parents=True)
+        for name in POINT_FILES:
+            if (src / name).exists() and name not in GZIPPED:
+                shutil.copy2(src / name, target / name)
+        for name in GZIPPED:
+            _gzip_copy(src / name, target / f"{name}.gz")
+        key = (float(values["material.nu"]), float(values["contact.friction"]))
+        if int(values["packing.seed"]) == lowest[key]:
+            shutil.copy2(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
+        labels.append(label)
+    return labels
+
+
+def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.PathLike[str]) -> int:
+    """Copy the finished points of an export ``results`` (:func:`export_points`) back into the
+    reproduce directory ``out`` of ``scale``, where :func:`reproduce` skips them and analyses
+    them from their digests: a grid continues from committed results on a new machine.
+    A point ``out`` already has finished is kept. Returns the number of points restored."""
+    import gzip
+    import shutil
+
+    results, out = pathlib.Path(results), pathlib.Path(out)
+    restored = 0
+    for point in sweep_spec(scale, out).points():
+        src = results / "points" / point_label(point.values)
+        target = out / "points" / point.hash
+        if _status(src).get("status") != "finished" or _status(target).get("status") == "finished":
+            continue
+        shutil.rmtree(target, ignore_errors=True)
+        target.mkdir(parents=True)
+        for f in src.iterdir():
+            if f.suffix == ".gz":
+                with gzip.open(f, "rb") as z:
+                    (target / f.stem).write_bytes(z.read())
+            else:
+                shutil.copy2(f, target / f.name)
+        restored += 1
+    return restored
+
+
 def export_results(
     out: str | os.PathLike[str], dest: str | os.PathLike[str], command: str
 ) -> pathlib.Path:
     """Copy into ``dest`` what the reproduce directory ``out`` holds that is small enough to
     commit: ``report.md``, ``figures/*.png``, ``data/*.csv``, ``summary.csv``, and per point
-    ``points/<label>/`` with :data:`POINT_FILES` (no frames, no HDF5, no checkpoint); write
-    ``dest/PROVENANCE.md``: ``command``, the version and source commit each point was run with
-    (from its config.toml), and its wall and CPU time. ``dest``'s figures, data and points are
-    replaced, so a re-export leaves nothing stale. Returns ``dest``."""
+    :func:`export_points` (no frames, no HDF5, no checkpoint); write ``dest/PROVENANCE.md``:
+    ``command``, the version and source commit each point was run with (from its config.toml),
+    and its wall and CPU time. ``dest``'s figures, data and points are replaced, so a re-export
+    leaves nothing stale. Returns ``dest``."""
     import datetime
     import shutil
 
@@ -248,6 +336,7 @@ def export_results(
     shutil.copytree(out / "data", dest / "data")
     for name in ("report.md", "summary.csv"):
         shutil.copy2(out / name, dest / name)
+    export_points(out, dest)
     with open(out / "summary.csv") as f:
         rows = list(csv.DictReader(f))
     table, totals = [], {"wall": 0.0, "cpu": 0.0}
@@ -255,19 +344,12 @@ def export_results(
     for row in rows:
         src = out / "points" / row["hash"]
         label = point_label(row)
-        target = dest / "points" / label
-        target.mkdir(parents=True)
-        for name in POINT_FILES:
-            if (src / name).exists():
-                shutil.copy2(src / name, target / name)
         meta = _config_header(src / "config.toml") if (src / "config.toml").exists() else {}
         version = meta.get("grancd_version", "?")
         commit = meta.get("source_commit", "not recorded")
         versions.add(version)
         commits.add(commit)
-        status = (
-            json.loads((src / "status.json").read_text()) if (src / "status.json").exists() else {}
-        )
+        status = _status(src)
         if (src / "timing.json").exists():
             timing = json.loads((src / "timing.json").read_text())
             wall, cpu, sessions = timing["wall_seconds"], timing["cpu_seconds"], timing["sessions"]

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import collections
 import csv
+import gzip
 import json
 import os
 import pathlib
@@ -40,6 +41,7 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
+from . import digest
 from ._core import __version__
 from .config import Config, _toml
 from .dynamics import ContactSystem
@@ -195,8 +197,27 @@ def load(path: str | os.PathLike[str]) -> Run:
     return Run(path, cfg, read_series(path / "series.csv"), status)
 
 
+def csv_file(path: str | os.PathLike[str]) -> pathlib.Path | None:
+    """``path``, or else its gzipped copy ``path.gz`` (as an export keeps it), or ``None``."""
+    path = pathlib.Path(path)
+    for candidate in (path, path.with_name(path.name + ".gz")):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def open_csv(path: str | os.PathLike[str]) -> IO[str]:
+    """Open the CSV file ``path`` (or its ``.gz``, see :func:`csv_file`) for reading."""
+    found = csv_file(path)
+    if found is None:
+        raise FileNotFoundError(f"{path} (nor {path}.gz)")
+    if found.suffix == ".gz":
+        return gzip.open(found, "rt", newline="")
+    return open(found, newline="")
+
+
 def read_series(path: pathlib.Path) -> dict[str, NDArray[np.float64]]:
-    with open(path, newline="") as f:
+    with open_csv(path) as f:
         rows = list(csv.reader(f))
     header, body = rows[0], rows[1:]
     data = np.array(body, dtype=np.float64).reshape(len(body), len(header))
@@ -506,6 +527,7 @@ class Simulation:
             raise StopNotReached(f"{reason}; outputs and checkpoint kept in {self.out}")
         write_frame(self.out / "final.vtu", system)
         _crash_point("final_frame")
+        digest.write(self.out)
         self._clock.write(outputs)
         self._log(f"finished: {reason} at output {outputs - 1}, step {system.step}")
         self._set_status("finished", reason=reason, outputs=outputs, steps=system.step)
