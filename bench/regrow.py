@@ -1,0 +1,56 @@
+"""What the step-regrowth policy costs where the guard trips often (a diagnostic, not a test):
+from a run's last checkpoint, advance the same wall travel (``--outputs`` output intervals) once
+per value of ``solver.dt_regrow_after`` and print, for each, the CPU seconds, the steps taken,
+the rejected and re-solved steps, and the state reached (top-plate σ_yy/E* of the last step, Φ).
+
+    python bench/regrow.py runs/medium/points/HASH --outputs 10 --values 20 5 2 0
+
+Each policy starts from the same checkpoint, so the rows differ only by the policy; one window
+says what a policy costs, not whether it changes the physics (that takes whole runs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from rejections import from_checkpoint  # noqa: E402
+
+from grancd.observe import measure  # noqa: E402
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=pathlib.Path, help="a run directory with a checkpoint")
+    ap.add_argument("--outputs", type=int, default=10, help="output intervals to advance")
+    ap.add_argument("--values", type=int, nargs="+", default=[20, 5, 2, 0])
+    ap.add_argument("--threads", type=int, default=1)
+    args = ap.parse_args()
+
+    print("dt_regrow_after  CPU s  steps  rejected  re-solved  steps/interval  sigma_yy/E*  phi")
+    for value in args.values:
+        overrides = {"solver.dt_regrow_after": value, "output.threads": args.threads}
+        system, _, cfg = from_checkpoint(args.run, overrides)
+        intervals = args.outputs * cfg.steps_per_output()
+        t_end = system.time + intervals * cfg.solver.dt
+        start_step = system.step
+        system.take_interval()  # the counters from here on
+        c0 = time.process_time()
+        system.advance_to(t_end)
+        cpu = time.process_time() - c0
+        interval = system.take_interval()
+        state = measure(system, 1.0, cfg.rattler_min_contacts, interval)
+        totals = system.totals()
+        steps = system.step - start_step
+        print(
+            f"{value:15d}  {cpu:5.1f}  {steps:5d}  {int(interval['rejections']):8d}  "
+            f"{int(totals['relinearisations']):9d}  {steps / intervals:14.2f}  "
+            f"{state.sigma_yy_top / cfg.material().E_star:11.5e}  {state.phi:.5f}"
+        )
+
+
+if __name__ == "__main__":
+    main()
