@@ -1,0 +1,71 @@
+"""The committed results (results/medium): they are the medium scale's points, small enough to
+keep, readable without results.h5, and still what the code makes (a slow test regenerates the
+first outputs of one point: runs are deterministic)."""
+
+from __future__ import annotations
+
+import pathlib
+
+import numpy as np
+import pytest
+
+import grancd
+from grancd import analysis, digest, reproduce
+
+RESULTS = pathlib.Path(__file__).resolve().parents[1] / "results"
+MEDIUM = RESULTS / "medium"
+#: The point the slow test regenerates (the first of the grid to finish).
+REGENERATED = "nu0.495_mu0_seed1"
+#: Outputs it regenerates, and the agreement asked of them (same code, same machine kind).
+FIRST_OUTPUTS = 20
+RTOL = 1e-9
+#: Size limit of everything under results/.
+MAX_BYTES = 20 * 2**20
+
+
+def exported_points() -> list[pathlib.Path]:
+    return sorted(p for p in (MEDIUM / "points").iterdir() if p.is_dir())
+
+
+def test_results_are_the_medium_scales_points_and_small() -> None:
+    points = exported_points()
+    assert points, "results/medium holds no point"
+    expected = {
+        reproduce.point_label(p.values): p.hash
+        for p in reproduce.sweep_spec("medium", MEDIUM).points()
+    }
+    for path in points:
+        assert path.name in expected, f"{path.name} is not a point of the medium scale"
+        run = grancd.load(path)
+        assert run.status == "finished", path.name
+        assert run.config.hash() == expected[path.name], f"{path.name}: another configuration"
+        names = {f.name for f in path.iterdir()}
+        assert {"config.toml", "status.json", "timing.json"} <= names, path.name
+        assert {f"{n}.gz" for n in reproduce.GZIPPED} <= names, path.name
+        assert not {"results.h5", "checkpoint", "frames"} & names, path.name
+        # read without results.h5: the digest covers the run from its first output to its last
+        obs = digest.read_observables(path)
+        np.testing.assert_array_equal(obs["output"], run.series["output"])
+        assert analysis.cv_series(path)["phi"].size > 0
+    size = sum(f.stat().st_size for f in RESULTS.rglob("*") if f.is_file())
+    assert size < MAX_BYTES, f"results/ is {size / 2**20:.1f} MB"
+
+
+@pytest.mark.slow
+def test_first_outputs_regenerate(tmp_path) -> None:
+    point = MEDIUM / "points" / REGENERATED
+    assert point.is_dir(), f"{point} is missing"
+    committed = grancd.load(point)
+    cfg = committed.config
+    last = FIRST_OUTPUTS - 1
+    # stop at output `last`: the stop criteria decide when a run ends, never how it moves
+    stop = float(committed.series["wall_displacement"][last])
+    cfg = cfg.replace("loading.stop_wall_displacement", stop * (1 - 1e-9)).replace(
+        "loading.stop_phi", None
+    )
+    run = grancd.Simulation(cfg, tmp_path / "again").run()
+    assert len(run) == FIRST_OUTPUTS
+    for name, column in run.series.items():
+        np.testing.assert_allclose(
+            column, committed.series[name][:FIRST_OUTPUTS], rtol=RTOL, atol=0, err_msg=name
+        )
