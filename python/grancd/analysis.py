@@ -180,7 +180,7 @@ def _stress_outputs(
     answer only a target on its Φ grid: another output could be the closer one)."""
     from . import digest
 
-    if digest.has_results(run.path) or not digest.has_digest(run.path):
+    if not digest.answers_for(run.path):
         import h5py
 
         with h5py.File(_results_path(run), "r") as h5:
@@ -425,7 +425,7 @@ def cv_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
     from . import digest
 
     run = _as_run(run_or_dir)
-    if not digest.has_results(run.path) and digest.has_digest(run.path):
+    if digest.answers_for(run.path):
         obs = digest.read_observables(run.path)
         keep = obs["particle_stress_mean"] > 0
         return {
@@ -602,7 +602,7 @@ def non_affine_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
     from . import digest
 
     run = _as_run(run_or_dir)
-    if not digest.has_results(run.path) and digest.has_digest(run.path):
+    if digest.answers_for(run.path):
         obs = digest.read_observables(run.path)
         keep = obs["output"] != 0
         return {
@@ -671,7 +671,7 @@ def _stored_maps(run: Run) -> list[dict[str, Any]]:
     :func:`grancd.digest.read_maps` gives them), from results.h5 or else from the digest."""
     from . import digest
 
-    if not digest.has_results(run.path) and digest.has_digest(run.path):
+    if digest.answers_for(run.path):
         return digest.read_maps(run.path)
     import h5py
 

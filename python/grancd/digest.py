@@ -63,6 +63,12 @@ def has_digest(path: str | os.PathLike[str]) -> bool:
     return all(csv_file(pathlib.Path(path) / name) for name in (OBSERVABLES, PARTICLE_STRESS))
 
 
+def answers_for(path: str | os.PathLike[str]) -> bool:
+    """Whether the readers of :mod:`grancd.analysis` read the run directory ``path`` from its
+    digest: it has a digest and no ``results.h5`` (which, when present, is always preferred)."""
+    return not has_results(path) and has_digest(path)
+
+
 def on_grid(phi: float) -> bool:
     """Whether ``phi`` is one of the Φ = 0.01 k at which the digest keeps particle stresses."""
     return abs(phi / PHI_STEP - round(phi / PHI_STEP)) < 1e-9
