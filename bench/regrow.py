@@ -4,6 +4,7 @@ per value of ``solver.dt_regrow_after`` and print, for each, the CPU seconds, th
 the rejected and re-solved steps, and the state reached (top-plate σ_yy/E* of the last step, Φ).
 
     python bench/regrow.py runs/medium/points/HASH --outputs 10 --values 20 5 2 0
+    python bench/regrow.py runs/medium/points/HASH --values 20 --set solver.penetration_guard=0.02
 
 Each policy starts from the same checkpoint, so the rows differ only by the policy; one window
 says what a policy costs, not whether it changes the physics (that takes whole runs).
@@ -17,6 +18,7 @@ import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
+from contact_step import parse_override  # noqa: E402
 from rejections import from_checkpoint  # noqa: E402
 
 from grancd.observe import measure  # noqa: E402
@@ -28,11 +30,16 @@ def main() -> None:
     ap.add_argument("--outputs", type=int, default=10, help="output intervals to advance")
     ap.add_argument("--values", type=int, nargs="+", default=[20, 5, 2, 0])
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
+    extra = dict(map(parse_override, args.set))
 
-    print("dt_regrow_after  CPU s  steps  rejected  re-solved  steps/interval  sigma_yy/E*  phi")
+    print(
+        "dt_regrow_after  CPU s  steps  rejected  re-solved  steps/interval  max pen. m  "
+        "sigma_yy/E*  phi"
+    )
     for value in args.values:
-        overrides = {"solver.dt_regrow_after": value, "output.threads": args.threads}
+        overrides = {**extra, "solver.dt_regrow_after": value, "output.threads": args.threads}
         system, _, cfg = from_checkpoint(args.run, overrides)
         intervals = args.outputs * cfg.steps_per_output()
         t_end = system.time + intervals * cfg.solver.dt
@@ -48,6 +55,7 @@ def main() -> None:
         print(
             f"{value:15d}  {cpu:5.1f}  {steps:5d}  {int(interval['rejections']):8d}  "
             f"{int(totals['relinearisations']):9d}  {steps / intervals:14.2f}  "
+            f"{interval['max_penetration']:10.3e}  "
             f"{state.sigma_yy_top / cfg.material().E_star:11.5e}  {state.phi:.5f}"
         )
 
