@@ -35,8 +35,8 @@ def main() -> None:
     extra = dict(map(parse_override, args.set))
 
     print(
-        "dt_regrow_after  CPU s  steps  rejected  re-solved  steps/interval  max pen. m  "
-        "sigma_yy/E*  phi"
+        "dt_regrow_after  CPU s  steps  rejected  re-solved  steps/interval  Newton/step  "
+        "sweeps/step  max pen. m  sigma_yy/E*  phi"
     )
     for value in args.values:
         overrides = {**extra, "solver.dt_regrow_after": value, "output.threads": args.threads}
@@ -55,6 +55,8 @@ def main() -> None:
         print(
             f"{value:15d}  {cpu:5.1f}  {steps:5d}  {int(interval['rejections']):8d}  "
             f"{int(totals['relinearisations']):9d}  {steps / intervals:14.2f}  "
+            f"{interval['newton_iterations'] / steps:11.2f}  "
+            f"{interval['nlgs_sweeps'] / steps:11.1f}  "
             f"{interval['max_penetration']:10.3e}  "
             f"{state.sigma_yy_top / cfg.material().E_star:11.5e}  {state.phi:.5f}"
         )
