@@ -12,11 +12,12 @@ Scales (``--scale``):
   a minute; a test of the pipeline, not physics (16 disks).
 - ``quick``: the ``quick`` preset (50 disks), the full ν × μ_f grid, one seed, to Φ = 0.90.
 - ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.95. A point at
-  ν = 0.34 takes about 6 min of one core (323 s at μ_f = 0.2); one at ν = 0.495 about 18 min
+  ν = 0.34 takes 6–23 min of one core (323 s at μ_f = 0.2, 1 371 s at μ_f = 0); one at
+  ν = 0.495 about 18 min
   (1 085 and 1 094 CPU s at μ_f = 0: plain T3 locks, about 9 Newton iterations per step past
   Φ ≈ 0.85); one at ν = 0.05 about an hour: it needs ε ≈ 0.4 and, past Φ ≈ 0.86, runs at about a
   third of dt (nodes sliding over the concave kinks of its compressed boundaries trip the
-  penetration guard). The 36 points are about 17 core-hours, 8–9 h on 2 cores;
+  penetration guard). The 36 points are about 17–20 core-hours, 9–10 h on 2 cores;
   `grancd reproduce` continues a stopped grid, and ``--resume-from`` an exported one.
 - ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
   Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
