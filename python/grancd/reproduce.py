@@ -42,6 +42,7 @@ from . import analysis, digest
 from .config import Config
 from .errors import ConfigError
 from .simulation import Run, load
+from .sweep import _read_status
 
 #: (ν, μ_f) → seed → a value or a curve: the same seed is the same packing at every (ν, μ_f).
 BySeed = dict[tuple[float, float], dict[int, Any]]
@@ -240,6 +241,7 @@ def _gzip_copy(src: pathlib.Path, dest: pathlib.Path) -> None:
 
 
 def _status(path: pathlib.Path) -> dict[str, Any]:
+    """The whole status.json of a point (its outputs and steps too); {} if unreadable."""
     try:
         return dict(json.loads((path / "status.json").read_text()))
     except (OSError, ValueError):
@@ -265,7 +267,7 @@ def export_points(out: str | os.PathLike[str], dest: str | os.PathLike[str]) -> 
         lowest[key] = min(lowest.get(key, 10**9), int(values["packing.seed"]))
     labels = []
     for src, values in found:
-        if _status(src).get("status") != "finished":
+        if _read_status(src) != "finished":
             continue
         if not digest.has_digest(src):
             digest.write(src)
@@ -298,7 +300,7 @@ def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.Pa
     for point in sweep_spec(scale, out).points():
         src = results / "points" / point_label(point.values)
         target = out / "points" / point.hash
-        if _status(src).get("status") != "finished" or _status(target).get("status") == "finished":
+        if _read_status(src) != "finished" or _read_status(target) == "finished":
             continue
         shutil.rmtree(target, ignore_errors=True)
         target.mkdir(parents=True)
