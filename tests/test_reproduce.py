@@ -157,6 +157,80 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         assert (again / "data" / name).read_bytes() == (out / "data" / name).read_bytes(), name
 
 
+def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:
+    """A smoke point stopped after its first checkpoints is exported part-way (checkpoint,
+    packing, series and digest so far, nothing else), restored into a new directory and
+    resumed there without results.h5: it ends with the uninterrupted run's series and digest,
+    byte for byte. A checkpoint older than the digest's state exports the same, rebuilt from
+    results.h5."""
+    point = reproduce.sweep_spec("smoke", tmp_path / "out").points()[0]
+    reference = grancd.Simulation(point.config, tmp_path / "reference").run()
+    src = tmp_path / "out" / "points" / point.hash
+    src.mkdir(parents=True)
+    (src / "point.json").write_text(
+        json.dumps({"index": point.index, "hash": point.hash, "values": point.values})
+    )
+
+    written = []
+
+    def stop_after_checkpoints(system, state) -> None:
+        written.append(state.phi)
+        if len(written) == 25:  # outputs 0-24 written, the last checkpoint at output 20
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        grancd.Simulation(point.config, src).run(on_output=stop_after_checkpoints)
+    assert json.loads((src / "status.json").read_text())["status"] == "interrupted"
+    label = reproduce.point_label(point.values)
+    dest = tmp_path / "results"
+    assert reproduce.export_points(tmp_path / "out", dest) == []  # finished points only
+    assert reproduce.export_points(tmp_path / "out", dest, part_way=True) == [label]
+    exported = dest / "points" / label
+    zipped = [f"{n}.gz" for n in reproduce.GZIPPED]
+    assert sorted(p.name for p in exported.iterdir()) == sorted(
+        [
+            "config.toml",
+            "status.json",
+            "timing.json",
+            *reproduce.PART_WAY_FILES,
+            reproduce.PART_WAY_CHECKPOINT,
+            digest.NON_AFFINE_MAP,
+            *zipped,
+        ]
+    )
+    status = json.loads((exported / "status.json").read_text())
+    assert status == {"status": "interrupted", "reason": "exported part-way", "outputs": 21}
+    with gzip.open(exported / f"{digest.OBSERVABLES}.gz", "rt") as z:
+        assert len(z.read().splitlines()) == 1 + 21  # cut back to the checkpoint
+    # the same export from a checkpoint that predates the digest's state
+    with np.load(src / "checkpoint" / "state.npz") as f:
+        arrays = {k: f[k] for k in f.files}
+    np.savez(
+        src / "checkpoint" / "state.npz",
+        **{k: v for k, v in arrays.items() if k not in digest.STATE_KEYS},
+    )
+    old = tmp_path / "old"
+    assert reproduce.export_points(tmp_path / "out", old, part_way=True) == [label]
+    for name in zipped:
+        with gzip.open(exported / name) as a, gzip.open(old / "points" / label / name) as b:
+            assert a.read() == b.read(), name
+    with np.load(old / "points" / label / reproduce.PART_WAY_CHECKPOINT) as f:
+        for key in digest.STATE_KEYS:
+            np.testing.assert_array_equal(f[key], arrays[key], err_msg=key)
+    # another machine: restored, resumed from the checkpoint, and the same run at the end
+    again = tmp_path / "again"
+    assert reproduce.restore_points("smoke", dest, again) == 1
+    path = again / "points" / point.hash
+    assert not (path / "results.h5").exists()
+    assert reproduce.restore_points("smoke", dest, again) == 0  # it is as far along already
+    grancd.resume(path)
+    assert (path / "series.csv").read_bytes() == (reference.path / "series.csv").read_bytes()
+    for name in (digest.OBSERVABLES, digest.PARTICLE_STRESS):
+        assert (path / name).read_bytes() == (reference.path / name).read_bytes(), name
+    assert not (path / "results.h5").exists()
+    assert reproduce.restore_points("smoke", dest, again) == 0  # finished here: kept
+
+
 def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:
     from grancd.reproduce import sweep_spec
 

@@ -4,6 +4,7 @@ first outputs of one point: runs are deterministic)."""
 
 from __future__ import annotations
 
+import json
 import pathlib
 
 import numpy as np
@@ -34,15 +35,21 @@ def test_results_are_the_medium_scales_points_and_small() -> None:
         reproduce.point_label(p.values): p.hash
         for p in reproduce.sweep_spec("medium", MEDIUM).points()
     }
+    assert any(grancd.load(path).status == "finished" for path in points)
     for path in points:
         assert path.name in expected, f"{path.name} is not a point of the medium scale"
         run = grancd.load(path)
-        assert run.status == "finished", path.name
         assert run.config.hash() == expected[path.name], f"{path.name}: another configuration"
         names = {f.name for f in path.iterdir()}
         assert {"config.toml", "status.json", "timing.json"} <= names, path.name
         assert {f"{n}.gz" for n in reproduce.GZIPPED} <= names, path.name
         assert not {"results.h5", "checkpoint", "frames"} & names, path.name
+        if run.status == "interrupted":  # exported part-way: it goes on from its checkpoint
+            assert reproduce.PART_WAY_CHECKPOINT in names, path.name
+            status = json.loads((path / "status.json").read_text())
+            assert status["outputs"] == len(run), path.name
+        else:
+            assert run.status == "finished", path.name
         # read without results.h5: the digest covers the run from its first output to its last
         obs = digest.read_observables(path)
         np.testing.assert_array_equal(obs["output"], run.series["output"])

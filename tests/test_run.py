@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 import grancd
+from grancd import digest
 from grancd.observe import measure
 from grancd.provenance import source_commit
 from grancd.simulation import SERIES_COLUMNS, StopNotReached, _Progress, read_series
@@ -493,13 +494,16 @@ def test_run_with_progress_off_a_terminal_logs_lines_only(tmp_path, capsys) -> N
 
 # ------------------------------------------------------------------------------ kill anywhere
 
-#: About 17 outputs (a second of stepping), a checkpoint every 3 and a frame every 2 outputs.
+#: About 17 outputs (a second of stepping), a checkpoint every 3 and a frame every 2 outputs, a
+#: non-affine map on the way.
 KILL_CONFIG = """preset = "smoke"
 [loading]
 stop_phi = 0.73
 [output]
 checkpoint_every = 3
 frames_every = 2
+[analysis]
+nonaffine_map_phi = [0.72]
 """
 FIGURES = [
     "phi_strain.png",
@@ -540,9 +544,21 @@ def _h5_contents(path) -> dict:
     return items
 
 
+def _assert_same_digest(out, reference) -> None:
+    for name in (digest.OBSERVABLES, digest.PARTICLE_STRESS):
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+    got, want = digest.read_maps(out), digest.read_maps(reference)
+    assert len(got) == len(want) >= 1
+    for a, b in zip(got, want, strict=True):
+        assert set(a) == set(b)
+        for key in b:
+            np.testing.assert_array_equal(a[key], b[key], err_msg=key)
+
+
 def _assert_same_run(out, reference) -> None:
     for name in ("series.csv", "frames.pvd", "final.vtu"):
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
+    _assert_same_digest(out, reference)
     got, want = _h5_contents(out / "results.h5"), _h5_contents(reference / "results.h5")
     assert list(got) == list(want)
     for key, value in want.items():
@@ -561,9 +577,9 @@ def _assert_same_run(out, reference) -> None:
     assert set(FIGURES) <= set(figures)
 
 
-def _kill_and_resume(config, reference, out, point: str) -> bool:
-    """Run `grancd run` killed (SIGKILL) at crash point ``point``, then `grancd resume`, and
-    compare with the reference; False if the run ended before reaching the point."""
+def _killed_at(config, out, point: str) -> bool:
+    """Run `grancd run` killed (SIGKILL) at crash point ``point``; False if the run ended
+    before reaching the point."""
     killed = subprocess.run(
         [*CLI, "run", str(config), "--out", str(out), "--quiet"],
         env={**os.environ, "GRANCD_CRASH_AT": point},
@@ -574,10 +590,22 @@ def _kill_and_resume(config, reference, out, point: str) -> bool:
     if killed.returncode == 0:
         return False
     assert killed.returncode == -signal.SIGKILL, killed.stderr
+    return True
+
+
+def _resume(out) -> None:
     done = subprocess.run(
         [*CLI, "resume", str(out), "--quiet"], capture_output=True, text=True, timeout=300
     )
-    assert done.returncode == 0, f"killed at {point}: {done.stderr}"
+    assert done.returncode == 0, done.stderr
+
+
+def _kill_and_resume(config, reference, out, point: str) -> bool:
+    """`grancd run` killed at crash point ``point``, then `grancd resume`, compared with the
+    reference; False if the run ended before reaching the point."""
+    if not _killed_at(config, out, point):
+        return False
+    _resume(out)
     _assert_same_run(out, reference)
     return True
 
@@ -595,16 +623,59 @@ def test_resume_after_a_kill_at_each_phase_gives_the_uninterrupted_run(
     assert _kill_and_resume(config, reference, tmp_path / "run", point)
 
 
+def test_a_run_without_its_results_h5_resumes_and_keeps_its_digest(
+    kill_reference, tmp_path
+) -> None:
+    """What an export keeps of a run stopped part-way (no results.h5: the checkpoint, series
+    and digest) resumes and ends with the uninterrupted run's series and digest, byte for byte,
+    without writing a partial results.h5."""
+    config, reference = kill_reference
+    out = tmp_path / "run"
+    assert _killed_at(config, out, "checkpoint:3")
+    (out / "results.h5").unlink()
+    _resume(out)
+    assert (out / "series.csv").read_bytes() == (reference / "series.csv").read_bytes()
+    _assert_same_digest(out, reference)
+    assert not (out / "results.h5").exists()
+    assert "going on with the digest alone" in (out / "log.txt").read_text()
+    assert _status(out)["status"] == "finished"
+
+
+def test_a_checkpoint_without_the_digest_resumes_from_results_h5(kill_reference, tmp_path) -> None:
+    """A checkpoint written before checkpoints kept the digest: the digest of the outputs
+    before it is rebuilt from results.h5, and the run ends with the uninterrupted digest."""
+    config, reference = kill_reference
+    for name in ("old", "bare"):
+        out = tmp_path / name
+        assert _killed_at(config, out, "checkpoint:3")
+        ckpt = out / "checkpoint" / "state.npz"
+        with np.load(ckpt) as f:
+            arrays = {k: f[k] for k in f.files if k not in digest.STATE_KEYS}
+        np.savez(ckpt, **arrays)
+        for file in digest.FILES:
+            (out / file).unlink()
+    _resume(tmp_path / "old")
+    _assert_same_run(tmp_path / "old", reference)
+    # neither results.h5 nor the digest's state: refused before any work, nothing rewritten
+    bare = tmp_path / "bare"
+    (bare / "results.h5").unlink()
+    series = (bare / "series.csv").read_bytes()
+    done = subprocess.run([*CLI, "resume", str(bare)], capture_output=True, text=True, timeout=60)
+    assert done.returncode != 0
+    assert "neither results.h5 nor a checkpoint that keeps the digest" in done.stderr
+    assert (bare / "series.csv").read_bytes() == series
+
+
 @pytest.mark.slow
 def test_resume_after_a_kill_at_every_crash_point(kill_reference, tmp_path) -> None:
-    """Every crash point of the run in turn, set-up to the last figure (66 of them: config,
-    packing, 17 series rows and results groups, 9 frames, 7 checkpoints and 8 status writes,
-    the final frame, the figures)."""
+    """Every crash point of the run in turn, set-up to the last figure (83 of them: config,
+    packing, 17 series rows, results groups and digest rows, 9 frames, 7 checkpoints and 8
+    status writes, the final frame, the figures)."""
     config, reference = kill_reference
     k = 1
     while _kill_and_resume(config, reference, tmp_path / f"kill{k}", f"*:{k}"):
         k += 1
-    assert k > 60
+    assert k > 80
 
 
 def test_a_run_from_before_the_predictor_option_resumes_with_the_constant_predictor(

@@ -335,6 +335,9 @@ def plot_run(
         f"Φ = {s['phi'][k]:.3f}, ε = {s['strain'][k]:.3f} (output {k}, run {run.status})\n{title}",
     )
     save(fig, "packing.png")
+    if not (run.path / "results.h5").exists():
+        say("no force network: the run has no results.h5 (it went on from an export's digest)")
+        return written
     save(force_network_figure(states.snapshot(k), title), "force_network.png")
 
     available = np.array(states.outputs_with_positions())

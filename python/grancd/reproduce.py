@@ -18,7 +18,8 @@ Scales (``--scale``):
   Φ ≈ 0.85); one at ν = 0.05 about an hour: it needs ε ≈ 0.4 and, past Φ ≈ 0.86, runs at about a
   third of dt (nodes sliding over the concave kinks of its compressed boundaries trip the
   penetration guard). The 36 points are about 17–20 core-hours, 9–10 h on 2 cores;
-  `grancd reproduce` continues a stopped grid, and ``--resume-from`` an exported one.
+  `grancd reproduce` continues a stopped grid, and ``--resume-from`` an exported one
+  (:func:`export_points` with ``part_way`` keeps the points still running too).
 - ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
   Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
 
@@ -248,59 +249,145 @@ def _status(path: pathlib.Path) -> dict[str, Any]:
         return {}
 
 
-def export_points(out: str | os.PathLike[str], dest: str | os.PathLike[str]) -> list[str]:
+#: What an export adds for a point stopped part-way, so that it goes on elsewhere: the packing,
+#: the log, and its last checkpoint (``checkpoint.npz``, compressed, with the digest's state).
+PART_WAY_FILES = ("packing.npz", "log.txt", "point.json")
+PART_WAY_CHECKPOINT = "checkpoint.npz"
+
+
+def _points_of(out: pathlib.Path) -> list[tuple[pathlib.Path, dict[str, Any]]]:
+    found = []
+    for src in sorted((out / "points").glob("*/point.json")):
+        found.append((src.parent, json.loads(src.read_text())["values"]))
+    return found
+
+
+def _export_finished(src: pathlib.Path, target: pathlib.Path, with_map: bool) -> None:
+    import shutil
+
+    if not digest.has_digest(src):
+        digest.write(src)
+    for name in POINT_FILES:
+        if (src / name).exists() and name not in GZIPPED:
+            shutil.copy2(src / name, target / name)
+    for name in GZIPPED:
+        _gzip_copy(src / name, target / f"{name}.gz")
+    if with_map:
+        shutil.copy2(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
+
+
+def _export_part_way(src: pathlib.Path, target: pathlib.Path) -> int:
+    """Export the point ``src`` as of its last checkpoint; returns that checkpoint's output.
+    The checkpoint is read first: the files a running point writes after it only run ahead,
+    and are cut back to it here (a checkpoint older than the digest's state is completed from
+    results.h5)."""
+    import shutil
+
+    from .simulation import CHECKPOINT, _truncate_csv
+
+    with np.load(src / CHECKPOINT) as f:
+        arrays = {k: f[k] for k in f.files}
+    progress = json.loads(bytes(arrays["progress"]).decode())
+    outputs = int(progress["output"])
+    for name in (*POINT_FILES, *PART_WAY_FILES, digest.OBSERVABLES, digest.NON_AFFINE_MAP):
+        if (src / name).exists():
+            shutil.copy2(src / name, target / name)
+    _truncate_csv(target / "series.csv", progress["rows"])
+    if all(k in arrays for k in digest.STATE_KEYS):
+        state = {k: arrays[k] for k in digest.STATE_KEYS}
+        digest.Recorder.resume(target, state, outputs)
+    else:
+        arrays.update(digest.Recorder.replay(src / "results.h5", target, outputs).state())
+    np.savez_compressed(target / PART_WAY_CHECKPOINT, **arrays)
+    status = {"status": "interrupted", "reason": "exported part-way", "outputs": outputs}
+    (target / "status.json").write_text(json.dumps(status, indent=2))
+    (target / "metrics.json").unlink(missing_ok=True)
+    for name in GZIPPED:
+        _gzip_copy(target / name, target / f"{name}.gz")
+        (target / name).unlink()
+    return outputs
+
+
+def export_points(
+    out: str | os.PathLike[str], dest: str | os.PathLike[str], part_way: bool = False
+) -> list[str]:
     """Copy every finished point of the reproduce directory ``out`` into
     ``dest/points/<label>/`` (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine
     map only for the lowest seed of each (ν, μ_f), the one the report draws), writing a point's
-    digest first if it has none. Points not finished are left out; a point already exported
-    is replaced. Safe to call while the grid runs. Returns the labels exported."""
+    digest first if it has none. With ``part_way``, a point stopped or still running with a
+    checkpoint is exported too, as of that checkpoint, with what it needs to go on
+    (:data:`PART_WAY_FILES`, its checkpoint, its digest so far; status ``interrupted``), so that
+    :func:`restore_points` continues it on another machine. Other points are left out; a point
+    already exported is replaced. Safe to call while the grid runs. Returns the labels
+    exported."""
     import shutil
 
+    from .simulation import CHECKPOINT
+
     out, dest = pathlib.Path(out), pathlib.Path(dest)
-    found = []
-    for src in sorted((out / "points").glob("*/point.json")):
-        info = json.loads(src.read_text())
-        found.append((src.parent, info["values"]))
+    found = _points_of(out)
     lowest: dict[tuple[float, float], int] = {}
     for _, values in found:
         key = (float(values["material.nu"]), float(values["contact.friction"]))
         lowest[key] = min(lowest.get(key, 10**9), int(values["packing.seed"]))
     labels = []
     for src, values in found:
-        if _read_status(src) != "finished":
+        status = _read_status(src)
+        finished = status == "finished"
+        if not finished and not (
+            part_way and status in ("running", "interrupted") and (src / CHECKPOINT).exists()
+        ):
             continue
-        if not digest.has_digest(src):
-            digest.write(src)
         label = point_label(values)
         target = dest / "points" / label
+        # built aside, then swapped in: an export that fails leaves the previous one whole
+        staging = target.with_name(f".{label}.tmp")
+        shutil.rmtree(staging, ignore_errors=True)
+        staging.mkdir(parents=True)
+        try:
+            if finished:
+                key = (float(values["material.nu"]), float(values["contact.friction"]))
+                _export_finished(src, staging, int(values["packing.seed"]) == lowest[key])
+            else:
+                _export_part_way(src, staging)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
         shutil.rmtree(target, ignore_errors=True)
-        target.mkdir(parents=True)
-        for name in POINT_FILES:
-            if (src / name).exists() and name not in GZIPPED:
-                shutil.copy2(src / name, target / name)
-        for name in GZIPPED:
-            _gzip_copy(src / name, target / f"{name}.gz")
-        key = (float(values["material.nu"]), float(values["contact.friction"]))
-        if int(values["packing.seed"]) == lowest[key]:
-            shutil.copy2(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
+        staging.rename(target)
         labels.append(label)
     return labels
 
 
+def _progress(path: pathlib.Path) -> int:
+    """How far the point ``path`` has gone: its status's outputs (-1 if it has none)."""
+    return int(_status(path).get("outputs", -1))
+
+
 def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.PathLike[str]) -> int:
-    """Copy the finished points of an export ``results`` (:func:`export_points`) back into the
-    reproduce directory ``out`` of ``scale``, where :func:`reproduce` skips them and analyses
-    them from their digests: a grid continues from committed results on a new machine.
-    A point ``out`` already has finished is kept. Returns the number of points restored."""
+    """Copy the points of an export ``results`` (:func:`export_points`) back into the
+    reproduce directory ``out`` of ``scale``: :func:`reproduce` skips the finished ones and
+    analyses them from their digests, and resumes those exported part-way from their
+    checkpoints (without results.h5: their digests carry them), so a grid continues from
+    committed results on a new machine. A point ``out`` has finished, or taken further, is
+    kept. Returns the number of points restored."""
     import gzip
     import shutil
+
+    from .simulation import CHECKPOINT
 
     results, out = pathlib.Path(results), pathlib.Path(out)
     restored = 0
     for point in sweep_spec(scale, out).points():
         src = results / "points" / point_label(point.values)
         target = out / "points" / point.hash
-        if _read_status(src) != "finished" or _read_status(target) == "finished":
+        status = _read_status(src)
+        part_way = status == "interrupted" and (src / PART_WAY_CHECKPOINT).exists()
+        if status != "finished" and not part_way:
+            continue
+        if _read_status(target) == "finished":
+            continue
+        if part_way and (target / CHECKPOINT).exists() and _progress(target) >= _progress(src):
             continue
         shutil.rmtree(target, ignore_errors=True)
         target.mkdir(parents=True)
@@ -308,6 +395,9 @@ def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.Pa
             if f.suffix == ".gz":
                 with gzip.open(f, "rb") as z:
                     (target / f.stem).write_bytes(z.read())
+            elif f.name == PART_WAY_CHECKPOINT:
+                (target / CHECKPOINT).parent.mkdir()
+                shutil.copy2(f, target / CHECKPOINT)
             else:
                 shutil.copy2(f, target / f.name)
         restored += 1

@@ -158,7 +158,8 @@ class StopNotReached(GrancdError):
 
 #: Private test hook: ``GRANCD_CRASH_AT="name:k"`` kills the process (SIGKILL) the k-th time it
 #: passes the crash point ``name``, or with ``"*:k"`` the k-th crash point of any name. The points
-#: sit between the writes of a run (config, packing, series, results, frame, checkpoint, status,
+#: sit between the writes of a run (config, packing, series, results, digest, frame, checkpoint,
+#: status,
 #: final_frame, figure), so a test can kill a run at each phase of its input/output,
 #: deterministically.
 _CRASH_AT = "GRANCD_CRASH_AT"
@@ -268,6 +269,10 @@ class Simulation:
         self._system: ContactSystem | None = None
         self._outputs = 0
         self._checkpointed = 0
+        self._digest: digest.Recorder | None = None
+        # False once a run continues without the results.h5 of its earlier outputs (restored
+        # from an export): it then keeps its digest alone, rather than a partial results.h5.
+        self._keep_results = True
 
     # -- setup ----------------------------------------------------------------------------
     def _build(self, packing: Packing) -> ContactSystem:
@@ -336,6 +341,7 @@ class Simulation:
                 self._log(f"particles cleaned: {packing.cleaning.describe()}")
             with open(self.out / "series.csv", "w") as f:
                 f.write(",".join(SERIES_COLUMNS) + "\n")
+            self._digest = digest.Recorder.start(self.out)
             progress_state = {"output": 0, "frames": [], "rows": 0, "previous_displacement": 0.0}
             return self._loop(system, packing, progress_state, None, progress, on_output)
 
@@ -350,7 +356,7 @@ class Simulation:
                     "(allowed: a run directory written by grancd run)"
                 )
             self._log("resumed without a checkpoint (stopped during its set-up): starting again")
-            for name in ("series.csv", "results.h5"):
+            for name in ("series.csv", "results.h5", *digest.FILES):
                 (self.out / name).unlink(missing_ok=True)
             return self.run(progress)
         self._clock = _RunClock(self.out, resumed=True)
@@ -363,13 +369,38 @@ class Simulation:
             progress_state = json.loads(bytes(arrays.pop("progress")).decode())
             self._outputs = self._checkpointed = int(progress_state["output"])
             previous = arrays.pop("previous_positions")
+            recorder_state = {k: arrays.pop(k) for k in digest.STATE_KEYS if k in arrays}
             self._maps_done = set(progress_state.get("maps_done", []))
+            outputs = int(progress_state["output"])
+            self._resume_digest(recorder_state, outputs)
             system.set_state_all(arrays)
             _truncate_csv(self.out / "series.csv", progress_state["rows"])
-            self._truncate_results(progress_state["output"])
+            self._truncate_results(outputs)
             self._init_threads()
             self._log(f"resumed at output {progress_state['output']} (step {system.step})")
             return self._loop(system, packing, progress_state, previous, progress)
+
+    def _resume_digest(self, state: dict[str, NDArray[Any]], outputs: int) -> None:
+        """Take up the digest where the checkpoint left it (one written before checkpoints
+        kept it is rebuilt from results.h5); without results.h5, go on with the digest alone."""
+        results = self.out / "results.h5"
+        if state:
+            self._digest = digest.Recorder.resume(self.out, state, outputs)
+        elif results.exists():
+            self._truncate_results(outputs)
+            self._digest = digest.Recorder.replay(results, self.out, outputs)
+        else:
+            raise ConfigError(
+                f"invalid value for `dir`: {str(self.out)!r} has neither results.h5 nor a "
+                "checkpoint that keeps the digest (allowed: a run directory written by grancd "
+                "run, or restored from an export)"
+            )
+        if not results.exists():
+            self._keep_results = False
+            self._log(
+                f"results.h5 holds none of outputs 0-{outputs - 1} (restored from an export): "
+                "going on with the digest alone, without results.h5"
+            )
 
     def _init_threads(self) -> int:
         """Size the native thread pool from ``output.threads``; say so if it already ran with
@@ -527,7 +558,8 @@ class Simulation:
             raise StopNotReached(f"{reason}; outputs and checkpoint kept in {self.out}")
         write_frame(self.out / "final.vtu", system)
         _crash_point("final_frame")
-        digest.write(self.out)
+        assert self._digest is not None
+        self._digest.flush()
         self._clock.write(outputs)
         self._log(f"finished: {reason} at output {outputs - 1}, step {system.step}")
         self._set_status("finished", reason=reason, outputs=outputs, steps=system.step)
@@ -600,8 +632,17 @@ class Simulation:
             f.write(_format_row(row))
         self._outputs = output + 1
         _crash_point("series")
-        self._append_results(output, state, na, na_nodes if maps else None, now, maps)
-        _crash_point("results")
+        if self._keep_results:
+            self._append_results(output, state, na, na_nodes if maps else None, now, maps)
+            _crash_point("results")
+        assert self._digest is not None
+        new_map = None
+        if maps:
+            targets = np.atleast_1d(np.asarray(maps, float))
+            new_map = {"targets": targets, "positions": now, "values": na_nodes}
+        stress_yy = np.asarray(state.particle_stress, dtype=float)[:, 1, 1]
+        self._digest.add(output, state.time, state.strain, state.phi, stress_yy, na, new_map)
+        _crash_point("digest")
         if cfg.output.frames and output % cfg.output.frames_every == 0:
             name = f"frames/frame_{output:06d}.vtu"
             write_frame(self.out / name, system)
@@ -674,6 +715,8 @@ class Simulation:
         arrays = system.get_state()
         arrays["progress"] = np.frombuffer(json.dumps(progress_state).encode(), dtype=np.uint8)
         arrays["previous_positions"] = previous
+        assert self._digest is not None
+        arrays.update(self._digest.state())
         target = self.out / CHECKPOINT
         tmp = target.with_name("state.tmp.npz")
         with open(tmp, "wb") as f:
@@ -683,6 +726,7 @@ class Simulation:
         tmp.replace(target)
         self._checkpointed = next_output
         _crash_point("checkpoint")
+        self._digest.flush()
         self._clock.write(next_output)
         self._set_status("running", outputs=next_output, steps=system.step)
         return progress_state
