@@ -492,6 +492,47 @@ def test_run_with_progress_off_a_terminal_logs_lines_only(tmp_path, capsys) -> N
     assert outputs == list(range(1, len(run)))
 
 
+def test_a_reader_holding_results_h5_does_not_stop_the_run(tmp_path, monkeypatch) -> None:
+    """Another process reading a running run's results.h5 (an export, an analysis) holds its
+    HDF5 lock for a while: the run waits for it and goes on; without the wait it fails."""
+    cfg = grancd.Config.preset("smoke").with_overrides(
+        {"loading.stop_phi": 0.72, "output.frames": False}
+    )
+    reader = (
+        "import h5py, sys, time\n"
+        "f = h5py.File(sys.argv[1], 'r')\n"
+        "print('open', flush=True)\n"
+        "time.sleep(1.5)\n"
+    )
+
+    def hold_after_first_output(out, holders):
+        def hook(system, state) -> None:
+            if holders:
+                return
+            proc = subprocess.Popen(
+                [sys.executable, "-c", reader, str(out / "results.h5")],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            assert proc.stdout.readline().strip() == "open"
+            holders.append(proc)
+
+        return hook
+
+    out, holders = tmp_path / "waits", []
+    run = grancd.Simulation(cfg, out).run(on_output=hold_after_first_output(out, holders))
+    assert holders[0].wait(timeout=60) == 0
+    assert run.status == "finished"
+    with h5py.File(out / "results.h5") as h5:
+        assert sum(name.startswith("output_") for name in h5) == len(run) > 2
+    monkeypatch.setattr(grancd.simulation, "RESULTS_LOCK_WAIT", 0.0)
+    out, holders = tmp_path / "fails", []
+    with pytest.raises(BlockingIOError):
+        grancd.Simulation(cfg, out).run(on_output=hold_after_first_output(out, holders))
+    holders[0].wait(timeout=60)
+    assert _status(out)["status"] == "failed"
+
+
 # ------------------------------------------------------------------------------ kill anywhere
 
 #: About 17 outputs (a second of stepping), a checkpoint every 3 and a frame every 2 outputs, a

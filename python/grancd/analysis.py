@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ConfigError, check_int, check_range
-from .simulation import Run, csv_file, load
+from .simulation import Run, csv_file, load, open_results
 
 
 @dataclass(frozen=True)
@@ -181,16 +181,14 @@ def _stress_outputs(
     from . import digest
 
     if not digest.answers_for(run.path):
-        import h5py
-
-        with h5py.File(_results_path(run), "r") as h5:
+        with open_results(_results_path(run)) as h5:
             groups = _output_groups(h5)
             phis = np.array([float(h5[name].attrs["phi"]) for _, name in groups])
             strains = np.array([float(h5[name].attrs["strain"]) for _, name in groups])
         names = dict(groups)
 
         def read(index: int) -> FloatArray:
-            with h5py.File(_results_path(run), "r") as h5:
+            with open_results(_results_path(run)) as h5:
                 return np.asarray(h5[names[index]]["particle_stress"], dtype=float)[:, 1, 1]
 
         return np.array([i for i, _ in groups], dtype=int), phis, strains, read
@@ -436,12 +434,10 @@ def cv_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
             "cv_std": obs["cv_std"][keep],
             "mean": obs["particle_stress_mean"][keep],
         }
-    import h5py
-
     cols: dict[str, list[float]] = {
         k: [] for k in ("output", "phi", "strain", "cv_paper", "cv_std", "mean")
     }
-    with h5py.File(_results_path(run), "r") as h5:
+    with open_results(_results_path(run)) as h5:
         for index, name in _output_groups(h5):
             g = h5[name]
             s = -np.asarray(g["particle_stress"], dtype=float)[:, 1, 1]
@@ -611,10 +607,8 @@ def non_affine_series(run_or_dir: RunLike) -> dict[str, FloatArray]:
             "strain": obs["strain"][keep],
             "u_na": obs["non_affine_mean"][keep],
         }
-    import h5py
-
     out: dict[str, list[float]] = {"output": [], "phi": [], "strain": [], "u_na": []}
-    with h5py.File(_results_path(run), "r") as h5:
+    with open_results(_results_path(run)) as h5:
         for index, name in _output_groups(h5):
             if index == 0:
                 continue
@@ -673,9 +667,7 @@ def _stored_maps(run: Run) -> list[dict[str, Any]]:
 
     if digest.answers_for(run.path):
         return digest.read_maps(run.path)
-    import h5py
-
-    with h5py.File(_results_path(run), "r") as h5:
+    with open_results(_results_path(run)) as h5:
         return [
             {
                 "output": index,

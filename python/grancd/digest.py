@@ -151,10 +151,10 @@ class Recorder:
     ) -> Recorder:
         """The recorder of ``dest`` after the outputs ``0 … outputs − 1`` (all if ``None``) of
         the ``results.h5`` file ``results``, written into ``dest`` as the run would have."""
-        import h5py
+        from .simulation import open_results
 
         rec = cls.start(dest)
-        with h5py.File(results, "r") as h5:
+        with open_results(results) as h5:
             groups = sorted(
                 (int(name.partition("_")[2]), name) for name in h5 if name.startswith("output_")
             )

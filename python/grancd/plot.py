@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import pathlib
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
@@ -241,16 +240,11 @@ class _RunStates:
         return Snapshot(output, phi, self.box[0], self.height(output), boundaries, contacts)
 
 
-def _open_results(path: pathlib.Path, attempts: int = 20) -> Any:
+def _open_results(path: pathlib.Path) -> Any:
     """results.h5 for reading; a running run holds it open for a moment at every output."""
-    import h5py
+    from .simulation import open_results
 
-    for _ in range(attempts - 1):
-        try:
-            return h5py.File(path / "results.h5", "r")
-        except OSError:
-            time.sleep(0.25)
-    return h5py.File(path / "results.h5", "r")
+    return open_results(path / "results.h5")
 
 
 def network_targets(run: Run, requested: Sequence[float] | None) -> list[float]:

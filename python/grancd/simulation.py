@@ -198,6 +198,27 @@ def load(path: str | os.PathLike[str]) -> Run:
     return Run(path, cfg, read_series(path / "series.csv"), status)
 
 
+#: Seconds a run, or a reader, waits for results.h5 while another process holds its lock.
+RESULTS_LOCK_WAIT = 120.0
+
+
+def open_results(path: str | os.PathLike[str], mode: str = "r", wait: float | None = None) -> Any:
+    """The HDF5 file ``path`` opened in ``mode``, waiting up to ``wait`` seconds (default
+    :data:`RESULTS_LOCK_WAIT`) while another process holds its lock: a run appends to its
+    results.h5 at every output, and analyses, plots and exports read it meanwhile; neither may
+    make the other fail."""
+    import h5py
+
+    deadline = time.monotonic() + (RESULTS_LOCK_WAIT if wait is None else wait)
+    while True:
+        try:
+            return h5py.File(path, mode)
+        except BlockingIOError:
+            if time.monotonic() >= deadline:
+                raise
+            time.sleep(0.25)
+
+
 def csv_file(path: str | os.PathLike[str]) -> pathlib.Path | None:
     """``path``, or else its gzipped copy ``path.gz`` (as an export keeps it), or ``None``."""
     path = pathlib.Path(path)
@@ -660,9 +681,7 @@ class Simulation:
         positions: NDArray[np.float64],
         map_targets: list[float],
     ) -> None:
-        import h5py
-
-        with h5py.File(self.out / "results.h5", "a") as h5:
+        with open_results(self.out / "results.h5", "a") as h5:
             name = f"output_{output:06d}"
             if name in h5:
                 del h5[name]
@@ -686,12 +705,10 @@ class Simulation:
             h5.flush()
 
     def _truncate_results(self, outputs: int) -> None:
-        import h5py
-
         path = self.out / "results.h5"
         if not path.exists():
             return
-        with h5py.File(path, "a") as h5:
+        with open_results(path, "a") as h5:
             for name in list(h5):
                 if int(name.split("_")[1]) >= outputs:
                     del h5[name]
