@@ -647,7 +647,15 @@ def _figures_and_report(
             rows7 += [[nu, mu, seed, p, u] for p, u in zip(na["phi"], na["u_na"], strict=True)]
             if mu in (mu_lo, mu_hi):
                 marker = "o" if mu == mu_lo else "^"
-                ax5.plot(cvs["phi"], cvs["cv_paper"], marker, ms=2, color=colours.get(nu))
+                # the jammed branch: below Φ_J a few touching particles give any C_v at all
+                jammed = cvs["phi"] >= z["phi_j"] if z is not None else cvs["phi"] > np.inf
+                ax5.plot(
+                    cvs["phi"][jammed],
+                    cvs["cv_paper"][jammed],
+                    marker,
+                    ms=2,
+                    color=colours.get(nu),
+                )
                 axes7[0 if mu == mu_lo else 1].plot(
                     na["phi"], na["u_na"], "-", lw=0.7, color=colours.get(nu), label=f"ν={nu}"
                 )
@@ -673,14 +681,21 @@ def _figures_and_report(
                 cv_beyond.setdefault((nu, mu), {})[seed] = z["phi_j"] + 0.01
     ax5.set_xlabel("Φ")
     ax5.set_ylabel("C_v (variance/mean², paper's Eq. 4)")
+    ax5.set_yscale("log")
+    ax5.set_title("C_v past Φ_J", fontsize=9)
+    _nu_mu_legend(ax5, sc.nu, mu_lo, mu_hi, colours)
     save(fig5, "fig5_cv.png")
     ax6.set_xlabel("Φ − Φ_J")
     ax6.set_ylabel("Z")
+    _nu_mu_legend(ax6, sc.nu, mu_lo, mu_hi, colours)
     save(fig6, "fig6_z.png")
     for ax, mu in zip(axes7, (mu_lo, mu_hi), strict=True):
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨u_na⟩ / vδt")
         ax.set_title(f"μ_f = {mu}")
+        by_label = dict(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
+        if by_label:  # one entry per ν, not per seed
+            ax.legend(by_label.values(), by_label.keys(), fontsize=7, loc="upper left")
     map_note = _map_inset(axes7[0], runs, sc, mu_mid)
     save(fig7, "fig7_nonaffine.png")
     _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
@@ -707,6 +722,23 @@ def _figures_and_report(
     path = out / "report.md"
     path.write_text(report)
     return path
+
+
+def _nu_mu_legend(
+    ax, nus: tuple[float, ...], mu_lo: float, mu_hi: float, colours: dict[float, str]
+) -> None:
+    """A legend of the figures that tell ν by colour and μ_f (lowest ``o``, highest ``^``) by
+    marker."""
+    from matplotlib.lines import Line2D
+
+    handles = [
+        Line2D([], [], ls="", marker="s", color=colours.get(nu), label=f"ν={nu}") for nu in nus
+    ]
+    handles += [
+        Line2D([], [], ls="", marker=m, color="0.3", ms=4, label=f"μ_f={mu}")
+        for m, mu in (("o", mu_lo), ("^", mu_hi))
+    ]
+    ax.legend(handles=handles, fontsize=7)
 
 
 def _map_inset(ax, runs, sc: Scale, mu: float) -> str:
