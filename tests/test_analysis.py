@@ -252,6 +252,23 @@ def test_jamming_is_read_on_the_mobile_wall_by_default() -> None:
     assert z_min["z_at_jamming"] == series["z"][both.index]
 
 
+def test_loose_stress_is_the_largest_plate_stress_before_one_contact_per_particle() -> None:
+    e_star = 2e5
+    series = {
+        "z": np.array([0.0, 0.4, 0.9, 1.0, 2.5, 0.8]),
+        "sigma_yy_top": np.array([9.0, 20.0, 40.0, 1e3, 5e3, 60.0]),
+        "sigma_yy_bottom": np.array([0.0, 0.0, 10.0, 1e3, 5e3, 30.0]),
+    }
+    # outputs 1, 2 and 5 are loose (output 0 is the start, Z = 1.0 is not below 1)
+    assert grancd.analysis.loose_stress(series, e_star) == 60.0 / e_star
+    assert grancd.analysis.loose_stress(series, e_star, wall="min") == 30.0 / e_star
+    assert grancd.analysis.loose_stress(series, e_star, z_below=3.0) == 5e3 / e_star
+    series["z"][1:] = 1.5
+    assert np.isnan(grancd.analysis.loose_stress(series, e_star))
+    with pytest.raises(ConfigError, match="missing columns"):
+        grancd.analysis.loose_stress({"sigma_yy_top": np.ones(3)}, e_star)
+
+
 def test_jamming_wall_bad_input() -> None:
     series = plates_series()
     with pytest.raises(ConfigError, match=r"`wall`: 'top' \(allowed: 'mobile', 'min'\)"):

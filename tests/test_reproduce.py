@@ -5,6 +5,7 @@ on synthetic measures with known answers."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import gzip
 import json
 import os
@@ -155,6 +156,32 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert len(tables) >= 7 and sorted(p.name for p in (again / "data").glob("*.csv")) == tables
     for name in tables:
         assert (again / "data" / name).read_bytes() == (out / "data" / name).read_bytes(), name
+    # the same runs read at the threshold the "noise" rule draws from them: 3 × the largest
+    # mobile-wall stress while Z < 1; Φ_J is read there, and the summary (the runs' own 1e-5)
+    # is left as it is
+    runs: dict = {}
+    for row in summary:
+        run = grancd.load(out / "points" / row["hash"])
+        key = (float(row["material.nu"]), float(row["contact.friction"]))
+        runs.setdefault(key, []).append(run)
+    floor = max(
+        analysis.loose_stress(r.series, r.config.material().E_star)
+        for group in runs.values()
+        for r in group
+    )
+    assert 1e-5 < floor < 1e-2
+    sc = dataclasses.replace(reproduce.SCALES["smoke"], jamming_threshold="noise")
+    threshold, rule = reproduce.report_threshold(sc, runs)
+    assert threshold == reproduce.NOISE_FACTOR * floor
+    assert rule == f"3 × {floor:.3g}, the largest mobile-wall stress of these 4 runs while Z < 1"
+    noisy = reproduce._figures_and_report(sc, "smoke", tmp_path / "noise", runs, [])
+    text = noisy.read_text()
+    assert f"s_J = {threshold:.3g} ({rule})" in text
+    for (nu, mu), (run,) in runs.items():
+        jp = series_jamming_point(run.series, run.config.material().E_star, threshold)
+        assert f"{jp.phi:.4f} ± 0.0000" in text, (nu, mu)
+    fixed = dataclasses.replace(sc, jamming_threshold=2e-3)
+    assert reproduce.report_threshold(fixed, runs) == (2e-3, "set for this scale")
 
 
 def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:
@@ -312,6 +339,8 @@ def synthetic_measures() -> reproduce._Measures:
         cv_beyond={k: {s: 0.81 for s in (1, 2, 3)} for k in keys},
         u_na=u,
         map_note="- Non-affine map: none (synthetic).",
+        threshold=1e-5,
+        threshold_rule="synthetic",
     )
 
 

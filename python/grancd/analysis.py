@@ -498,6 +498,23 @@ def jamming_load(series: Mapping[str, ArrayLike], wall: str = "mobile") -> NDArr
     return np.minimum(top, np.asarray(series["sigma_yy_bottom"], dtype=float))
 
 
+def loose_stress(
+    series: Mapping[str, ArrayLike], e_star: float, wall: str = "mobile", z_below: float = 1.0
+) -> float:
+    """The largest :func:`jamming_load` ``/ e_star`` over the outputs after the first whose
+    coordination number Z is below ``z_below``: what the plates carry while the packing has
+    fewer than one contact per particle and no load path across it (the impacts of loose
+    particles on a moving plate). It is the fluctuation floor a jamming threshold must clear.
+    NaN if no output is that loose."""
+    e_star = check_range("e_star", e_star, low=0.0)
+    _require_columns(series, ("z",))
+    load = jamming_load(series, wall) / e_star
+    z = np.asarray(series["z"], dtype=float)
+    loose = np.flatnonzero(z < z_below)
+    loose = loose[loose > 0]
+    return float(load[loose].max()) if loose.size else float("nan")
+
+
 def series_jamming_point(
     series: Mapping[str, ArrayLike], e_star: float, threshold: float = 1e-5, wall: str = "mobile"
 ) -> JammingPoint | None:

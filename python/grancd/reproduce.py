@@ -79,6 +79,9 @@ class _Measures:
     #: (ν, μ_f) → seed → ⟨u_na⟩/vδt series.
     u_na: BySeed
     map_note: str
+    #: The report's jamming threshold and how it was chosen.
+    threshold: float
+    threshold_rule: str
 
 
 #: Single-seed tolerances calibrated on a scale with several seeds: scale → claim → the
@@ -104,10 +107,19 @@ class Scale:
     #: The scale whose calibration gives this one-seed scale its tolerances
     #: (:data:`BORROWED_CALIBRATIONS`), or None for the declared defaults.
     borrow: str | None = None
+    #: The jamming threshold s_J the report reads Φ_J, ε_J and Z(Φ − Φ_J) at: a number,
+    #: ``"noise"`` (:data:`NOISE_FACTOR` × the largest loose-state plate stress of the scale's
+    #: runs, :func:`grancd.analysis.loose_stress`), or None for the runs'
+    #: ``analysis.jamming_threshold``. It is read from the runs afterwards, so choosing it
+    #: re-runs nothing.
+    jamming_threshold: float | str | None = None
 
 
 NU = (0.05, 0.34, 0.495)
 MU = (0.0, 0.2, 0.4, 0.8)
+#: The ``"noise"`` jamming threshold is this many times the largest plate stress of the
+#: scale's runs while Z < 1 (the paper reads Φ_J where the stress rises above its fluctuations).
+NOISE_FACTOR = 3.0
 
 SCALES: dict[str, Scale] = {
     "smoke": Scale("smoke", {"output.frames": False}, (0.05, 0.495), (0.0, 0.8), (1,), 0.78, 0.78),
@@ -126,11 +138,21 @@ SCALES: dict[str, Scale] = {
         (1, 2, 3),
         0.86,
         0.91,
+        jamming_threshold="noise",
     ),
-    "paper": Scale("paper", {}, NU, MU, (1, 2, 3), 0.86, 0.91),
+    "paper": Scale("paper", {}, NU, MU, (1, 2, 3), 0.86, 0.91, jamming_threshold="noise"),
     # The pairs the paper's claims compare, at its size (400 disks, Φ0 = 0.81 → 0.97), one
     # seed: hours per point on 2 cores, so `grancd reproduce` resumes them across sittings.
-    "paper-claims": Scale("paper", {"output.frames": False}, NU, (0.0, 0.8), (1,), 0.86, 0.91),
+    "paper-claims": Scale(
+        "paper",
+        {"output.frames": False},
+        NU,
+        (0.0, 0.8),
+        (1,),
+        0.86,
+        0.91,
+        jamming_threshold="noise",
+    ),
     # Their nearly incompressible points with the anti-locking element (plain T3 locks at
     # ν = 0.495: docs/verification.md), to show what locking does to the master curve and Φ_J.
     "paper-claims-anj": Scale(
@@ -141,6 +163,7 @@ SCALES: dict[str, Scale] = {
         (1,),
         0.86,
         0.91,
+        jamming_threshold="noise",
     ),
 }
 
@@ -605,6 +628,7 @@ def _figures_and_report(
     _write_csv(data / "fig4_stress_pdf.csv", ["nu", "friction", "normaliser", "x", "density"], rows)
 
     # Fig. 5: C_v vs Φ, Fig. 6: Z vs Φ − Φ_J, Fig. 7: ⟨u_na⟩/vδt vs Φ
+    threshold, threshold_rule = report_threshold(sc, runs)
     fig5, ax5 = plt.subplots(figsize=(5, 4))
     fig6, ax6 = plt.subplots(figsize=(5, 4))
     fig7, axes7 = plt.subplots(1, 2, figsize=(9, 4))
@@ -626,14 +650,13 @@ def _figures_and_report(
             e_star = run.config.material().E_star
             seed = run.config.packing.seed
             try:
-                z = analysis.z_excess(run)
+                z = analysis.z_excess(run, threshold)
             except ConfigError:
                 z = None
             if z is not None:
                 phi_j.setdefault((nu, mu), []).append(z["phi_j"])
                 eps_j.setdefault((nu, mu), {})[seed] = z["strain_j"]
             strain_steps.append(float(np.median(np.diff(s["strain"]))))
-            threshold = run.config.analysis.jamming_threshold
             jp_min = analysis.series_jamming_point(s, e_star, threshold, wall="min")
             if jp_min is not None:
                 phi_j_min.setdefault((nu, mu), []).append(jp_min.phi)
@@ -715,6 +738,8 @@ def _figures_and_report(
         cv_beyond,
         u_na,
         map_note,
+        threshold,
+        threshold_rule,
     )
     verdicts = claim_verdicts(sc, measures, mu_lo, mu_hi)
     _write_csv(data / "calibration.csv", list(CALIBRATION_COLUMNS), calibration_rows(verdicts))
@@ -722,6 +747,39 @@ def _figures_and_report(
     path = out / "report.md"
     path.write_text(report)
     return path
+
+
+def report_threshold(sc: Scale, runs: dict[tuple[float, float], list[Run]]) -> tuple[float, str]:
+    """The jamming threshold s_J of a report on ``runs`` (:attr:`Scale.jamming_threshold`) and
+    the rule that gave it, in words."""
+    rule = sc.jamming_threshold
+    if isinstance(rule, float):
+        return rule, "set for this scale"
+    if rule == "noise":
+        floors = [
+            analysis.loose_stress(r.series, r.config.material().E_star)
+            for group in runs.values()
+            for r in group
+        ]
+        floors = [f for f in floors if np.isfinite(f)]
+        if not floors:
+            raise ConfigError(
+                f"invalid value for `jamming_threshold`: 'noise' for the {sc.preset!r} runs, "
+                "none of which has an output with Z < 1 (allowed: a number, or runs that start "
+                "loose)"
+            )
+        floor = max(floors)
+        return NOISE_FACTOR * floor, (
+            f"{NOISE_FACTOR:g} × {floor:.3g}, the largest mobile-wall stress of these "
+            f"{len(floors)} runs while Z < 1"
+        )
+    values = {r.config.analysis.jamming_threshold for group in runs.values() for r in group}
+    if len(values) != 1:
+        raise ConfigError(
+            f"invalid value for `runs`: analysis.jamming_threshold differs between runs "
+            f"({sorted(values)}) (allowed: one threshold, or a scale that sets its own)"
+        )
+    return values.pop(), "analysis.jamming_threshold of the runs"
 
 
 def _nu_mu_legend(
@@ -976,7 +1034,8 @@ def _report(
     n_runs = sum(len(v) for v in runs.values())
     lines += [
         f"{n_runs} runs analysed, {len(failed)} failed. Targets: stress pdf at Φ = {sc.phi_pdf}, "
-        f"non-affine map at Φ = {sc.phi_map}. Jamming: ⟨σ_yy⟩/E* above s_J = 1e-5 for good, read "
+        f"non-affine map at Φ = {sc.phi_map}. Jamming: ⟨σ_yy⟩/E* above s_J = {m.threshold:.3g} "
+        f"({m.threshold_rule}) for good, read "
         "as the paper does on the mobile (top) wall's stress averaged over each output interval; "
         "Φ_J, Z(Φ − Φ_J) and the verdicts use this reading. The second table reads it on "
         "min(top, bottom), where the load must have crossed the packing.",
