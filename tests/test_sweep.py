@@ -174,6 +174,45 @@ def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:
     assert "Traceback" in log
 
 
+def test_a_point_that_failed_while_stepping_is_retried_from_its_checkpoint(
+    tmp_path, monkeypatch
+) -> None:
+    """A first attempt that fails at output 15 (an I/O error injected into results.h5's
+    writer) is retried from its checkpoint at output 11, not from the start, and ends with the
+    series of a run that never failed."""
+    from grancd.sweep import run_point
+
+    spec = SweepSpec.from_toml(write_sweep(tmp_path, "runs", '[grid]\n"packing.seed" = [1]\n'))
+    (point,) = spec.points()
+    info = {"index": point.index, "hash": point.hash, "values": point.values}
+    text = point.config.dumps()
+    reference = run_point(text, str(tmp_path / "reference"), info)
+    assert reference["status"] == "finished"
+    append = simulation.Simulation._append_results
+    failures = []
+
+    def flaky(self, output, *args, **kwargs):
+        if output == 15 and not failures:
+            failures.append(output)
+            raise OSError("injected: the disk hiccuped")
+        return append(self, output, *args, **kwargs)
+
+    monkeypatch.setattr(simulation.Simulation, "_append_results", flaky)
+    path = tmp_path / "point"
+    first = run_point(text, str(path), info)
+    assert (first["status"], first["error"]) == ("failed", "OSError: injected: the disk hiccuped")
+    recorded = json.loads((path / "status.json").read_text())
+    assert (recorded["checkpoint_outputs"], recorded["steps"] > 0) == (11, True)
+    second = run_point(text, str(path), info, attempt=2)
+    assert (second["status"], second["attempts"]) == ("finished", 2)
+    assert second["note"] == "resumed from its checkpoint at output 11"
+    assert "resumed at output 11" in (path / "log.txt").read_text()
+    assert "attempt 1: OSError" in (path / "error.txt").read_text()
+    assert (path / "series.csv").read_bytes() == (
+        tmp_path / "reference" / "series.csv"
+    ).read_bytes()
+
+
 class _StopAfterTenOutputs(simulation._SignalGuard):
     """A guard that reports SIGINT from the 20th look on (about the 10th output)."""
 

@@ -24,8 +24,10 @@ configuration) with ``point.json`` (its index and grid values). A point whose ``
 says ``finished`` is skipped, so calling the sweep again only runs what is missing; a point
 stopped midway (``status.json`` ``running`` or ``interrupted``, with a checkpoint) is resumed
 from its checkpoint; anything else is started afresh. A point that fails has its error (type,
-message, traceback) written to ``OUT/points/<hash>/error.txt`` and is retried once from a clean
-directory; if the retry fails too it is reported ``failed`` with its error. ``OUT/summary.csv``
+message, traceback) written to ``OUT/points/<hash>/error.txt`` and is retried once: from its last
+checkpoint if it failed while stepping (runs are deterministic, so starting again would only
+redo the same outputs, hours of them for a paper-size point), else from a clean directory; if
+the retry fails too it is reported ``failed`` with its error. ``OUT/summary.csv``
 has one row per point in grid order (rewritten as points complete; rows not done yet say
 ``pending``): ``index``, one column per grid key, ``hash``, ``status``, ``attempts``, ``phi_J``,
 ``eps_J``, ``phi_final``, ``sigma_yy_over_E_final``, ``wall_time``, ``error``. ``wall_time`` is
@@ -583,6 +585,17 @@ def _read_status(path: pathlib.Path) -> str | None:
         return None
 
 
+def _failed_while_stepping(path: pathlib.Path) -> bool:
+    """Whether the failed run in ``path`` failed after it started stepping, with a checkpoint
+    to resume from (not during its set-up or while reading its checkpoint: ``steps`` is then
+    unknown, and the retry starts from a clean directory)."""
+    try:
+        recorded = json.loads((path / "status.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return recorded.get("steps") is not None and int(recorded.get("checkpoint_outputs", 1)) > 0
+
+
 def _metrics(run: Any) -> dict[str, float | None]:
     """Φ_J and ε_J (:func:`~grancd.analysis.series_jamming_point`: read on the mobile wall, at
     ``analysis.jamming_threshold``), and the final Φ and top-plate σ_yy/E*."""
@@ -621,8 +634,9 @@ def run_point(
 
     A pure function of plain values, so it pickles to a process pool or a Dask worker:
     ``cfg_text`` is the configuration as TOML, ``info`` holds ``index``, ``hash`` and
-    ``values`` (written to ``point.json``), ``attempt`` is 1 or 2 (2 starts from a clean
-    directory), ``threads`` the native thread count (an int, or on Dask ``{host: Dask threads
+    ``values`` (written to ``point.json``), ``attempt`` is 1 or 2 (2 resumes from the last
+    checkpoint of a run that failed while stepping, else starts from a clean directory),
+    ``threads`` the native thread count (an int, or on Dask ``{host: Dask threads
     on it}``). Returns a dict with ``status`` (``skipped``, ``finished``, ``failed`` or
     ``interrupted``), ``attempts``, the metrics, ``wall_time``, ``error`` and ``note``."""
     global _STOP
@@ -665,11 +679,10 @@ def run_point(
                 "wall_time": time.perf_counter() - t0,
             }
         status = None
-    resumable = (
-        attempt == 1
-        and status in ("running", "interrupted")
-        and (path / "series.csv").exists()
-        and (path / simulation.CHECKPOINT).exists()
+    has_checkpoint = (path / "series.csv").exists() and (path / simulation.CHECKPOINT).exists()
+    resumable = has_checkpoint and (
+        (attempt == 1 and status in ("running", "interrupted"))
+        or (attempt > 1 and status == "failed" and _failed_while_stepping(path))
     )
     previous_error = ""
     if not resumable and path.exists():
@@ -683,7 +696,8 @@ def run_point(
     try:
         cfg = Config.loads(cfg_text)
         if resumable:
-            progress = json.loads((path / "status.json").read_text()).get("outputs", "?")
+            recorded = json.loads((path / "status.json").read_text())
+            progress = recorded.get("checkpoint_outputs", recorded.get("outputs", "?"))
             result["note"] = f"resumed from its checkpoint at output {progress}"
             run = simulation.resume(path)
         else:
@@ -854,8 +868,9 @@ def run_sweep(
     ``scheduler`` ``None`` runs on a local process pool (spawn) of ``workers`` processes
     (default: the cores, at most one per point to run), each with ``max(1, cores // workers)``
     native threads; ``"tcp://HOST:PORT"`` (or a ``distributed.Client``, or a cluster object
-    with ``scheduler_address``) runs on that Dask cluster. A failed point is retried once from
-    a clean directory. ``progress`` prints a line per point to stderr. Ctrl-C stops the sweep
+    with ``scheduler_address``) runs on that Dask cluster. A failed point is retried once, from
+    its last checkpoint if it failed while stepping, else from a clean directory.
+    ``progress`` prints a line per point to stderr. Ctrl-C stops the sweep
     (:class:`~grancd.simulation.Interrupted`); running it again continues it."""
     from .simulation import Interrupted
 
