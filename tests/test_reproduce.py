@@ -10,6 +10,7 @@ import gzip
 import json
 import os
 import re
+import shutil
 
 import numpy as np
 import pytest
@@ -182,6 +183,26 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         assert f"{jp.phi:.4f} ± 0.0000" in text, (nu, mu)
     fixed = dataclasses.replace(sc, jamming_threshold=2e-3)
     assert reproduce.report_threshold(fixed, runs) == (2e-3, "set for this scale")
+    # a first look at a grid still running: the report of the finished points, nothing run
+    part = tmp_path / "part"
+    shutil.copytree(dest, part)
+    gone = reproduce.point_label(summary[-1])
+    shutil.rmtree(part / "points" / gone)
+    look = tmp_path / "look"
+    argv = ["reproduce", "--scale", "smoke", "--out", str(look), "--resume-from", str(part)]
+    assert main([*argv, "--report-only"]) == 0
+    text = (look / "report.md").read_text()
+    assert "**Partial report: 3 of 4 points finished;" in text
+    assert f"Not finished: {gone} (not started)." in text
+    assert not (look / "points" / summary[-1]["hash"]).exists()
+    assert not (look / "summary.csv").exists()  # no sweep ran
+    with pytest.raises(SystemExit):  # refused before any work
+        main(
+            [*argv, "--report-only", "--export", str(tmp_path / "no"), "--out", str(tmp_path / "x")]
+        )
+    assert not (tmp_path / "x").exists() and not (tmp_path / "no").exists()
+    with pytest.raises(grancd.ConfigError, match="no finished point of the 'smoke' scale"):
+        reproduce.reproduce("smoke", tmp_path / "empty", run=False)
 
 
 def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:

@@ -209,6 +209,12 @@ def main(argv: list[str] | None = None) -> int:
         help="first copy the finished points of an export RESULTS into OUT: they are not run "
         "again (a grid continues from committed results on another machine)",
     )
+    p_rep.add_argument(
+        "--report-only",
+        action="store_true",
+        help="run nothing: write the report and figures of the points OUT has finished, and "
+        "list the others (a first look at a grid still running)",
+    )
     args = parser.parse_args(argv)
     from .config import Config
     from .plot import plot_run
@@ -261,6 +267,8 @@ def main(argv: list[str] | None = None) -> int:
 
             if args.workers is not None and args.scheduler is not None:
                 parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
+            if args.export is not None and args.report_only:
+                parser.error("--export keeps a whole grid; --report-only analyses part of one")
             out = args.out or pathlib.Path(f"runs/reproduce-{args.scale}")
             report = reproduce(
                 args.scale,
@@ -269,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
                 workers=args.workers,
                 progress=not args.quiet,
                 resume_from=args.resume_from,
+                run=not args.report_only,
             )
             print(f"wrote {report} and the figures in {report.parent / 'figures'}")
             if args.export is not None:

@@ -207,27 +207,46 @@ def reproduce(
     workers: int | None = None,
     progress: bool = False,
     resume_from: str | os.PathLike[str] | None = None,
+    run: bool = True,
 ) -> pathlib.Path:
     """Run the grid of ``scale`` into ``out/`` (skipping finished points, and first restoring
     those an export ``resume_from`` holds: :func:`restore_points`), then write
-    ``out/figures/*.png``, ``out/data/*.csv`` and ``out/report.md``; returns the report path."""
+    ``out/figures/*.png``, ``out/data/*.csv`` and ``out/report.md``; returns the report path.
+    With ``run=False`` nothing runs: the report is that of the points ``out`` has finished, and
+    says which are missing (a first look at a grid still running; its verdicts are those of
+    the points there are)."""
     from .sweep import run_sweep
 
     out = pathlib.Path(out)
     spec = sweep_spec(scale, out)
     if resume_from is not None:
         restore_points(scale, resume_from, out)
-    results = run_sweep(spec, scheduler=scheduler, workers=workers, progress=progress)
     sc = SCALES[scale]
     runs: dict[tuple[float, float], list[Run]] = {}
-    failed = []
-    for r in results:
-        if r.status in ("finished", "skipped"):
-            key = (float(r.values["material.nu"]), float(r.values["contact.friction"]))
-            runs.setdefault(key, []).append(load(r.path))
-        else:
-            failed.append(r)
-    return _figures_and_report(sc, scale, out, runs, failed)
+    failed: list[Any] = []
+    missing: list[str] = []
+    if run:
+        for r in run_sweep(spec, scheduler=scheduler, workers=workers, progress=progress):
+            if r.status in ("finished", "skipped"):
+                key = (float(r.values["material.nu"]), float(r.values["contact.friction"]))
+                runs.setdefault(key, []).append(load(r.path))
+            else:
+                failed.append(r)
+    else:
+        for point in spec.points():
+            path = out / "points" / point.hash
+            status = _read_status(path)
+            if status == "finished":
+                key = (float(point.values["material.nu"]), float(point.values["contact.friction"]))
+                runs.setdefault(key, []).append(load(path))
+            else:
+                missing.append(f"{point_label(point.values)} ({status or 'not started'})")
+        if not runs:
+            raise ConfigError(
+                f"invalid value for `out`: {str(out)!r} has no finished point of the {scale!r} "
+                "scale (allowed: a reproduce directory with at least one, for --report-only)"
+            )
+    return _figures_and_report(sc, scale, out, runs, failed, missing)
 
 
 #: What an export keeps of each finished point: small, tidy, and enough to check the point
@@ -517,6 +536,7 @@ def _figures_and_report(
     out: pathlib.Path,
     runs: dict[tuple[float, float], list[Run]],
     failed: list[Any],
+    missing: list[str] | None = None,
 ) -> pathlib.Path:
     import matplotlib
 
@@ -743,7 +763,7 @@ def _figures_and_report(
     )
     verdicts = claim_verdicts(sc, measures, mu_lo, mu_hi)
     _write_csv(data / "calibration.csv", list(CALIBRATION_COLUMNS), calibration_rows(verdicts))
-    report = _report(sc, scale, runs, failed, measures, mu_lo, mu_hi, verdicts)
+    report = _report(sc, scale, runs, failed, measures, mu_lo, mu_hi, verdicts, missing or [])
     path = out / "report.md"
     path.write_text(report)
     return path
@@ -967,14 +987,19 @@ def claim_verdicts(
         if per_point:
             out.append(("C_v decreases beyond Φ_J + 0.01", _every(per_point, "(ν, μ_f)")))
     keys = [(min(sc.nu), mu_hi), (max(sc.nu), mu_hi), (min(sc.nu), mu_lo), (max(sc.nu), mu_lo)]
-    if mu_hi != mu_lo and all(k in m.u_na for k in keys):
+    claim = f"More non-affine events for compressible particles at μ_f = {mu_hi}"
+    absent = [k for k in keys if k not in m.u_na]
+    if mu_hi != mu_lo and not absent:
         v = _attempt(
             analysis.claim_more_events,
             *(m.u_na[k] for k in keys),
             what=f"ν = {min(sc.nu)} minus ν = {max(sc.nu)}",
             control_what=f"μ_f = {mu_lo}",
         )
-        out.append((f"More non-affine events for compressible particles at μ_f = {mu_hi}", v))
+        out.append((claim, v))
+    elif mu_hi != mu_lo:
+        where = ", ".join(f"ν = {nu}, μ_f = {mu}" for nu, mu in absent)
+        out.append((claim, f"no finished run at {where}"))
     return out
 
 
@@ -1029,9 +1054,18 @@ def _report(
     mu_lo: float,
     mu_hi: float,
     verdicts: list[tuple[str, analysis.ClaimVerdict | str]] | None = None,
+    missing: list[str] | None = None,
 ) -> str:
     lines = [f"# grancd reproduce --scale {scale}", ""]
     n_runs = sum(len(v) for v in runs.values())
+    if missing:
+        lines += [
+            f"**Partial report: {n_runs} of {n_runs + len(missing)} points finished; its "
+            "verdicts are those of the points there are.** Not finished: "
+            + ", ".join(missing)
+            + ".",
+            "",
+        ]
     lines += [
         f"{n_runs} runs analysed, {len(failed)} failed. Targets: stress pdf at Φ = {sc.phi_pdf}, "
         f"non-affine map at Φ = {sc.phi_map}. Jamming: ⟨σ_yy⟩/E* above s_J = {m.threshold:.3g} "
