@@ -588,7 +588,9 @@ def _figures_and_report(
     fig, axes = plt.subplots(1, 2, figsize=(9, 4))
     rows = []
     for ax, mu in zip(axes, (mu_mid, mu_hi), strict=True):
-        inset = ax.inset_axes([0.1, 0.6, 0.3, 0.3])
+        # lower right: where the curves rising from Φ_J leave the panel empty
+        inset = ax.inset_axes([0.62, 0.1, 0.35, 0.33])
+        inset.tick_params(labelsize=6)
         for nu in sc.nu:
             for k, run in enumerate(runs.get((nu, mu), [])):
                 s = run.series
@@ -610,7 +612,8 @@ def _figures_and_report(
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨σ_yy⟩/E*")
         ax.set_title(f"μ_f = {mu}")
-        ax.legend(loc="lower right")
+        ax.legend(loc="upper left")
+        inset.set_xlabel("ε", fontsize=7, labelpad=1)
     save(fig, "fig3_stress_phi.png")
     _write_csv(
         data / "fig3_stress_phi.csv",
