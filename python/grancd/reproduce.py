@@ -584,10 +584,13 @@ def _figures_and_report(
     save(fig, "fig2_phi_strain.png")
     _write_csv(data / "fig2_phi_strain.csv", ["nu", "friction", "seed", "strain", "phi"], rows)
 
-    # Fig. 3: σ_yy/E* vs Φ at μ_f ≈ 0.2 and max, with ε insets
-    fig, axes = plt.subplots(1, 2, figsize=(9, 4))
+    # Fig. 3: σ_yy/E* vs Φ at μ_f ≈ 0.2 and max, with ε insets (the paper's), and at the
+    # lowest μ_f, where the master-curve claim is tested
+    panels = tuple(dict.fromkeys((mu_lo, mu_mid, mu_hi)))
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.5 * len(panels), 4), squeeze=False)
+    axes = axes[0]
     rows = []
-    for ax, mu in zip(axes, (mu_mid, mu_hi), strict=True):
+    for ax, mu in zip(axes, panels, strict=True):
         # lower right: where the curves rising from Φ_J leave the panel empty
         inset = ax.inset_axes([0.62, 0.1, 0.35, 0.33])
         inset.tick_params(labelsize=6)
