@@ -310,6 +310,17 @@ def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:
     for p in twins:
         same = t3[p.values["contact.friction"]].replace("material.element", "averaged_nodal_j")
         assert same.hash() == p.config.hash()
+    # and at the medium scale: its ν = 0.495, μ_f = 0 points but for the element
+    medium = {
+        p.values["packing.seed"]: p.config
+        for p in sweep_spec("medium", tmp_path).points()
+        if (p.values["material.nu"], p.values["contact.friction"]) == (0.495, 0.0)
+    }
+    anj = sweep_spec("medium-anj", tmp_path).points()
+    assert sorted(p.values["packing.seed"] for p in anj) == [1, 2, 3]
+    for p in anj:
+        same = medium[p.values["packing.seed"]].replace("material.element", "averaged_nodal_j")
+        assert same.hash() == p.config.hash()
 
 
 def test_unknown_scale_is_named(tmp_path, capsys) -> None:

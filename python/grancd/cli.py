@@ -186,8 +186,9 @@ def main(argv: list[str] | None = None) -> int:
     p_rep.add_argument(
         "--scale",
         default="smoke",
-        help="smoke, quick, medium, paper, or paper-claims and paper-claims-anj (the six "
-        "paper-size points the claims compare, and their averaged-J twins at nu = 0.495)",
+        help="smoke, quick, medium, medium-anj (medium's nu = 0.495, mu_f = 0 points with the "
+        "averaged-J element), paper, or paper-claims and paper-claims-anj (the six paper-size "
+        "points the claims compare, and their averaged-J twins at nu = 0.495)",
     )
     p_rep.add_argument(
         "--out", type=pathlib.Path, default=None, help="default runs/reproduce-SCALE"

@@ -20,6 +20,8 @@ Scales (``--scale``):
   penetration guard). The 36 points are about 17–20 core-hours, 9–10 h on 2 cores;
   `grancd reproduce` continues a stopped grid, and ``--resume-from`` an exported one
   (:func:`export_points` with ``part_way`` keeps the points still running too).
+- ``medium-anj``: medium's ν = 0.495, μ_f = 0 points with the averaged-nodal-J element (plain
+  T3 locks at ν = 0.495), to compare with the medium master curve.
 - ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
   Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
 
@@ -121,20 +123,35 @@ MU = (0.0, 0.2, 0.4, 0.8)
 #: scale's runs while Z < 1 (the paper reads Φ_J where the stress rises above its fluctuations).
 NOISE_FACTOR = 3.0
 
+#: The ``medium`` scale's settings, shared with its averaged-J twin.
+MEDIUM_OVERRIDES: dict[str, Any] = {
+    "packing.n": 150,
+    "packing.phi0": 0.76,
+    "mesh.n_boundary": 32,
+    "loading.stop_phi": 0.95,
+    "output.frames": False,
+}
+
 SCALES: dict[str, Scale] = {
     "smoke": Scale("smoke", {"output.frames": False}, (0.05, 0.495), (0.0, 0.8), (1,), 0.78, 0.78),
     "quick": Scale("quick", {"output.frames": False}, NU, MU, (1,), 0.86, 0.88),
     "medium": Scale(
         "quick",
-        {
-            "packing.n": 150,
-            "packing.phi0": 0.76,
-            "mesh.n_boundary": 32,
-            "loading.stop_phi": 0.95,
-            "output.frames": False,
-        },
+        MEDIUM_OVERRIDES,
         NU,
         MU,
+        (1, 2, 3),
+        0.86,
+        0.91,
+        jamming_threshold="noise",
+    ),
+    # The medium ν = 0.495, μ_f = 0 points with the anti-locking element: whether plain T3's
+    # locking is what keeps ν = 0.495 off the others' master curve (an hour of one core).
+    "medium-anj": Scale(
+        "quick",
+        {**MEDIUM_OVERRIDES, "material.element": "averaged_nodal_j"},
+        (0.495,),
+        (0.0,),
         (1, 2, 3),
         0.86,
         0.91,
