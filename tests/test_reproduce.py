@@ -118,8 +118,10 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
             assert verdict == (analysis.HOLDS if shift >= 0.015 else analysis.INCONCLUSIVE)
     # a second call reuses the finished points, and exports what is small enough to commit
     dest = tmp_path / "results"
+    (dest / "partial" / "figures").mkdir(parents=True)  # a stale partial report
     argv = ["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]
     assert main([*argv, "--export", str(dest)]) == 0
+    assert not (dest / "partial").exists()
     with open(out / "summary.csv") as f:
         summary = list(csv.DictReader(f))
     assert {r["status"] for r in summary} == {"skipped"}

@@ -470,8 +470,9 @@ def export_results(
     commit: ``report.md``, ``figures/*.png``, ``data/*.csv``, ``summary.csv``, and per point
     :func:`export_points` (no frames, no HDF5, no checkpoint); write ``dest/PROVENANCE.md``:
     ``command``, the version and source commit each point was run with (from its config.toml),
-    and its wall and CPU time. ``dest``'s figures, data and points are replaced, so a re-export
-    leaves nothing stale. Returns ``dest``."""
+    and its wall and CPU time. ``dest``'s figures, data and points are replaced, and a partial
+    report there (``partial/``, from ``--report-only``) is removed, so a re-export leaves nothing
+    stale. Returns ``dest``."""
     import datetime
     import shutil
 
@@ -484,7 +485,7 @@ def export_results(
             "written by grancd reproduce)"
         )
     dest.mkdir(parents=True, exist_ok=True)
-    for sub in ("figures", "data", "points"):
+    for sub in ("figures", "data", "points", "partial"):
         shutil.rmtree(dest / sub, ignore_errors=True)
     shutil.copytree(out / "figures", dest / "figures")
     shutil.copytree(out / "data", dest / "data")

@@ -1,0 +1,107 @@
+"""What plain T3 locking does to the master curve (a diagnostic, not a test): at μ_f = 0, the
+offset of the ν = 0.495 curves σ_yy/E*(Φ) from those of the other ν, with T3 and with the
+averaged-nodal-J element (the ``medium-anj`` or ``paper-claims-anj`` twins), and Φ_J of each.
+
+    python bench/locking.py results/medium/points [runs/medium-anj/points]
+
+The offset is log10 of the mean ν = 0.495 curve over the mean curve of the other ν, on
+``--phi`` (default 0.85–0.945), interpolated per run and averaged over seeds; its median is
+printed in decades and in per cent, with its seed-to-seed s.d. (seeds paired by packing).
+Φ_J is read at ``--threshold`` (default: the noise rule of the study's scales,
+:func:`grancd.reproduce.report_threshold`). Finished runs only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+import numpy as np
+
+import grancd
+from grancd import reproduce
+from grancd.analysis import series_jamming_point
+
+
+def runs_at(points: pathlib.Path, friction: float) -> dict[tuple[float, str, int], grancd.Run]:
+    found = {}
+    for path in sorted(p for p in points.iterdir() if (p / "config.toml").is_file()):
+        run = grancd.load(path)
+        c = run.config
+        if run.status == "finished" and c.contact.friction == friction:
+            found[(c.material.nu, c.material.element, c.packing.seed)] = run
+    return found
+
+
+def log_curve(run: grancd.Run, grid: np.ndarray) -> np.ndarray:
+    s = run.series
+    y = s["sigma_yy_top"] / run.config.material().E_star
+    order = np.argsort(s["phi"])
+    return np.log10(np.interp(grid, s["phi"][order], np.maximum(y[order], 1e-300)))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("points", type=pathlib.Path, nargs="+", help="directories of run directories")
+    ap.add_argument("--phi", type=float, nargs=2, default=(0.85, 0.945))
+    ap.add_argument("--friction", type=float, default=0.0)
+    ap.add_argument("--threshold", type=float, default=None)
+    args = ap.parse_args()
+    runs: dict[tuple[float, str, int], grancd.Run] = {}
+    for folder in args.points:
+        runs.update(runs_at(folder, args.friction))
+    grid = np.linspace(*args.phi, 60)
+    if args.threshold is None:
+        by_group: dict = {}
+        for (nu, element, _), run in runs.items():
+            by_group.setdefault((nu, element), []).append(run)
+        sc = reproduce.SCALES["medium"]
+        threshold, rule = reproduce.report_threshold(sc, by_group)
+    else:
+        threshold, rule = args.threshold, "given"
+    print(
+        f"μ_f = {args.friction}, Φ in [{args.phi[0]}, {args.phi[1]}], "
+        f"s_J = {threshold:.3g} ({rule})"
+    )
+    seeds = sorted({seed for _, _, seed in runs})
+    others = sorted({nu for nu, element, _ in runs if nu != 0.495 and element == "t3"})
+    print(
+        "| ν = 0.495 with | seeds | offset from ν ∈ " + str(others) + " (median, decades) | "
+        "per cent | seed s.d. | Φ_J (mean ± s.d.) |"
+    )
+    print("|---|---|---|---|---|---|")
+    for element in ("t3", "averaged_nodal_j"):
+        offsets, phi_j = [], []
+        for seed in seeds:
+            mine = runs.get((0.495, element, seed))
+            rest = [runs[(nu, "t3", seed)] for nu in others if (nu, "t3", seed) in runs]
+            if mine is None or not rest:
+                continue
+            base = np.mean([log_curve(r, grid) for r in rest], axis=0)
+            offsets.append(float(np.median(log_curve(mine, grid) - base)))
+            jp = series_jamming_point(mine.series, mine.config.material().E_star, threshold)
+            phi_j.append(jp.phi if jp else np.nan)
+        if not offsets:
+            print(f"| {element} | 0 | – | – | – | – |")
+            continue
+        mean = float(np.mean(offsets))
+        sd = float(np.std(offsets, ddof=1)) if len(offsets) > 1 else float("nan")
+        print(
+            f"| {element} | {len(offsets)} | {mean:+.3f} | {10**mean - 1:+.1%} | {sd:.3f} | "
+            f"{np.nanmean(phi_j):.4f} ± {np.nanstd(phi_j):.4f} |"
+        )
+    for nu in others:
+        jps = [
+            series_jamming_point(r.series, r.config.material().E_star, threshold)
+            for (n, e, _), r in runs.items()
+            if n == nu and e == "t3"
+        ]
+        values = [jp.phi for jp in jps if jp is not None]
+        print(
+            f"Φ_J at ν = {nu} (T3): {np.mean(values):.4f} ± {np.std(values):.4f} "
+            f"({len(values)} seeds)"
+        )
+
+
+if __name__ == "__main__":
+    main()
