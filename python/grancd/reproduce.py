@@ -645,7 +645,7 @@ def _figures_and_report(
     # Fig. 4: pdf of σ^p_yy at Φ = phi_pdf, μ_f = min and max, pooled over seeds
     fig, ax = plt.subplots(figsize=(5, 4))
     rows = []
-    for mu, marker in ((mu_lo, "^"), (mu_hi, "o")):
+    for mu, marker in ((mu_lo, "o"), (mu_hi, "^")):  # as in figs 5 and 6
         for nu in sc.nu:
             samples, walls = [], []
             for run in runs.get((nu, mu), []):
