@@ -709,14 +709,14 @@ def test_a_checkpoint_without_the_digest_resumes_from_results_h5(kill_reference,
 
 @pytest.mark.slow
 def test_resume_after_a_kill_at_every_crash_point(kill_reference, tmp_path) -> None:
-    """Every crash point of the run in turn, set-up to the last figure (83 of them: config,
-    packing, 17 series rows, results groups and digest rows, 9 frames, 7 checkpoints and 8
-    status writes, the final frame, the figures)."""
+    """Every crash point of the run in turn, set-up to the last figure (75 of them: config,
+    packing, a series row, a results group and a digest row per output, the frames, the
+    checkpoints and status writes, the final frame, the figures)."""
     config, reference = kill_reference
     k = 1
     while _kill_and_resume(config, reference, tmp_path / f"kill{k}", f"*:{k}"):
         k += 1
-    assert k > 80
+    assert k == 76
 
 
 def test_a_run_from_before_the_predictor_option_resumes_with_the_constant_predictor(
