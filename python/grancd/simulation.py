@@ -407,8 +407,7 @@ class Simulation:
         results = self.out / "results.h5"
         if state:
             self._digest = digest.Recorder.resume(self.out, state, outputs)
-        elif results.exists():
-            self._truncate_results(outputs)
+        elif results.exists():  # replay reads outputs < `outputs` only; resume truncates
             self._digest = digest.Recorder.replay(results, self.out, outputs)
         else:
             raise ConfigError(
