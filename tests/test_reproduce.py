@@ -485,3 +485,17 @@ def test_one_seed_scale_borrows_its_tolerances(monkeypatch) -> None:
     z = verdicts["Z is a function of Φ − Φ_J alone at μ_f = 0.0"]
     assert z.tolerance == reproduce.Z_DEFAULT_TOLERANCE
     assert z.calibration == "uncalibrated (1 seed)"
+
+
+def test_paper_claims_report_borrows_from_medium() -> None:
+    """With the real borrowed table, every tolerance of a one-seed paper-claims report but the
+    events' comes from the medium calibration, and its rule says so."""
+    sc = reproduce.SCALES["paper-claims"]
+    verdicts = dict(reproduce.claim_verdicts(sc, one_seed(synthetic_measures()), 0.0, 0.8))
+    table = reproduce.BORROWED_CALIBRATIONS["medium"]
+    for claim, v in verdicts.items():
+        if claim.startswith("More non-affine events") or isinstance(v, str):
+            continue
+        assert v.tolerance == table[claim], claim
+        assert v.calibration == "borrowed calibration (1 seed)"
+        assert "the medium scale's 3 seeds at 150 disks" in v.tolerance_rule

@@ -76,3 +76,21 @@ def test_first_outputs_regenerate(tmp_path) -> None:
         np.testing.assert_allclose(
             column, committed.series[name][:FIRST_OUTPUTS], rtol=RTOL, atol=0, err_msg=name
         )
+
+
+def test_one_seed_scales_borrow_the_medium_calibration() -> None:
+    """The paper-size one-seed scales take their tolerances from results/medium's calibration
+    table (4 significant figures), every claim but the event counts, which grow with size."""
+    import csv
+
+    with open(MEDIUM / "data" / "calibration.csv", newline="", encoding="utf-8") as f:
+        table = {row["claim"]: float(row["one_seed_tolerance"]) for row in csv.DictReader(f)}
+    borrowed = reproduce.BORROWED_CALIBRATIONS["medium"]
+    events = {claim for claim in table if claim.startswith("More non-affine events")}
+    assert len(events) == 1
+    assert set(borrowed) == set(table) - events
+    for claim, value in borrowed.items():
+        assert value == pytest.approx(table[claim], rel=5e-4), claim
+    for name in ("paper-claims", "paper-claims-anj"):
+        assert reproduce.SCALES[name].borrow == "medium"
+    assert "150 disks" in reproduce.BORROWED_SOURCES["medium"]

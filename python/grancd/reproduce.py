@@ -91,9 +91,26 @@ class _Measures:
 #: scales whose :attr:`Scale.borrow` names it. The event counts are not borrowed: they grow
 #: with the number of particles and the length of the run, so another size's scatter does not
 #: apply.
-BORROWED_CALIBRATIONS: dict[str, dict[str, float]] = {}
+#:
+#: ``medium`` is the 150-disk grid of ``results/medium`` (tests/test_results.py checks these
+#: numbers against its table). Seed-to-seed scatter shrinks as the packing grows, so at 400
+#: disks these tolerances are wider than that size's own would be: a "does not hold" stays
+#: strong, a "holds" is the weaker statement, and the report says where they came from.
+BORROWED_CALIBRATIONS: dict[str, dict[str, float]] = {
+    "medium": {
+        "σ_yy/E* against Φ collapses over ν at μ_f = 0.0": 0.1359,
+        "Z is a function of Φ − Φ_J alone at μ_f = 0.0": 0.07145,
+        "ε_J independent of ν at μ_f = 0.0": 0.006542,
+        "ε_J independent of ν at μ_f = 0.2": 0.01324,
+        "ε_J independent of ν at μ_f = 0.4": 0.004232,
+        "ε_J independent of ν at μ_f = 0.8": 0.004268,
+        "C_v decreases beyond Φ_J + 0.01": -0.01167,
+    },
+}
 #: How a borrowed tolerance names where it comes from, per scale.
-BORROWED_SOURCES: dict[str, str] = {}
+BORROWED_SOURCES: dict[str, str] = {
+    "medium": "the medium scale's 3 seeds at 150 disks",
+}
 
 
 @dataclass(frozen=True)
@@ -169,6 +186,7 @@ SCALES: dict[str, Scale] = {
         0.86,
         0.91,
         jamming_threshold="noise",
+        borrow="medium",
     ),
     # Their nearly incompressible points with the anti-locking element (plain T3 locks at
     # ν = 0.495: docs/verification.md), to show what locking does to the master curve and Φ_J.
@@ -181,6 +199,7 @@ SCALES: dict[str, Scale] = {
         0.86,
         0.91,
         jamming_threshold="noise",
+        borrow="medium",
     ),
 }
 
@@ -883,7 +902,10 @@ RULES = (
     f"Each verdict is **{analysis.HOLDS}**, **{analysis.DOES_NOT_HOLD}** or "
     f"**{analysis.INCONCLUSIVE}**. Tolerance: k = {analysis.K_SEED:g} × the seed-to-seed "
     "scatter (the s.d. of a curve over seeds; the paired s.e. of a difference, same seed = same "
-    "packing); with one seed a declared default, and the verdict says uncalibrated (1 seed). A "
+    "packing). With one seed: a declared default (the verdict says uncalibrated (1 seed)), or "
+    "the one-seed tolerance of a scale with several seeds, named in the rule (borrowed from "
+    "fewer particles, it is wider than this size's own scatter would give: a 'holds' is then "
+    "the weaker statement). A "
     "claim holds only if it meets its tolerance and every negative control fails clearly: "
     f"against ε the curves spread ≥ {analysis.CONTROL_FACTOR:g} × the tolerance, ν labels "
     f"shuffled within each seed do not collapse better (p ≥ {analysis.SHUFFLE_ALPHA:g}), ε_J "
