@@ -584,7 +584,8 @@ def _figures_and_report(
     data = out / "data"
     figs.mkdir(parents=True, exist_ok=True)
     data.mkdir(parents=True, exist_ok=True)
-    colours = {0.05: "tab:red", 0.34: "tab:brown", 0.495: "tab:blue"}
+    # three hues told apart at a glance (red and brown were not, in thin lines)
+    colours = {0.05: "tab:red", 0.34: "tab:green", 0.495: "tab:blue"}
     mu_mid = _closest(sc.friction, 0.2)
     mu_hi = max(sc.friction)
     mu_lo = min(sc.friction)
@@ -694,7 +695,8 @@ def _figures_and_report(
     threshold, threshold_rule = report_threshold(sc, runs)
     fig5, ax5 = plt.subplots(figsize=(5, 4))
     fig6, ax6 = plt.subplots(figsize=(5, 4))
-    fig7, axes7 = plt.subplots(1, 2, figsize=(9, 4))
+    # the non-affine map gets its own panel: as an inset it hid the μ_lo curves past Φ ≈ 0.9
+    fig7, axes7 = plt.subplots(1, 3, figsize=(13, 4), width_ratios=(1, 1, 0.9))
     rows5, rows6, rows7 = [], [], []
     phi_j: dict[tuple[float, float], list[float]] = {}
     phi_j_min: dict[tuple[float, float], list[float]] = {}
@@ -775,14 +777,14 @@ def _figures_and_report(
     ax6.set_ylabel("Z")
     _nu_mu_legend(ax6, sc.nu, mu_lo, mu_hi, colours)
     save(fig6, "fig6_z.png")
-    for ax, mu in zip(axes7, (mu_lo, mu_hi), strict=True):
+    for ax, mu in zip(axes7[:2], (mu_lo, mu_hi), strict=True):
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨u_na⟩ / vδt")
         ax.set_title(f"μ_f = {mu}")
         by_label = dict(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
         if by_label:  # one entry per ν, not per seed
             ax.legend(by_label.values(), by_label.keys(), fontsize=7, loc="upper left")
-    map_note = _map_inset(axes7[0], runs, sc, mu_mid)
+    map_note = _map_panel(axes7[2], runs, sc, mu_mid)
     save(fig7, "fig7_nonaffine.png")
     _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
     _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
@@ -862,25 +864,26 @@ def _nu_mu_legend(
     ax.legend(handles=handles, fontsize=7)
 
 
-def _map_inset(ax, runs, sc: Scale, mu: float) -> str:
-    """Draw the nodal map |u_na|/vδt at Φ ≈ phi_map for ν ≈ 0.34, μ_f ≈ 0.2; returns the
-    report's line about it."""
+def _map_panel(ax, runs, sc: Scale, mu: float) -> str:
+    """Draw the nodal map |u_na|/vδt at Φ ≈ phi_map for ν ≈ 0.34, μ_f ≈ 0.2 on ``ax``;
+    returns the report's line about it."""
     nu = _closest(sc.nu, 0.34)
+    ax.set_xticks([])
+    ax.set_yticks([])
     group = runs.get((nu, mu), [])
     if not group:
+        ax.set_title(f"no non-affine map (no run at ν={nu}, μ_f={mu})", fontsize=8)
         return f"- Non-affine map: no finished run at ν = {nu}, μ_f = {mu}."
-    for run in group[:1]:
-        try:
-            pos, val, phi = analysis.non_affine_map(run, sc.phi_map, tolerance=0.02)
-        except ConfigError as err:
-            return f"- Non-affine map: not drawn ({err})."
-        inset = ax.inset_axes([0.55, 0.5, 0.4, 0.45])
-        inset.scatter(pos[:, 0], pos[:, 1], c=val, s=0.5, cmap="Greys")
-        inset.set_aspect("equal")
-        inset.set_xticks([])
-        inset.set_yticks([])
-        inset.set_title(f"Φ={phi:.2f}, ν={nu}, μ_f={mu}", fontsize=6)
-    return f"- Non-affine map (inset of fig7): Φ = {phi:.3f}, ν = {nu}, μ_f = {mu}."
+    try:
+        pos, val, phi = analysis.non_affine_map(group[0], sc.phi_map, tolerance=0.02)
+    except ConfigError as err:
+        ax.set_title("no non-affine map", fontsize=8)
+        return f"- Non-affine map: not drawn ({err})."
+    points = ax.scatter(pos[:, 0], pos[:, 1], c=val, s=1.0, cmap="Greys")
+    ax.set_aspect("equal")
+    ax.set_title(f"|u_na|/vδt at Φ={phi:.2f}, ν={nu}, μ_f={mu}", fontsize=9)
+    ax.figure.colorbar(points, ax=ax, fraction=0.046, pad=0.02)
+    return f"- Non-affine map (right panel of fig7): Φ = {phi:.3f}, ν = {nu}, μ_f = {mu}."
 
 
 def _phi_j_table(sc: Scale, phi_j: dict[tuple[float, float], list[float]]) -> list[str]:
