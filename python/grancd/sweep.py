@@ -578,22 +578,37 @@ def _dask_threads(hosts: Mapping[str, int]) -> int | None:
     return max(1, _cores() // int(busy))
 
 
-def _read_status(path: pathlib.Path) -> str | None:
+def _read_record(path: pathlib.Path) -> dict[str, Any]:
+    """The point's status.json ({} if absent or unreadable)."""
     try:
-        return str(json.loads((path / "status.json").read_text())["status"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
-
-
-def _failed_while_stepping(path: pathlib.Path) -> bool:
-    """Whether the failed run in ``path`` failed after it started stepping, with a checkpoint
-    to resume from (not during its set-up or while reading its checkpoint: ``steps`` is then
-    unknown, and the retry starts from a clean directory)."""
-    try:
-        recorded = json.loads((path / "status.json").read_text())
+        record = json.loads((path / "status.json").read_text())
     except (OSError, ValueError):
+        return {}
+    return record if isinstance(record, dict) else {}
+
+
+def _read_status(path: pathlib.Path) -> str | None:
+    status = _read_record(path).get("status")
+    return None if status is None else str(status)
+
+
+def _resumable(path: pathlib.Path, record: Mapping[str, Any], attempt: int) -> bool:
+    """Whether the run in ``path`` (its status record ``record``) resumes from its checkpoint:
+    on a first attempt if it was running or interrupted; on a retry if it failed after it
+    started stepping (not during its set-up or while reading its checkpoint: ``steps`` is then
+    unknown, and the retry starts from a clean directory)."""
+    from .simulation import CHECKPOINT
+
+    if not ((path / "series.csv").exists() and (path / CHECKPOINT).exists()):
         return False
-    return recorded.get("steps") is not None and int(recorded.get("checkpoint_outputs", 1)) > 0
+    status = record.get("status")
+    if attempt == 1:
+        return status in ("running", "interrupted")
+    return (
+        status == "failed"
+        and record.get("steps") is not None
+        and int(record.get("checkpoint_outputs", 1)) > 0
+    )
 
 
 def _metrics(run: Any) -> dict[str, float | None]:
@@ -659,7 +674,8 @@ def run_point(
         {"index": info["index"], "hash": expected, "values": info["values"]}, indent=2
     )
     result: dict[str, Any] = {"attempts": attempt, "error": "", "note": ""}
-    status = _read_status(path)
+    record = _read_record(path)
+    status = record.get("status")
     if attempt == 1 and status == _FINISHED:
         try:
             run = simulation.load(path)
@@ -678,12 +694,8 @@ def run_point(
                 "attempts": int(stored.get("attempts", 1)),
                 "wall_time": time.perf_counter() - t0,
             }
-        status = None
-    has_checkpoint = (path / "series.csv").exists() and (path / simulation.CHECKPOINT).exists()
-    resumable = has_checkpoint and (
-        (attempt == 1 and status in ("running", "interrupted"))
-        or (attempt > 1 and status == "failed" and _failed_while_stepping(path))
-    )
+        record = {}
+    resumable = _resumable(path, record, attempt)
     previous_error = ""
     if not resumable and path.exists():
         if attempt > 1 and (path / "error.txt").exists():
@@ -696,8 +708,7 @@ def run_point(
     try:
         cfg = Config.loads(cfg_text)
         if resumable:
-            recorded = json.loads((path / "status.json").read_text())
-            progress = recorded.get("checkpoint_outputs", recorded.get("outputs", "?"))
+            progress = record.get("checkpoint_outputs", record.get("outputs", "?"))
             result["note"] = f"resumed from its checkpoint at output {progress}"
             run = simulation.resume(path)
         else:
