@@ -134,8 +134,10 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         src, exported = out / "points" / row["hash"], dest / "points" / reproduce.point_label(row)
         kept = [n for n in reproduce.POINT_FILES if n not in reproduce.GZIPPED]
         zipped = [f"{n}.gz" for n in reproduce.GZIPPED]
+        # the map only of the point fig7 draws: ν closest to 0.34, μ_f to 0.2, lowest seed
+        drawn = exported.name == "nu0.495_mu0_seed1"
         assert sorted(p.name for p in exported.iterdir()) == sorted(
-            [*kept, *zipped, digest.NON_AFFINE_MAP]  # one seed: it is the lowest
+            [*kept, *zipped, *([digest.NON_AFFINE_MAP] if drawn else [])]
         )
         with gzip.open(exported / "series.csv.gz", "rb") as z:
             assert z.read() == (src / "series.csv").read_bytes()

@@ -94,3 +94,12 @@ def test_one_seed_scales_borrow_the_medium_calibration() -> None:
     for name in ("paper-claims", "paper-claims-anj"):
         assert reproduce.SCALES[name].borrow == "medium"
     assert "150 disks" in reproduce.BORROWED_SOURCES["medium"]
+
+
+def test_only_the_drawn_point_keeps_its_non_affine_map() -> None:
+    """A map is the largest file of a point; the export keeps the one fig7 draws."""
+    nus = tuple(float(v) for v in reproduce.SCALES["medium"].nu)
+    nu, mu = reproduce.map_group(nus, reproduce.SCALES["medium"].friction)
+    assert (nu, mu) == (0.34, 0.2)
+    with_map = [p.name for p in exported_points() if (p / digest.NON_AFFINE_MAP).exists()]
+    assert with_map == ["nu0.34_mu0.2_seed1"]

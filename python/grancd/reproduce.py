@@ -236,6 +236,16 @@ def _closest(values: tuple[float, ...], target: float) -> float:
     return min(values, key=lambda v: abs(v - target))
 
 
+#: The paper draws its non-affine map (Fig. 7's inset) at ν = 0.34, μ_f = 0.2.
+MAP_NU, MAP_FRICTION = 0.34, 0.2
+
+
+def map_group(nus: tuple[float, ...], frictions: tuple[float, ...]) -> tuple[float, float]:
+    """The (ν, μ_f) whose lowest seed the report draws the non-affine map of: the closest to
+    the paper's."""
+    return _closest(nus, MAP_NU), _closest(frictions, MAP_FRICTION)
+
+
 def reproduce(
     scale: str = "smoke",
     out: str | os.PathLike[str] = "runs/reproduce",
@@ -391,7 +401,8 @@ def export_points(
 ) -> list[str]:
     """Copy every finished point of the reproduce directory ``out`` into
     ``dest/points/<label>/`` (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine
-    map only for the lowest seed of each (ν, μ_f), the one the report draws), writing a point's
+    map only for the point the report draws, :func:`map_group`'s lowest seed: a map is
+    megabytes at 400 disks), writing a point's
     digest first if it has none. With ``part_way``, a point stopped or still running with a
     checkpoint is exported too, as of that checkpoint, with what it needs to go on
     (:data:`PART_WAY_FILES`, its checkpoint, its digest so far; status ``interrupted``), so that
@@ -404,10 +415,12 @@ def export_points(
 
     out, dest = pathlib.Path(out), pathlib.Path(dest)
     found = _points_of(out)
-    lowest: dict[tuple[float, float], int] = {}
-    for _, values in found:
-        key = (float(values["material.nu"]), float(values["contact.friction"]))
-        lowest[key] = min(lowest.get(key, 10**9), int(values["packing.seed"]))
+    keys = [(float(v["material.nu"]), float(v["contact.friction"])) for _, v in found]
+    drawn = map_group(tuple(k[0] for k in keys), tuple(k[1] for k in keys)) if keys else None
+    drawn_seed = min(
+        (int(v["packing.seed"]) for k, (_, v) in zip(keys, found, strict=True) if k == drawn),
+        default=None,
+    )
     labels = []
     for src, values in found:
         status = _read_status(src)
@@ -425,7 +438,8 @@ def export_points(
         try:
             if finished:
                 key = (float(values["material.nu"]), float(values["contact.friction"]))
-                _export_finished(src, staging, int(values["packing.seed"]) == lowest[key])
+                seed = int(values["packing.seed"])
+                _export_finished(src, staging, key == drawn and seed == drawn_seed)
             else:
                 _export_part_way(src, staging)
         except BaseException:
@@ -586,7 +600,7 @@ def _figures_and_report(
     data.mkdir(parents=True, exist_ok=True)
     # three hues told apart at a glance (red and brown were not, in thin lines)
     colours = {0.05: "tab:red", 0.34: "tab:green", 0.495: "tab:blue"}
-    mu_mid = _closest(sc.friction, 0.2)
+    mu_mid = _closest(sc.friction, MAP_FRICTION)
     mu_hi = max(sc.friction)
     mu_lo = min(sc.friction)
 
@@ -784,7 +798,7 @@ def _figures_and_report(
         by_label = dict(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
         if by_label:  # one entry per ν, not per seed
             ax.legend(by_label.values(), by_label.keys(), fontsize=7, loc="upper left")
-    map_note = _map_panel(axes7[2], runs, sc, mu_mid)
+    map_note = _map_panel(axes7[2], runs, *map_group(sc.nu, sc.friction), sc.phi_map)
     save(fig7, "fig7_nonaffine.png")
     _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
     _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
@@ -864,10 +878,9 @@ def _nu_mu_legend(
     ax.legend(handles=handles, fontsize=7)
 
 
-def _map_panel(ax, runs, sc: Scale, mu: float) -> str:
-    """Draw the nodal map |u_na|/vδt at Φ ≈ phi_map for ν ≈ 0.34, μ_f ≈ 0.2 on ``ax``;
-    returns the report's line about it."""
-    nu = _closest(sc.nu, 0.34)
+def _map_panel(ax, runs, nu: float, mu: float, phi_map: float) -> str:
+    """Draw the nodal map |u_na|/vδt at Φ ≈ ``phi_map`` of the lowest seed at (``nu``, ``mu``)
+    on ``ax``; returns the report's line about it."""
     ax.set_xticks([])
     ax.set_yticks([])
     group = runs.get((nu, mu), [])
@@ -875,7 +888,9 @@ def _map_panel(ax, runs, sc: Scale, mu: float) -> str:
         ax.set_title(f"no non-affine map (no run at ν={nu}, μ_f={mu})", fontsize=8)
         return f"- Non-affine map: no finished run at ν = {nu}, μ_f = {mu}."
     try:
-        pos, val, phi = analysis.non_affine_map(group[0], sc.phi_map, tolerance=0.02)
+        pos, val, phi = analysis.non_affine_map(
+            min(group, key=lambda r: r.config.packing.seed), phi_map, tolerance=0.02
+        )
     except ConfigError as err:
         ax.set_title("no non-affine map", fontsize=8)
         return f"- Non-affine map: not drawn ({err})."
