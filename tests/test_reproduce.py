@@ -495,9 +495,16 @@ def test_paper_claims_report_borrows_from_medium() -> None:
     sc = reproduce.SCALES["paper-claims"]
     verdicts = dict(reproduce.claim_verdicts(sc, one_seed(synthetic_measures()), 0.0, 0.8))
     table = reproduce.BORROWED_CALIBRATIONS["medium"]
-    for claim, v in verdicts.items():
-        if claim.startswith("More non-affine events") or isinstance(v, str):
-            continue
+    tested = [
+        "σ_yy/E* against Φ collapses over ν at μ_f = 0.0",
+        "Z is a function of Φ − Φ_J alone at μ_f = 0.0",
+        "ε_J independent of ν at μ_f = 0.0",
+        "ε_J independent of ν at μ_f = 0.8",
+        "C_v decreases beyond Φ_J + 0.01",
+    ]
+    assert all(not isinstance(verdicts[claim], str) for claim in tested)
+    for claim in tested:
+        v = verdicts[claim]
         assert v.tolerance == table[claim], claim
         assert v.calibration == "borrowed calibration (1 seed)"
         assert "the medium scale's 3 seeds at 150 disks" in v.tolerance_rule

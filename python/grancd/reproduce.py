@@ -94,8 +94,10 @@ class _Measures:
 #:
 #: ``medium`` is the 150-disk grid of ``results/medium`` (tests/test_results.py checks these
 #: numbers against its table). Seed-to-seed scatter shrinks as the packing grows, so at 400
-#: disks these tolerances are wider than that size's own would be: a "does not hold" stays
-#: strong, a "holds" is the weaker statement, and the report says where they came from.
+#: disks these tolerances are wider than that size's own would be. For the collapses and ε_J a
+#: "does not hold" stays strong and a "holds" is the weaker statement; for C_v (which must fall
+#: below the negative tolerance to hold) the borrowed value is the stricter one. The report
+#: says where each came from.
 BORROWED_CALIBRATIONS: dict[str, dict[str, float]] = {
     "medium": {
         "σ_yy/E* against Φ collapses over ν at μ_f = 0.0": 0.1359,
@@ -233,7 +235,8 @@ def _write_csv(path: pathlib.Path, header: list[str], rows: list[list[Any]]) -> 
 
 
 def _closest(values: tuple[float, ...], target: float) -> float:
-    return min(values, key=lambda v: abs(v - target))
+    """The value closest to ``target``; of two as close, the smaller (whatever their order)."""
+    return min(values, key=lambda v: (abs(v - target), v))
 
 
 #: The paper draws its non-affine map (Fig. 7's inset) at ν = 0.34, μ_f = 0.2.
@@ -360,7 +363,7 @@ def _export_finished(src: pathlib.Path, target: pathlib.Path, with_map: bool) ->
             shutil.copy2(src / name, target / name)
     for name in GZIPPED:
         _gzip_copy(src / name, target / f"{name}.gz")
-    if with_map:
+    if with_map and (src / digest.NON_AFFINE_MAP).exists():  # a run may have made none
         shutil.copy2(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
 
 
@@ -415,12 +418,19 @@ def export_points(
 
     out, dest = pathlib.Path(out), pathlib.Path(dest)
     found = _points_of(out)
-    keys = [(float(v["material.nu"]), float(v["contact.friction"])) for _, v in found]
-    drawn = map_group(tuple(k[0] for k in keys), tuple(k[1] for k in keys)) if keys else None
-    drawn_seed = min(
-        (int(v["packing.seed"]) for k, (_, v) in zip(keys, found, strict=True) if k == drawn),
-        default=None,
-    )
+    # the map fig7 draws: that of the lowest finished seed of map_group's (ν, μ_f)
+    finished_points = {
+        (float(v["material.nu"]), float(v["contact.friction"]), int(v["packing.seed"]))
+        for src, v in found
+        if _read_status(src) == "finished"
+    }
+    drawn = None
+    if finished_points:
+        nu, mu = map_group(
+            tuple(sorted({k[0] for k in finished_points})),
+            tuple(sorted({k[1] for k in finished_points})),
+        )
+        drawn = min(k for k in finished_points if k[:2] == (nu, mu))
     labels = []
     for src, values in found:
         status = _read_status(src)
@@ -437,9 +447,12 @@ def export_points(
         staging.mkdir(parents=True)
         try:
             if finished:
-                key = (float(values["material.nu"]), float(values["contact.friction"]))
-                seed = int(values["packing.seed"])
-                _export_finished(src, staging, key == drawn and seed == drawn_seed)
+                key = (
+                    float(values["material.nu"]),
+                    float(values["contact.friction"]),
+                    int(values["packing.seed"]),
+                )
+                _export_finished(src, staging, key == drawn)
             else:
                 _export_part_way(src, staging)
         except BaseException:
@@ -922,8 +935,8 @@ RULES = (
     "scatter (the s.d. of a curve over seeds; the paired s.e. of a difference, same seed = same "
     "packing). With one seed: a declared default (the verdict says uncalibrated (1 seed)), or "
     "the one-seed tolerance of a scale with several seeds, named in the rule (borrowed from "
-    "fewer particles, it is wider than this size's own scatter would give: a 'holds' is then "
-    "the weaker statement). A "
+    "fewer particles, it is wider than this size's own scatter would give: a collapse or ε_J "
+    "'holds' is then the weaker statement, a C_v 'holds' the stronger). A "
     "claim holds only if it meets its tolerance and every negative control fails clearly: "
     f"against ε the curves spread ≥ {analysis.CONTROL_FACTOR:g} × the tolerance, ν labels "
     f"shuffled within each seed do not collapse better (p ≥ {analysis.SHUFFLE_ALPHA:g}), ε_J "
