@@ -90,6 +90,19 @@ def main() -> None:
             f"| {element} | {len(offsets)} | {mean:+.3f} | {10**mean - 1:+.1%} | {sd:.3f} | "
             f"{np.nanmean(phi_j):.4f} ± {np.nanstd(phi_j):.4f} |"
         )
+    paired = [
+        float(np.median(log_curve(anj, grid) - log_curve(runs[(0.495, "t3", seed)], grid)))
+        for (nu, element, seed), anj in sorted(runs.items())
+        if nu == 0.495 and element == "averaged_nodal_j" and (0.495, "t3", seed) in runs
+    ]
+    if paired:
+        sd = float(np.std(paired, ddof=1)) if len(paired) > 1 else float("nan")
+        print(
+            f"averaged J minus T3 at ν = 0.495, same packing: {np.mean(paired):+.3f} decades "
+            f"({10 ** np.mean(paired) - 1:+.1%}; seed s.d. {sd:.3f}; {len(paired)} seeds: "
+            + ", ".join(f"{d:+.3f}" for d in paired)
+            + ")"
+        )
     for nu in others:
         jps = [
             series_jamming_point(r.series, r.config.material().E_star, threshold)
