@@ -46,6 +46,7 @@ def main() -> None:
     ap.add_argument("--phi", type=float, nargs=2, default=(0.85, 0.945))
     ap.add_argument("--friction", type=float, default=0.0)
     ap.add_argument("--threshold", type=float, default=None)
+    ap.add_argument("--plot", type=pathlib.Path, help="also draw σ_yy/E*(Φ) of every run here")
     args = ap.parse_args()
     runs: dict[tuple[float, str, int], grancd.Run] = {}
     for folder in args.points:
@@ -103,6 +104,8 @@ def main() -> None:
             + ", ".join(f"{d:+.3f}" for d in paired)
             + ")"
         )
+    if args.plot is not None:
+        plot(runs, args.plot)
     for nu in others:
         jps = [
             series_jamming_point(r.series, r.config.material().E_star, threshold)
@@ -114,6 +117,38 @@ def main() -> None:
             f"Φ_J at ν = {nu} (T3): {np.mean(values):.4f} ± {np.std(values):.4f} "
             f"({len(values)} seeds)"
         )
+
+
+def plot(runs: dict[tuple[float, str, int], grancd.Run], path: pathlib.Path) -> None:
+    """σ_yy/E* against Φ of every run: T3 one colour per ν, averaged J black dashed."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    colours = {0.05: "tab:red", 0.34: "tab:green", 0.495: "tab:blue"}
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    labelled = set()
+    for (nu, element, _), run in sorted(runs.items()):
+        s = run.series
+        y = s["sigma_yy_top"] / run.config.material().E_star
+        keep = y > 0
+        label = f"ν={nu}, {'T3' if element == 't3' else 'averaged J'}"
+        ax.semilogy(
+            s["phi"][keep],
+            y[keep],
+            "-" if element == "t3" else "--",
+            lw=0.8 if element == "t3" else 1.2,
+            color=colours.get(nu, "k") if element == "t3" else "k",
+            label=None if label in labelled else label,
+        )
+        labelled.add(label)
+    ax.set_xlabel("Φ")
+    ax.set_ylabel("σ_yy/E* (mobile wall)")
+    ax.set_ylim(1e-4, None)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=150)
 
 
 if __name__ == "__main__":

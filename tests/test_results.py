@@ -1,6 +1,6 @@
-"""The committed results (results/medium): they are the medium scale's points, small enough to
-keep, readable without results.h5, and still what the code makes (a slow test regenerates the
-first outputs of one point: runs are deterministic)."""
+"""The committed results (results/medium, results/medium-anj): they are their scales' points,
+small enough to keep, readable without results.h5, and still what the code makes (a slow test
+regenerates the first outputs of one point: runs are deterministic)."""
 
 from __future__ import annotations
 
@@ -24,20 +24,32 @@ RTOL = 1e-9
 MAX_BYTES = 20 * 2**20
 
 
-def exported_points() -> list[pathlib.Path]:
-    return sorted(p for p in (MEDIUM / "points").iterdir() if p.is_dir())
+#: The scales results/ holds, each in results/<scale>/.
+EXPORTED_SCALES = ("medium", "medium-anj")
 
 
-def test_results_are_the_medium_scales_points_and_small() -> None:
-    points = exported_points()
-    assert points, "results/medium holds no point"
+def exported_points(scale: str = "medium") -> list[pathlib.Path]:
+    return sorted(p for p in (RESULTS / scale / "points").iterdir() if p.is_dir())
+
+
+def test_results_are_the_scales_points_and_small() -> None:
+    assert sorted(p.name for p in RESULTS.iterdir() if p.is_dir()) == sorted(EXPORTED_SCALES)
+    for scale in EXPORTED_SCALES:
+        check_exported_scale(scale)
+    size = sum(f.stat().st_size for f in RESULTS.rglob("*") if f.is_file())
+    assert size < MAX_BYTES, f"results/ is {size / 2**20:.1f} MB"
+
+
+def check_exported_scale(scale: str) -> None:
+    points = exported_points(scale)
+    assert points, f"results/{scale} holds no point"
     expected = {
         reproduce.point_label(p.values): p.hash
-        for p in reproduce.sweep_spec("medium", MEDIUM).points()
+        for p in reproduce.sweep_spec(scale, RESULTS / scale).points()
     }
     assert any(grancd.load(path).status == "finished" for path in points)
     for path in points:
-        assert path.name in expected, f"{path.name} is not a point of the medium scale"
+        assert path.name in expected, f"{path.name} is not a point of the {scale} scale"
         run = grancd.load(path)
         assert run.config.hash() == expected[path.name], f"{path.name}: another configuration"
         names = {f.name for f in path.iterdir()}
@@ -54,8 +66,6 @@ def test_results_are_the_medium_scales_points_and_small() -> None:
         obs = digest.read_observables(path)
         np.testing.assert_array_equal(obs["output"], run.series["output"])
         assert analysis.cv_series(path)["phi"].size > 0
-    size = sum(f.stat().st_size for f in RESULTS.rglob("*") if f.is_file())
-    assert size < MAX_BYTES, f"results/ is {size / 2**20:.1f} MB"
 
 
 @pytest.mark.slow
