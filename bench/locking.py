@@ -126,7 +126,7 @@ def plot(runs: dict[tuple[float, str, int], grancd.Run], path: pathlib.Path) -> 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    colours = {0.05: "tab:red", 0.34: "tab:green", 0.495: "tab:blue"}
+    colours = reproduce.NU_COLOURS
     fig, ax = plt.subplots(figsize=(5.5, 4))
     labelled = set()
     for (nu, element, _), run in sorted(runs.items()):

@@ -239,6 +239,9 @@ def _closest(values: tuple[float, ...], target: float) -> float:
     return min(values, key=lambda v: (abs(v - target), v))
 
 
+#: The colour of each ν in the figures: three hues told apart at a glance in thin lines.
+NU_COLOURS = {0.05: "tab:red", 0.34: "tab:green", 0.495: "tab:blue"}
+
 #: The paper draws its non-affine map (Fig. 7's inset) at ν = 0.34, μ_f = 0.2.
 MAP_NU, MAP_FRICTION = 0.34, 0.2
 
@@ -418,11 +421,12 @@ def export_points(
 
     out, dest = pathlib.Path(out), pathlib.Path(dest)
     found = _points_of(out)
+    status_of = {src: _read_status(src) for src, _ in found}
     # the map fig7 draws: that of the lowest finished seed of map_group's (ν, μ_f)
     finished_points = {
         (float(v["material.nu"]), float(v["contact.friction"]), int(v["packing.seed"]))
         for src, v in found
-        if _read_status(src) == "finished"
+        if status_of[src] == "finished"
     }
     drawn = None
     if finished_points:
@@ -433,7 +437,7 @@ def export_points(
         drawn = min(k for k in finished_points if k[:2] == (nu, mu))
     labels = []
     for src, values in found:
-        status = _read_status(src)
+        status = status_of[src]
         finished = status == "finished"
         if not finished and not (
             part_way and status in ("running", "interrupted") and (src / CHECKPOINT).exists()
@@ -611,8 +615,7 @@ def _figures_and_report(
     data = out / "data"
     figs.mkdir(parents=True, exist_ok=True)
     data.mkdir(parents=True, exist_ok=True)
-    # three hues told apart at a glance (red and brown were not, in thin lines)
-    colours = {0.05: "tab:red", 0.34: "tab:green", 0.495: "tab:blue"}
+    colours = NU_COLOURS
     mu_mid = _closest(sc.friction, MAP_FRICTION)
     mu_hi = max(sc.friction)
     mu_lo = min(sc.friction)
