@@ -14,29 +14,19 @@ import argparse
 import numpy as np
 
 import grancd
+from grancd.plates import squeeze_between_plates
 
 E, R = 0.45e6, 0.01
 
 
 def squeeze(nu: float, n_boundary: int, n_triangles: int | None, element: str, to: float):
-    gap = 1e-7
-    mesh = grancd.disk_mesh(R, n_boundary, n_triangles).translated((2 * R, R + gap))
     mat = grancd.NeoHookean(E=E, nu=nu)
-    speed, dt = 0.004, 2e-3
-    system = grancd.ContactSystem(
-        [mesh],
-        mat,
-        1180.0,
-        grancd.box_walls(4 * R, 2 * R + 2 * gap, top_velocity=speed),
-        params=grancd.SolverParams(dt=dt, theta=1.0),
-        element=element,
-    )
     dd, load = [0.0], [0.0]
-    while dd[-1] < to:
-        system.advance(1)
-        walls = system.walls()
-        dd.append((2 * R - (walls[1, 0, 1] - walls[0, 0, 1])) / (2 * R))
-        load.append(system.wall_forces()[1][0] / (mat.E_star * R))
+    for _, d, p in squeeze_between_plates(
+        mat, R, n_boundary, to, n_triangles=n_triangles, element=element
+    ):
+        dd.append(d)
+        load.append(p[0])
     return np.array(dd), np.array(load)
 
 

@@ -7,25 +7,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import brentq
 
 import grancd
 from grancd.packing import Packing
+from grancd.plates import hertz_load, squeeze_between_plates
 
 E = 0.45e6
 R = 0.00625
 TARGETS = np.array([0.005, 0.01, 0.02])
-
-
-def hertz_load(delta_over_d: float) -> float:
-    """P/(E* R) of a disk between rigid plates at diameter change Δ/D (Johnson 1985, §5.6):
-    Δ = 2 (P/πE*)(2 ln(4R/b) − 1), b = sqrt(4PR/πE*)."""
-
-    def excess(p: float) -> float:
-        b = np.sqrt(4 * p / np.pi)
-        return (p / np.pi) * (2 * np.log(4 / b) - 1) - delta_over_d
-
-    return brentq(excess, 1e-10, 0.5, xtol=1e-14)
 
 
 def test_hertz_reference_table() -> None:
@@ -37,28 +26,17 @@ def test_hertz_reference_table() -> None:
 def squeeze_disk(
     nu: float, n_boundary: int, element: str, predictor: str = "constant"
 ) -> dict[str, np.ndarray]:
-    """Load a disk slowly between plates (θ = 1, quasi-static) to Δ/D = 2.1 %; return the
-    plate forces against Δ/D, and the worst penetration relative to a boundary segment."""
-    gap = 1e-7
-    mesh = grancd.disk_mesh(R, n_boundary).translated((2 * R, R + gap))
+    """Load a disk slowly between plates to Δ/D = 2.1 %; return the plate forces against Δ/D,
+    and the worst penetration relative to a boundary segment."""
     mat = grancd.NeoHookean(E=E, nu=nu)
-    system = grancd.ContactSystem(
-        [mesh],
-        mat,
-        1180.0,
-        grancd.box_walls(4 * R, 2 * R + 2 * gap, top_velocity=0.004),
-        params=grancd.SolverParams(dt=2e-3, theta=1.0, predictor=predictor),
-        element=element,
-    )
     segment = 2 * R * np.sin(np.pi / n_boundary)
     dd, bottom, top, pen = [0.0], [0.0], [0.0], 0.0
-    while dd[-1] < 0.021:
-        system.advance(1)
-        walls = system.walls()
-        dd.append((2 * R - (walls[1, 0, 1] - walls[0, 0, 1])) / (2 * R))
-        _, normal = system.wall_forces()
-        bottom.append(normal[0] / (mat.E_star * R))
-        top.append(normal[1] / (mat.E_star * R))
+    for system, d, load in squeeze_between_plates(
+        mat, R, n_boundary, 0.021, element=element, predictor=predictor
+    ):
+        dd.append(d)
+        bottom.append(load[0])
+        top.append(load[1])
         pen = max(pen, system.last_report()["max_penetration"] / segment)
     return {
         "dd": np.array(dd),

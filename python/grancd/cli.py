@@ -21,17 +21,6 @@ if TYPE_CHECKING:
     from .config import Config
 
 
-def hertz_load(delta_over_d: float) -> float:
-    """P/(E* R) of a disk between rigid plates at diameter change Δ/D (Johnson 1985, §5.6)."""
-    from scipy.optimize import brentq
-
-    def excess(p: float) -> float:
-        b = np.sqrt(4 * p / np.pi)
-        return (p / np.pi) * (2 * np.log(4 / b) - 1) - delta_over_d
-
-    return float(brentq(excess, 1e-12, 0.5, xtol=1e-15))
-
-
 def demo(out: pathlib.Path, n_boundary: int = 64, nu: float = 0.34, strain: float = 0.05) -> dict:
     """Squeeze one meshed neo-Hookean disk between rigid frictionless plates to Δ/D = ``strain``
     (θ = 1, quasi-static) and write: ``hertz.csv`` (Δ/D, plate loads, Hertz), VTU frames with
@@ -41,39 +30,23 @@ def demo(out: pathlib.Path, n_boundary: int = 64, nu: float = 0.34, strain: floa
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .dynamics import ContactSystem, SolverParams, box_walls
     from .io import write_frame, write_pvd
     from .material import NeoHookean
-    from .mesh import disk_mesh
+    from .plates import hertz_load, squeeze_between_plates
     from .provenance import provenance
 
     out.mkdir(parents=True, exist_ok=True)
     (out / "frames").mkdir(exist_ok=True)
-    radius, gap = 0.00625, 1e-7
+    radius = 0.00625
     mat = NeoHookean(E=0.45e6, nu=nu)
-    mesh = disk_mesh(radius, n_boundary).translated((2 * radius, radius + gap))
-    system = ContactSystem(
-        [mesh],
-        mat,
-        1180.0,
-        box_walls(4 * radius, 2 * radius + 2 * gap, top_velocity=0.004),
-        params=SolverParams(dt=2e-3, theta=1.0),
-    )
     rows, frames = [], []
     t0 = time.perf_counter()
-    while True:
-        system.advance(1)
-        walls = system.walls()
-        dd = (2 * radius - (walls[1, 0, 1] - walls[0, 0, 1])) / (2 * radius)
-        _, normal = system.wall_forces()
-        load = normal / (mat.E_star * radius)
+    for system, dd, load in squeeze_between_plates(mat, radius, n_boundary, strain):
         rows.append((dd, load[0], load[1], hertz_load(dd) if dd > 0 else 0.0))
         if system.step % 5 == 0 or dd >= strain:
             name = f"frames/frame_{len(frames):04d}.vtu"
             write_frame(out / name, system)
             frames.append((system.time, name))
-        if dd >= strain:
-            break
     write_pvd(out / "frames.pvd", frames)
     data = np.array(rows)
     np.savetxt(

@@ -1,0 +1,63 @@
+"""One meshed disk squeezed between rigid frictionless plates, and the plane-strain Hertz law it
+is checked against (docs/verification.md#hertz). ``grancd demo``, the Hertz tests and
+``bench/element_stiffness.py`` all load the disk through :func:`squeeze_between_plates`."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from .dynamics import ContactSystem, SolverParams, box_walls
+from .material import NeoHookean
+from .mesh import disk_mesh
+
+#: The plates start this far from the disk, so that the first contact is made by the loading.
+PLATE_GAP = 1e-7
+
+
+def hertz_load(delta_over_d: float) -> float:
+    """P/(E* R) of a disk between rigid plates at diameter change Δ/D (Johnson 1985, §5.6):
+    Δ = 2 (P/πE*)(2 ln(4R/b) − 1), b = sqrt(4PR/πE*)."""
+    from scipy.optimize import brentq
+
+    def excess(p: float) -> float:
+        b = np.sqrt(4 * p / np.pi)
+        return (p / np.pi) * (2 * np.log(4 / b) - 1) - delta_over_d
+
+    return float(brentq(excess, 1e-12, 0.5, xtol=1e-15))
+
+
+def squeeze_between_plates(
+    material: NeoHookean,
+    radius: float,
+    n_boundary: int,
+    to: float,
+    *,
+    n_triangles: int | None = None,
+    element: str = "t3",
+    predictor: str = "constant",
+    density: float = 1180.0,
+    speed: float = 0.004,
+    dt: float = 2e-3,
+) -> Iterator[tuple[ContactSystem, float, np.ndarray]]:
+    """Move the top plate down at ``speed`` (θ = 1, slow enough to be quasi-static) until the
+    diameter change Δ/D reaches ``to``. Yields after every step the system, Δ/D and the
+    bottom and top plate loads P/(E* R); the last step yielded is the first with Δ/D ≥ ``to``."""
+    mesh = disk_mesh(radius, n_boundary, n_triangles).translated((2 * radius, radius + PLATE_GAP))
+    system = ContactSystem(
+        [mesh],
+        material,
+        density,
+        box_walls(4 * radius, 2 * radius + 2 * PLATE_GAP, top_velocity=speed),
+        params=SolverParams(dt=dt, theta=1.0, predictor=predictor),
+        element=element,
+    )
+    while True:
+        system.advance(1)
+        walls = system.walls()
+        dd = (2 * radius - (walls[1, 0, 1] - walls[0, 0, 1])) / (2 * radius)
+        _, normal = system.wall_forces()
+        yield system, float(dd), normal[:2] / (material.E_star * radius)
+        if dd >= to:
+            return
