@@ -283,6 +283,40 @@ def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:
     assert reproduce.restore_points("smoke", dest, again) == 0  # finished here: kept
 
 
+def fake_point(out, nu: float, mu: float, seed: int, status: str) -> None:
+    """A point directory with the files an export reads (their content is not parsed)."""
+    values = {"material.nu": nu, "contact.friction": mu, "packing.seed": seed}
+    src = out / "points" / f"{nu}-{mu}-{seed}"
+    src.mkdir(parents=True)
+    (src / "point.json").write_text(json.dumps({"values": values}))
+    (src / "status.json").write_text(json.dumps({"status": status}))
+    for name in (*reproduce.POINT_FILES, *reproduce.GZIPPED, digest.NON_AFFINE_MAP):
+        if name != "status.json":
+            (src / name).write_text(f"{name} of {nu} {mu} {seed}\n")
+
+
+def test_export_keeps_the_drawn_map_of_the_lowest_finished_seed(tmp_path) -> None:
+    """The map fig7 draws is kept for map_group's (ν, μ_f) at its lowest *finished* seed (seed 1
+    still running here, so seed 2's), and for no other point."""
+    out = tmp_path / "out"
+    fake_point(out, 0.34, 0.0, 1, "running")
+    fake_point(out, 0.34, 0.0, 2, "finished")
+    fake_point(out, 0.34, 0.0, 3, "finished")
+    fake_point(out, 0.05, 0.0, 1, "finished")
+    fake_point(out, 0.34, 0.8, 1, "finished")
+    assert reproduce.map_group((0.05, 0.34), (0.0, 0.8)) == (0.34, 0.0)
+    labels = reproduce.export_points(out, tmp_path / "dest")
+    assert sorted(labels) == sorted(
+        ["nu0.34_mu0_seed2", "nu0.34_mu0_seed3", "nu0.05_mu0_seed1", "nu0.34_mu0.8_seed1"]
+    )
+    with_map = sorted(
+        p.parent.name for p in (tmp_path / "dest" / "points").glob(f"*/{digest.NON_AFFINE_MAP}")
+    )
+    assert with_map == ["nu0.34_mu0_seed2"]
+    kept = tmp_path / "dest" / "points" / "nu0.34_mu0_seed2" / digest.NON_AFFINE_MAP
+    assert kept.read_text() == f"{digest.NON_AFFINE_MAP} of 0.34 0.0 2\n"
+
+
 def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:
     from grancd.reproduce import sweep_spec
 
