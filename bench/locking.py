@@ -9,6 +9,11 @@ The offset is log10 of the mean ν = 0.495 curve over the mean curve of the othe
 printed in decades and in per cent, with its seed-to-seed s.d. (seeds paired by packing).
 Φ_J is read at ``--threshold`` (default: the noise rule of the study's scales,
 :func:`grancd.reproduce.report_threshold`). Finished runs only.
+
+``--collapse`` also tests the study's master-curve claim (σ_yy/E* against Φ collapses over ν, its
+seed-calibrated tolerance and negative controls: :func:`grancd.analysis.claim_collapse`, on the
+curves the report uses) twice: with T3 at every ν, and with the averaged-J runs in place of the
+T3 ones at ν = 0.495 (same packings).
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ import pathlib
 import numpy as np
 
 import grancd
-from grancd import reproduce
+from grancd import analysis, reproduce
 from grancd.analysis import series_jamming_point
 
 
@@ -47,6 +52,7 @@ def main() -> None:
     ap.add_argument("--friction", type=float, default=0.0)
     ap.add_argument("--threshold", type=float, default=None)
     ap.add_argument("--plot", type=pathlib.Path, help="also draw σ_yy/E*(Φ) of every run here")
+    ap.add_argument("--collapse", action="store_true", help="also test the master-curve claim")
     args = ap.parse_args()
     runs: dict[tuple[float, str, int], grancd.Run] = {}
     for folder in args.points:
@@ -106,6 +112,10 @@ def main() -> None:
         )
     if args.plot is not None:
         plot(runs, args.plot)
+    if args.collapse:
+        for element in ("t3", "averaged_nodal_j"):
+            verdict = collapse(runs, element, threshold)
+            print(f"master curve with {element} at ν = 0.495: {verdict}")
     for nu in others:
         jps = [
             series_jamming_point(r.series, r.config.material().E_star, threshold)
@@ -117,6 +127,32 @@ def main() -> None:
             f"Φ_J at ν = {nu} (T3): {np.mean(values):.4f} ± {np.std(values):.4f} "
             f"({len(values)} seeds)"
         )
+
+
+def collapse(runs: dict[tuple[float, str, int], grancd.Run], element: str, threshold: float) -> str:
+    """The report's verdict on "σ_yy/E* against Φ collapses over ν" with ``element`` at
+    ν = 0.495 and T3 at the other ν, on the seeds every ν has."""
+    curves: dict[float, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
+    control: dict[float, dict[int, tuple[np.ndarray, np.ndarray]]] = {}
+    for (nu, e, seed), run in sorted(runs.items()):
+        if e != (element if nu == 0.495 else "t3"):
+            continue
+        try:
+            z = analysis.z_excess(run, threshold)
+        except grancd.ConfigError:
+            z = None
+        curves.setdefault(nu, {})[seed], control.setdefault(nu, {})[seed] = (
+            reproduce.jammed_stress_branch(run, z)
+        )
+    v = analysis.claim_collapse(
+        curves,
+        control,
+        default_tolerance=reproduce.STRESS_DEFAULT_TOLERANCE,
+        log=True,
+        what="log10 σ_yy/E* vs Φ",
+        control_what="ε",
+    )
+    return f"{v.verdict}: {v.text}"
 
 
 def plot(runs: dict[tuple[float, str, int], grancd.Run], path: pathlib.Path) -> None:

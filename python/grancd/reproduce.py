@@ -784,11 +784,9 @@ def _figures_and_report(
                         for x, y in zip(z["phi_minus_phi_j"], z["z"], strict=True)
                     ]
             if mu == mu_lo:
-                y = s["sigma_yy_top"] / e_star
-                # the jammed branch only: before Φ_J the plate stress is impact noise
-                keep = (np.arange(len(y)) >= z["jamming_index"]) & (y > 0) if z else y > 0
-                stress_curves.setdefault(nu, {})[seed] = (s["phi"][keep], y[keep])
-                stress_control.setdefault(nu, {})[seed] = (s["strain"][keep], y[keep])
+                against_phi, against_strain = jammed_stress_branch(run, z)
+                stress_curves.setdefault(nu, {})[seed] = against_phi
+                stress_control.setdefault(nu, {})[seed] = against_strain
                 if z is not None:
                     after = z["phi_minus_phi_j"] >= 0
                     z_curves.setdefault(nu, {})[seed] = (z["phi_minus_phi_j"][after], z["z"][after])
@@ -992,6 +990,18 @@ def _every(verdicts: dict[Any, analysis.ClaimVerdict], name: str) -> analysis.Cl
         f"{counts} of {len(verdicts)} {name}; least favourable {key}: {worst.text}",
         worst.details,
     )
+
+
+def jammed_stress_branch(
+    run: Run, z: dict[str, Any] | None
+) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """σ_yy/E* on the mobile wall from the jamming output on (``z`` = :func:`analysis.z_excess`
+    of the run; all positive outputs if it has none), against Φ and against ε: the curves the
+    master-curve claim compares, and its control. Before Φ_J the plate stress is impact noise."""
+    s = run.series
+    y = s["sigma_yy_top"] / run.config.material().E_star
+    keep = (np.arange(len(y)) >= z["jamming_index"]) & (y > 0) if z else y > 0
+    return (s["phi"][keep], y[keep]), (s["strain"][keep], y[keep])
 
 
 def claim_verdicts(
