@@ -207,6 +207,31 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert not (tmp_path / "x").exists() and not (tmp_path / "no").exists()
     with pytest.raises(grancd.ConfigError, match="no finished point of the 'smoke' scale"):
         reproduce.reproduce("smoke", tmp_path / "empty", run=False)
+    # point by point: --points runs just the points named; the others stay as they are, and
+    # summary.csv says so (finished: skipped, the rest pending)
+    other = reproduce.point_label(summary[0])
+    shutil.rmtree(look / "points" / summary[0]["hash"])
+    argv = ["reproduce", "--scale", "smoke", "--out", str(look), "--points", gone]
+    assert main([*argv, "--workers", "1"]) == 0
+    with open(look / "summary.csv") as f:
+        statuses = {reproduce.point_label(r): r["status"] for r in csv.DictReader(f)}
+    assert statuses == {
+        reproduce.point_label(r): (
+            "finished" if r is summary[-1] else "pending" if r is summary[0] else "skipped"
+        )
+        for r in summary
+    }
+    ran = grancd.load(look / "points" / summary[-1]["hash"])
+    assert (ran.path / "series.csv").read_bytes() == (
+        out / "points" / summary[-1]["hash"] / "series.csv"
+    ).read_bytes()  # deterministic
+    text = (look / "report.md").read_text()
+    assert "**Partial report: 3 of 4 points finished;" in text
+    assert f"Not finished: {other} (not started)." in text
+    for bad in (["--points", "nu9_mu0_seed1"], ["--points", gone, gone]):
+        with pytest.raises(grancd.ConfigError, match="invalid value for `--points`"):
+            reproduce.reproduce("smoke", tmp_path / "bad", points=bad[1:])
+    assert not (tmp_path / "bad").exists()
 
 
 def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:

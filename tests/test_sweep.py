@@ -143,6 +143,23 @@ def test_second_call_skips_finished_points(pool_sweep, capsys) -> None:
     assert [r.phi_J for r in again] == [r.phi_J for r in first]
 
 
+def test_only_reports_the_points_it_names(pool_sweep) -> None:
+    """``only`` runs (here: skips, finished) just the named points and returns only them; the
+    summary still lists every point; bad indices are refused before anything runs."""
+    _, spec, first, _ = pool_sweep
+    before = snapshot(spec.out / "points")
+    again = run_sweep(spec, only=[1])
+    assert [(r.index, r.status) for r in again] == [(1, "skipped")]
+    assert again[0].phi_J == first[1].phi_J
+    rows = read_summary(spec.out / "summary.csv")
+    assert [row["status"] for row in rows] == ["skipped", "skipped"]
+    assert comparable(rows) == comparable(first)
+    for bad in ([2], [-1], [0, 0]):
+        with pytest.raises(ConfigError, match="invalid value for `only`"):
+            run_sweep(spec, only=bad)
+    assert snapshot(spec.out / "points") == before
+
+
 def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:
     """Point 1 (loading.max_strain = 0.01 ends it before Φ = 0.74) fails twice; point 0 fails
     once (a corrupt checkpoint left by a 'previous sweep' makes its resume fail) and then

@@ -184,6 +184,14 @@ def main(argv: list[str] | None = None) -> int:
         "again (a grid continues from committed results on another machine)",
     )
     p_rep.add_argument(
+        "--points",
+        nargs="+",
+        metavar="LABEL",
+        help="run only these points (e.g. nu0.34_mu0.8_seed1), started in this order; with "
+        "--workers 1 one after the other, each on every core. The report is that of every "
+        "point finished so far",
+    )
+    p_rep.add_argument(
         "--report-only",
         action="store_true",
         help="run nothing: write the report and figures of the points OUT has finished, and "
@@ -243,6 +251,11 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
             if args.export is not None and args.report_only:
                 parser.error("--export keeps a whole grid; --report-only analyses part of one")
+            if args.points is not None and (args.report_only or args.export is not None):
+                parser.error(
+                    "--points runs part of a grid: not with --report-only (runs nothing) or "
+                    "--export (keeps a whole grid)"
+                )
             out = args.out or pathlib.Path(f"runs/reproduce-{args.scale}")
             report = reproduce(
                 args.scale,
@@ -252,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
                 progress=not args.quiet,
                 resume_from=args.resume_from,
                 run=not args.report_only,
+                points=args.points,
             )
             print(f"wrote {report} and the figures in {report.parent / 'figures'}")
             if args.export is not None:

@@ -35,7 +35,7 @@ import csv
 import json
 import os
 import pathlib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -260,24 +260,38 @@ def reproduce(
     progress: bool = False,
     resume_from: str | os.PathLike[str] | None = None,
     run: bool = True,
+    points: Sequence[str] | None = None,
 ) -> pathlib.Path:
     """Run the grid of ``scale`` into ``out/`` (skipping finished points, and first restoring
     those an export ``resume_from`` holds: :func:`restore_points`), then write
     ``out/figures/*.png``, ``out/data/*.csv`` and ``out/report.md``; returns the report path.
     With ``run=False`` nothing runs: the report is that of the points ``out`` has finished, and
     says which are missing (a first look at a grid still running; its verdicts are those of
-    the points there are)."""
+    the points there are). ``points`` (labels such as ``nu0.34_mu0.8_seed1``) runs only those,
+    started in that order (with ``workers=1`` one after the other, each on every core: a grid
+    worked through point by point on a small machine); the report is then that of every point
+    ``out`` has finished, as with ``run=False``."""
     from .sweep import run_sweep
 
     out = pathlib.Path(out)
     spec = sweep_spec(scale, out)
+    only = None
+    if points is not None:
+        index = {point_label(p.values): p.index for p in spec.points()}
+        unknown = [label for label in points if label not in index]
+        if unknown or not points or len(set(points)) != len(points):
+            raise ConfigError(
+                f"invalid value for `--points`: {' '.join(points)!r} (allowed: distinct "
+                f"points of the {scale!r} scale: {', '.join(index)})"
+            )
+        only = [index[label] for label in points]
     if resume_from is not None:
         restore_points(scale, resume_from, out)
     sc = SCALES[scale]
     runs: dict[tuple[float, float], list[Run]] = {}
     failed: list[Any] = []
     missing: list[str] = []
-    if run:
+    if run and only is None:
         for r in run_sweep(spec, scheduler=scheduler, workers=workers, progress=progress):
             if r.status in ("finished", "skipped"):
                 key = (float(r.values["material.nu"]), float(r.values["contact.friction"]))
@@ -285,9 +299,15 @@ def reproduce(
             else:
                 failed.append(r)
     else:
+        if run:
+            for r in run_sweep(spec, scheduler, workers, progress, only=only):
+                if r.status not in ("finished", "skipped"):
+                    failed.append(r)
         for point in spec.points():
             path = out / "points" / point.hash
             status = _read_status(path)
+            if any(r.hash == point.hash for r in failed):
+                continue  # reported as failed
             if status == "finished":
                 key = (float(point.values["material.nu"]), float(point.values["contact.friction"]))
                 runs.setdefault(key, []).append(load(path))
@@ -296,7 +316,8 @@ def reproduce(
         if not runs:
             raise ConfigError(
                 f"invalid value for `out`: {str(out)!r} has no finished point of the {scale!r} "
-                "scale (allowed: a reproduce directory with at least one, for --report-only)"
+                "scale to report on (allowed: a reproduce directory with at least one, for "
+                "--report-only or --points)"
             )
     return _figures_and_report(sc, scale, out, runs, failed, missing)
 

@@ -677,24 +677,11 @@ def run_point(
     record = _read_record(path)
     status = record.get("status")
     if attempt == 1 and status == _FINISHED:
-        try:
-            run = simulation.load(path)
-            if run.config.hash() != expected:
-                raise ConfigError(f"{path} holds another configuration")
-            metrics_file = path / "metrics.json"  # absent if run by `grancd run`
-            stored = json.loads(metrics_file.read_text()) if metrics_file.exists() else {}
-        except (OSError, ValueError, GrancdError):
-            stored = None  # not a usable finished run: run it again below
-        if stored is not None:
+        finished = _finished_metrics(path, expected)
+        if finished is not None:
             _write_if_changed(path / "point.json", point_json)
-            return {
-                **result,
-                **_metrics(run),
-                "status": "skipped",
-                "attempts": int(stored.get("attempts", 1)),
-                "wall_time": time.perf_counter() - t0,
-            }
-        record = {}
+            return {**result, **finished, "wall_time": time.perf_counter() - t0}
+        record = {}  # not a usable finished run: run it again below
     resumable = _resumable(path, record, attempt)
     previous_error = ""
     if not resumable and path.exists():
@@ -742,6 +729,24 @@ def run_point(
         json.dumps({**metrics, "attempts": attempt, "wall_time": wall, "note": result["note"]})
     )
     return {**result, **metrics, "status": _FINISHED, "wall_time": wall}
+
+
+def _finished_metrics(path: pathlib.Path, expected: str) -> dict[str, Any] | None:
+    """The summary fields of the finished run in ``path`` (status ``skipped``, its attempts
+    and metrics), or ``None`` if it is not a usable finished run of the configuration hash
+    ``expected``."""
+    from . import simulation
+
+    try:
+        run = simulation.load(path)
+        if run.config.hash() != expected:
+            raise ConfigError(f"{path} holds another configuration")
+        metrics_file = path / "metrics.json"  # absent if run by `grancd run`
+        stored = json.loads(metrics_file.read_text()) if metrics_file.exists() else {}
+        metrics = _metrics(run)
+    except (OSError, ValueError, GrancdError):
+        return None
+    return {**metrics, "status": "skipped", "attempts": int(stored.get("attempts", 1))}
 
 
 def _empty_metrics() -> dict[str, None]:
@@ -872,9 +877,14 @@ def run_sweep(
     scheduler: Any = None,
     workers: int | None = None,
     progress: bool = False,
+    only: Sequence[int] | None = None,
 ) -> list[PointResult]:
     """Run every point of ``spec`` not finished yet and write ``OUT/summary.csv``; returns the
     results in grid order.
+
+    ``only`` (grid indices) runs just those points, submitted in that order (with one worker,
+    one after the other in that order); the other points are not run, and are neither returned
+    nor counted, and summary.csv lists them as ``pending`` unless they have finished.
 
     ``scheduler`` ``None`` runs on a local process pool (spawn) of ``workers`` processes
     (default: the cores, at most one per point to run), each with ``max(1, cores // workers)``
@@ -894,6 +904,13 @@ def run_sweep(
             "(`--scheduler`) has its own workers"
         )
     pts = points(spec)
+    if only is not None:
+        unknown = [i for i in only if not 0 <= i < len(pts)]
+        if unknown or len(set(only)) != len(only):
+            raise ConfigError(
+                f"invalid value for `only`: {list(only)!r} (allowed: distinct grid indices "
+                f"0 to {len(pts) - 1})"
+            )
     keys = spec.keys
     out_dir = spec.out.resolve()  # workers elsewhere need absolute paths
     root = out_dir / "points"
@@ -931,20 +948,37 @@ def run_sweep(
             extra = f": {_shorten(result.error)}" if result.error else ""
             extra += f" ({_shorten(result.note)})" if result.note and not result.error else ""
             print(
-                f"[{done}/{len(pts)}] point {p.index} {result.status} "
+                f"[{done}/{len(selected)}] point {p.index} {result.status} "
                 f"({_describe_values(p.values)}) in {result.wall_time:.1f} s{extra}",
                 file=sys.stderr,
                 flush=True,
             )
 
     todo = []
-    for p in pts:  # finished points are skipped here, without starting any executor
+    selected = pts if only is None else [pts[i] for i in only]
+    for p in selected:  # finished points are skipped here, without starting any executor
         if _read_status(root / p.hash) == _FINISHED:
             out = run_point(*job(p))
             if out["status"] == "skipped":
                 record(p, out)
                 continue
         todo.append(p)
+    if only is not None:  # the others are not run; summary.csv shows those that have finished
+        for p in pts:
+            path = root / p.hash
+            finished = None
+            if p.index not in only and _read_status(path) == _FINISHED:
+                finished = _finished_metrics(path, p.hash)
+            if finished is not None:
+                slots[p.index] = PointResult(
+                    index=p.index,
+                    values=p.values,
+                    hash=p.hash,
+                    wall_time=0.0,
+                    error="",
+                    path=path,
+                    **finished,
+                )
     write_summary(slots, summary, keys)
     if todo:
         if scheduler is None:
@@ -1016,7 +1050,9 @@ def run_sweep(
                 f"sweep stopped; {complete} of {len(pts)} points complete. Run it again to "
                 "continue (finished points are skipped, interrupted ones resume)"
             )
+    write_summary(slots, summary, keys)
     results = [r for r in slots if isinstance(r, PointResult)]
-    assert len(results) == len(pts)
-    write_summary(results, summary, keys)
-    return results
+    if only is None:
+        assert len(results) == len(pts)
+        return results
+    return [r for r in results if r.index in only]
