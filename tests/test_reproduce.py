@@ -567,3 +567,35 @@ def test_paper_claims_report_borrows_from_medium() -> None:
         assert v.tolerance == table[claim], claim
         assert v.calibration == "borrowed calibration (1 seed)"
         assert "the medium scale's 3 seeds at 150 disks" in v.tolerance_rule
+
+
+def test_a_grid_with_no_finished_point_says_so(tmp_path, monkeypatch) -> None:
+    """Every point stopped (here: reported interrupted by the sweep): reproduce names them and
+    says how to continue, instead of failing inside the analysis."""
+    from grancd import sweep
+
+    def stopped(spec, *args, **kwargs):
+        return [
+            sweep.PointResult(
+                index=p.index,
+                values=p.values,
+                hash=p.hash,
+                status="interrupted",
+                attempts=1,
+                phi_J=None,
+                eps_J=None,
+                phi_final=None,
+                sigma_yy_over_E_final=None,
+                wall_time=1.0,
+                error="SIGINT",
+                path=spec.out / "points" / p.hash,
+            )
+            for p in spec.points()
+        ]
+
+    monkeypatch.setattr(sweep, "run_sweep", stopped)
+    with pytest.raises(grancd.GrancdError, match="no point of the 'smoke' scale") as err:
+        reproduce.reproduce("smoke", tmp_path / "out")
+    assert "nu0.05_mu0_seed1 interrupted (SIGINT)" in str(err.value)
+    assert "Run the same command again to continue" in str(err.value)
+    assert not (tmp_path / "out" / "report.md").exists()

@@ -43,7 +43,7 @@ import numpy as np
 
 from . import analysis, digest
 from .config import Config
-from .errors import ConfigError
+from .errors import ConfigError, GrancdError
 from .simulation import Run, load
 from .sweep import _read_status
 
@@ -313,12 +313,22 @@ def reproduce(
                 runs.setdefault(key, []).append(load(path))
             else:
                 missing.append(f"{point_label(point.values)} ({status or 'not started'})")
-        if not runs:
+        if not runs and not run:
             raise ConfigError(
                 f"invalid value for `out`: {str(out)!r} has no finished point of the {scale!r} "
                 "scale to report on (allowed: a reproduce directory with at least one, for "
-                "--report-only or --points)"
+                "--report-only)"
             )
+    if not runs:  # e.g. every point run was stopped: nothing to analyse, nothing lost
+        states = ", ".join(
+            f"{point_label(r.values)} {r.status}" + (f" ({r.error})" if r.error else "")
+            for r in failed
+        )
+        raise GrancdError(
+            f"no point of the {scale!r} scale in {str(out)!r} has finished, so there is no "
+            f"report yet: {states or 'none ran'}. Run the same command again to continue "
+            "(interrupted points resume from their checkpoints)"
+        )
     return _figures_and_report(sc, scale, out, runs, failed, missing)
 
 
