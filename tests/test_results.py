@@ -28,8 +28,14 @@ MAX_BYTES = 20 * 2**20
 EXPORTED_SCALES = ("medium", "medium-anj")
 
 
-def exported_points(scale: str = "medium") -> list[pathlib.Path]:
-    return sorted(p for p in (RESULTS / scale / "points").iterdir() if p.is_dir())
+#: Points still running, exported part-way with their checkpoints (checkpoints/<scale>/), so
+#: that they go on from a new machine; a point leaves when it finishes.
+CHECKPOINTS = RESULTS.parent / "checkpoints"
+MAX_CHECKPOINT_BYTES = 40 * 2**20
+
+
+def exported_points(scale: str = "medium", root: pathlib.Path = RESULTS) -> list[pathlib.Path]:
+    return sorted(p for p in (root / scale / "points").iterdir() if p.is_dir())
 
 
 def test_results_are_the_scales_points_and_small() -> None:
@@ -40,14 +46,15 @@ def test_results_are_the_scales_points_and_small() -> None:
     assert size < MAX_BYTES, f"results/ is {size / 2**20:.1f} MB"
 
 
-def check_exported_scale(scale: str) -> None:
-    points = exported_points(scale)
-    assert points, f"results/{scale} holds no point"
+def check_exported_scale(scale: str, root: pathlib.Path = RESULTS) -> None:
+    points = exported_points(scale, root)
+    assert points, f"{root.name}/{scale} holds no point"
     expected = {
         reproduce.point_label(p.values): p.hash
-        for p in reproduce.sweep_spec(scale, RESULTS / scale).points()
+        for p in reproduce.sweep_spec(scale, root / scale).points()
     }
-    assert any(grancd.load(path).status == "finished" for path in points)
+    if root == RESULTS:
+        assert any(grancd.load(path).status == "finished" for path in points)
     for path in points:
         assert path.name in expected, f"{path.name} is not a point of the {scale} scale"
         run = grancd.load(path)
@@ -66,6 +73,23 @@ def check_exported_scale(scale: str) -> None:
         obs = digest.read_observables(path)
         np.testing.assert_array_equal(obs["output"], run.series["output"])
         assert analysis.cv_series(path)["phi"].size > 0
+
+
+def test_checkpoints_are_points_still_running() -> None:
+    """checkpoints/<scale>/ holds part-way exports only (each goes on from its checkpoint,
+    with the scale's configuration of today), none finished in results/, within its budget."""
+    if not CHECKPOINTS.exists():
+        pytest.skip("no point is in progress")
+    scales = sorted(p.name for p in CHECKPOINTS.iterdir() if p.is_dir())
+    assert scales and set(scales) <= set(reproduce.SCALES), scales
+    for scale in scales:
+        check_exported_scale(scale, CHECKPOINTS)
+        for path in exported_points(scale, CHECKPOINTS):
+            assert grancd.load(path).status == "interrupted", path.name
+            done = RESULTS / scale / "points" / path.name
+            assert not done.exists() or grancd.load(done).status != "finished", path.name
+    size = sum(f.stat().st_size for f in CHECKPOINTS.rglob("*") if f.is_file())
+    assert size < MAX_CHECKPOINT_BYTES, f"checkpoints/ is {size / 2**20:.1f} MB"
 
 
 @pytest.mark.slow
