@@ -144,14 +144,12 @@ def collapse(runs: dict[tuple[float, str, int], grancd.Run], element: str, thres
         curves.setdefault(nu, {})[seed], control.setdefault(nu, {})[seed] = (
             reproduce.jammed_stress_branch(run, z)
         )
-    v = analysis.claim_collapse(
-        curves,
-        control,
-        default_tolerance=reproduce.STRESS_DEFAULT_TOLERANCE,
-        log=True,
-        what="log10 σ_yy/E* vs Φ",
-        control_what="ε",
-    )
+    if 0.495 not in curves or len(curves) < 2:
+        return "not tested: no finished run of every ν"
+    try:
+        v = reproduce.stress_collapse(curves, control)
+    except grancd.ConfigError as err:
+        return f"not tested: {err}"
     return f"{v.verdict}: {v.text}"
 
 

@@ -597,5 +597,20 @@ def test_a_grid_with_no_finished_point_says_so(tmp_path, monkeypatch) -> None:
     with pytest.raises(grancd.GrancdError, match="no point of the 'smoke' scale") as err:
         reproduce.reproduce("smoke", tmp_path / "out")
     assert "nu0.05_mu0_seed1 interrupted (SIGINT)" in str(err.value)
-    assert "Run the same command again to continue" in str(err.value)
+    assert "run the same command again to continue the interrupted points" in str(err.value)
+    assert "failed points" not in str(err.value)
     assert not (tmp_path / "out" / "report.md").exists()
+
+    def failed(spec, *args, **kwargs):
+        return [
+            dataclasses.replace(r, status="failed", error="SolverError: element 3 inverted")
+            for r in stopped(spec)
+        ]
+
+    monkeypatch.setattr(sweep, "run_sweep", failed)
+    with pytest.raises(grancd.GrancdError, match="no point of the 'smoke' scale") as err:
+        reproduce.reproduce("smoke", tmp_path / "out")
+    assert "nu0.495_mu0.8_seed1 failed (SolverError: element 3 inverted)" in str(err.value)
+    assert "say why in their log.txt" in str(err.value) and "again" not in str(err.value)
+    with pytest.raises(grancd.ConfigError, match="invalid value for `points`"):
+        reproduce.reproduce("smoke", tmp_path / "out", run=False, points=["nu0.05_mu0_seed1"])

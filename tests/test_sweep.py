@@ -4,10 +4,12 @@ an interrupted one, and the validation of sweep files."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
 import pathlib
+import shutil
 import signal
 import time
 
@@ -19,7 +21,14 @@ from grancd import simulation
 from grancd.analysis import jamming_load, jamming_point
 from grancd.cli import main
 from grancd.errors import ConfigError
-from grancd.sweep import METRIC_COLUMNS, SweepSpec, comparable, read_summary, run_sweep
+from grancd.sweep import (
+    METRIC_COLUMNS,
+    SweepSpec,
+    comparable,
+    points,
+    read_summary,
+    run_sweep,
+)
 
 # The smoke preset stopped at Φ = 0.77, jammed for both frictions (its meshes start at Φ0 =
 # 0.70; 0.74 was enough when they started at 0.668): ≈ 3 s a point.
@@ -158,6 +167,31 @@ def test_only_reports_the_points_it_names(pool_sweep) -> None:
         with pytest.raises(ConfigError, match="invalid value for `only`"):
             run_sweep(spec, only=bad)
     assert snapshot(spec.out / "points") == before
+
+
+def test_only_lists_the_others_as_they_were_left(pool_sweep, tmp_path) -> None:
+    """A point ``only`` leaves alone keeps its state in summary.csv: stopped → interrupted
+    (with its reason), never started → pending; nothing of it is touched."""
+    _, spec, _, _ = pool_sweep
+    shutil.copytree(spec.out, tmp_path / "copy")
+    spec = dataclasses.replace(spec, out=tmp_path / "copy")
+    first = spec.out / "points" / points(spec)[0].hash
+    status = {"status": "interrupted", "reason": "SIGTERM", "outputs": 3}
+    (first / "status.json").write_text(json.dumps(status))
+    before = snapshot(first)
+    assert [r.status for r in run_sweep(spec, only=[1])] == ["skipped"]
+    rows = read_summary(spec.out / "summary.csv")
+    assert [(row["status"], row["error"]) for row in rows] == [
+        ("interrupted", "SIGTERM"),
+        ("skipped", ""),
+    ]
+    assert snapshot(first) == before
+    shutil.rmtree(first)
+    run_sweep(spec, only=[1])
+    assert [row["status"] for row in read_summary(spec.out / "summary.csv")] == [
+        "pending",
+        "skipped",
+    ]
 
 
 def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:

@@ -187,9 +187,9 @@ def main(argv: list[str] | None = None) -> int:
         "--points",
         nargs="+",
         metavar="LABEL",
-        help="run only these points (e.g. nu0.34_mu0.8_seed1), started in this order; with "
-        "--workers 1 one after the other, each on every core. The report is that of every "
-        "point finished so far",
+        help="run only these points (e.g. nu0.34_mu0.8_seed1); with --workers 1 one after the "
+        "other in this order, each on every core. The report is that of every point finished "
+        "so far",
     )
     p_rep.add_argument(
         "--report-only",

@@ -9,6 +9,7 @@ from collections.abc import Iterator
 import numpy as np
 
 from .dynamics import ContactSystem, SolverParams, box_walls
+from .errors import ConfigError
 from .material import NeoHookean
 from .mesh import disk_mesh
 
@@ -36,21 +37,26 @@ def squeeze_between_plates(
     *,
     n_triangles: int | None = None,
     element: str = "t3",
-    predictor: str = "constant",
+    predictor: str | None = None,
     density: float = 1180.0,
     speed: float = 0.004,
     dt: float = 2e-3,
 ) -> Iterator[tuple[ContactSystem, float, np.ndarray]]:
     """Move the top plate down at ``speed`` (θ = 1, slow enough to be quasi-static) until the
     diameter change Δ/D reaches ``to``. Yields after every step the system, Δ/D and the
-    bottom and top plate loads P/(E* R); the last step yielded is the first with Δ/D ≥ ``to``."""
+    bottom and top plate loads P/(E* R); the last step yielded is the first with Δ/D ≥ ``to``.
+    ``predictor`` is ``solver.predictor`` (default: the solver's)."""
+    if not 0 < to < 1:
+        raise ConfigError(f"invalid value for `to`: {to!r} (allowed: 0 < to < 1, a Δ/D)")
     mesh = disk_mesh(radius, n_boundary, n_triangles).translated((2 * radius, radius + PLATE_GAP))
     system = ContactSystem(
         [mesh],
         material,
         density,
         box_walls(4 * radius, 2 * radius + 2 * PLATE_GAP, top_velocity=speed),
-        params=SolverParams(dt=dt, theta=1.0, predictor=predictor),
+        params=SolverParams(
+            dt=dt, theta=1.0, **({} if predictor is None else {"predictor": predictor})
+        ),
         element=element,
     )
     while True:

@@ -276,6 +276,11 @@ def reproduce(
     out = pathlib.Path(out)
     spec = sweep_spec(scale, out)
     only = None
+    if points is not None and not run:
+        raise ConfigError(
+            "invalid value for `points`: a selection of points to run, but run=False runs "
+            "none (allowed: None)"
+        )
     if points is not None:
         index = {point_label(p.values): p.index for p in spec.points()}
         unknown = [label for label in points if label not in index]
@@ -319,15 +324,19 @@ def reproduce(
                 "scale to report on (allowed: a reproduce directory with at least one, for "
                 "--report-only)"
             )
-    if not runs:  # e.g. every point run was stopped: nothing to analyse, nothing lost
+    if not runs:  # e.g. every point run was stopped: nothing to analyse
         states = ", ".join(
             f"{point_label(r.values)} {r.status}" + (f" ({r.error})" if r.error else "")
             for r in failed
         )
+        advice = []
+        if any(r.status == "interrupted" for r in failed):
+            advice.append("run the same command again to continue the interrupted points")
+        if any(r.status == "failed" for r in failed):
+            advice.append("the failed points say why in their log.txt and status.json")
         raise GrancdError(
             f"no point of the {scale!r} scale in {str(out)!r} has finished, so there is no "
-            f"report yet: {states or 'none ran'}. Run the same command again to continue "
-            "(interrupted points resume from their checkpoints)"
+            f"report yet: {states or 'none ran'}" + "".join(f"; {a}" for a in advice)
         )
     return _figures_and_report(sc, scale, out, runs, failed, missing)
 
@@ -1035,6 +1044,23 @@ def jammed_stress_branch(
     return (s["phi"][keep], y[keep]), (s["strain"][keep], y[keep])
 
 
+def stress_collapse(
+    curves: Family,
+    control: Family,
+    default_tolerance: analysis.DefaultTolerance = STRESS_DEFAULT_TOLERANCE,
+) -> analysis.ClaimVerdict:
+    """The master-curve claim (log10 σ_yy/E* against Φ collapses over ν; the control is the
+    same curves against ε) on ν → seed → curves of :func:`jammed_stress_branch`."""
+    return analysis.claim_collapse(
+        curves,
+        control,
+        default_tolerance=default_tolerance,
+        log=True,
+        what="log10 σ_yy/E* vs Φ",
+        control_what="ε",
+    )
+
+
 def claim_verdicts(
     sc: Scale, m: _Measures, mu_lo: float, mu_hi: float
 ) -> list[tuple[str, analysis.ClaimVerdict | str]]:
@@ -1053,13 +1079,10 @@ def claim_verdicts(
     if len(m.stress_curves) > 1:
         claim = f"σ_yy/E* against Φ collapses over ν at μ_f = {mu_lo}"
         v = _attempt(
-            analysis.claim_collapse,
+            stress_collapse,
             m.stress_curves,
             m.stress_control,
-            default_tolerance=default(claim, STRESS_DEFAULT_TOLERANCE),
-            log=True,
-            what="log10 σ_yy/E* vs Φ",
-            control_what="ε",
+            default(claim, STRESS_DEFAULT_TOLERANCE),
         )
         out.append((claim, v))
     if len(m.z_curves) > 1:
@@ -1181,7 +1204,8 @@ def _report(
     n_runs = sum(len(v) for v in runs.values())
     if missing:
         lines += [
-            f"**Partial report: {n_runs} of {n_runs + len(missing)} points finished; its "
+            f"**Partial report: {n_runs} of {n_runs + len(missing) + len(failed)} points "
+            "finished; its "
             "verdicts are those of the points there are.** Not finished: "
             + ", ".join(missing)
             + ".",

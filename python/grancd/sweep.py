@@ -743,10 +743,28 @@ def _finished_metrics(path: pathlib.Path, expected: str) -> dict[str, Any] | Non
             raise ConfigError(f"{path} holds another configuration")
         metrics_file = path / "metrics.json"  # absent if run by `grancd run`
         stored = json.loads(metrics_file.read_text()) if metrics_file.exists() else {}
-        metrics = _metrics(run)
     except (OSError, ValueError, GrancdError):
         return None
-    return {**metrics, "status": "skipped", "attempts": int(stored.get("attempts", 1))}
+    return {**_metrics(run), "status": "skipped", "attempts": int(stored.get("attempts", 1))}
+
+
+def _left_as_is(path: pathlib.Path, expected: str) -> dict[str, Any] | None:
+    """The summary fields of a point a sweep with ``only`` does not run: a usable finished run
+    is ``skipped`` with its metrics; one stopped (or left ``running`` by a process that died)
+    is ``interrupted``, one that failed ``failed``, with the reason its status gives; ``None``
+    (``pending``) if it never started."""
+    record = _read_record(path)
+    status = record.get("status")
+    if status == _FINISHED:
+        return _finished_metrics(path, expected)
+    if status not in ("running", "interrupted", "failed"):
+        return None
+    return {
+        **_empty_metrics(),
+        "status": "failed" if status == "failed" else "interrupted",
+        "attempts": 0,
+        "error": _one_line(str(record.get("reason", ""))),
+    }
 
 
 def _empty_metrics() -> dict[str, None]:
@@ -882,9 +900,11 @@ def run_sweep(
     """Run every point of ``spec`` not finished yet and write ``OUT/summary.csv``; returns the
     results in grid order.
 
-    ``only`` (grid indices) runs just those points, submitted in that order (with one worker,
-    one after the other in that order); the other points are not run, and are neither returned
-    nor counted, and summary.csv lists them as ``pending`` unless they have finished.
+    ``only`` (grid indices) runs just those points, submitted in that order (on the local pool
+    with one worker, one after the other in that order; a retry goes to the back of the queue);
+    only they are returned. The others are not run, and summary.csv lists them as they were
+    left: ``skipped`` if finished, ``interrupted`` or ``failed`` as their status says, else
+    ``pending``.
 
     ``scheduler`` ``None`` runs on a local process pool (spawn) of ``workers`` processes
     (default: the cores, at most one per point to run), each with ``max(1, cores // workers)``
@@ -924,10 +944,8 @@ def run_sweep(
         info = {"index": p.index, "hash": p.hash, "values": p.values}
         return p.config.dumps(), str(root / p.hash), info
 
-    def record(p: Point, out: dict[str, Any]) -> None:
-        nonlocal done
-        wall[p.index] = wall.get(p.index, 0.0) + float(out.get("wall_time", 0.0))
-        result = PointResult(
+    def result_of(p: Point, out: dict[str, Any], wall_time: float) -> PointResult:
+        return PointResult(
             index=p.index,
             values=p.values,
             hash=p.hash,
@@ -937,11 +955,16 @@ def run_sweep(
             eps_J=out.get("eps_J"),
             phi_final=out.get("phi_final"),
             sigma_yy_over_E_final=out.get("sigma_yy_over_E_final"),
-            wall_time=wall[p.index],
+            wall_time=wall_time,
             error=out.get("error", ""),
             path=root / p.hash,
             note=out.get("note", ""),
         )
+
+    def record(p: Point, out: dict[str, Any]) -> None:
+        nonlocal done
+        wall[p.index] = wall.get(p.index, 0.0) + float(out.get("wall_time", 0.0))
+        result = result_of(p, out, wall[p.index])
         slots[p.index] = result
         done += 1
         if progress:
@@ -963,22 +986,12 @@ def run_sweep(
                 record(p, out)
                 continue
         todo.append(p)
-    if only is not None:  # the others are not run; summary.csv shows those that have finished
+    if only is not None:  # the others are not run; summary.csv says how they were left
         for p in pts:
-            path = root / p.hash
-            finished = None
-            if p.index not in only and _read_status(path) == _FINISHED:
-                finished = _finished_metrics(path, p.hash)
-            if finished is not None:
-                slots[p.index] = PointResult(
-                    index=p.index,
-                    values=p.values,
-                    hash=p.hash,
-                    wall_time=0.0,
-                    error="",
-                    path=path,
-                    **finished,
-                )
+            if p.index not in only:
+                left = _left_as_is(root / p.hash, p.hash)
+                if left is not None:
+                    slots[p.index] = result_of(p, left, 0.0)
     write_summary(slots, summary, keys)
     if todo:
         if scheduler is None:
