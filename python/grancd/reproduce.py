@@ -766,7 +766,14 @@ def _figures_and_report(
     fig5, ax5 = plt.subplots(figsize=(5, 4))
     fig6, ax6 = plt.subplots(figsize=(5, 4))
     # the non-affine map gets its own panel: as an inset it hid the μ_lo curves past Φ ≈ 0.9
-    fig7, axes7 = plt.subplots(1, 3, figsize=(13, 4), width_ratios=(1, 1, 0.9))
+    # one curve panel per friction drawn (a scale of one friction has one), then the map
+    curve_mus = (mu_lo,) if mu_hi == mu_lo else (mu_lo, mu_hi)
+    fig7, axes7 = plt.subplots(
+        1,
+        len(curve_mus) + 1,
+        figsize=(4.4 * len(curve_mus) + 4.2, 4),
+        width_ratios=(*([1] * len(curve_mus)), 0.9),
+    )
     rows5, rows6, rows7 = [], [], []
     phi_j: dict[tuple[float, float], list[float]] = {}
     phi_j_min: dict[tuple[float, float], list[float]] = {}
@@ -814,7 +821,7 @@ def _figures_and_report(
                     ms=2,
                     color=colours.get(nu),
                 )
-                axes7[0 if mu == mu_lo else 1].plot(
+                axes7[curve_mus.index(mu)].plot(
                     na["phi"], na["u_na"], "-", lw=0.7, color=colours.get(nu), label=f"ν={nu}"
                 )
                 if z is not None:
@@ -845,14 +852,14 @@ def _figures_and_report(
     ax6.set_ylabel("Z")
     _nu_mu_legend(ax6, sc.nu, mu_lo, mu_hi, colours)
     save(fig6, "fig6_z.png")
-    for ax, mu in zip(axes7[:2], (mu_lo, mu_hi), strict=True):
+    for ax, mu in zip(axes7[:-1], curve_mus, strict=True):
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨u_na⟩ / vδt")
         ax.set_title(f"μ_f = {mu}")
         by_label = dict(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
         if by_label:  # one entry per ν, not per seed
             ax.legend(by_label.values(), by_label.keys(), fontsize=7, loc="upper left")
-    map_note = _map_panel(axes7[2], runs, *map_group(sc.nu, sc.friction), sc.phi_map)
+    map_note = _map_panel(axes7[-1], runs, *map_group(sc.nu, sc.friction), sc.phi_map)
     save(fig7, "fig7_nonaffine.png")
     _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
     _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
@@ -927,7 +934,7 @@ def _nu_mu_legend(
     ]
     handles += [
         Line2D([], [], ls="", marker=m, color="0.3", ms=4, label=f"μ_f={mu}")
-        for m, mu in (("o", mu_lo), ("^", mu_hi))
+        for m, mu in ((("o", mu_lo),) if mu_hi == mu_lo else (("o", mu_lo), ("^", mu_hi)))
     ]
     ax.legend(handles=handles, fontsize=7)
 
