@@ -228,6 +228,13 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     text = (look / "report.md").read_text()
     assert "**Partial report: 3 of 4 points finished;" in text
     assert f"Not finished: {other} (not started)." in text
+    # and exported as it stands: the finished points and the partial report
+    assert main([*argv, "--export", str(tmp_path / "kept")]) == 0
+    kept = sorted(p.name for p in (tmp_path / "kept" / "points").iterdir())
+    assert kept == sorted(reproduce.point_label(r) for r in summary[1:])
+    assert (tmp_path / "kept" / "report.md").read_text() == text
+    with pytest.raises(SystemExit):
+        main([*argv, "--report-only"])
     for bad in (["--points", "nu9_mu0_seed1"], ["--points", gone, gone]):
         with pytest.raises(grancd.ConfigError, match="invalid value for `--points`"):
             reproduce.reproduce("smoke", tmp_path / "bad", points=bad[1:])

@@ -251,11 +251,8 @@ def main(argv: list[str] | None = None) -> int:
                 parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
             if args.export is not None and args.report_only:
                 parser.error("--export keeps a whole grid; --report-only analyses part of one")
-            if args.points is not None and (args.report_only or args.export is not None):
-                parser.error(
-                    "--points runs part of a grid: not with --report-only (runs nothing) or "
-                    "--export (keeps a whole grid)"
-                )
+            if args.points is not None and args.report_only:
+                parser.error("--points runs part of a grid; --report-only runs nothing")
             out = args.out or pathlib.Path(f"runs/reproduce-{args.scale}")
             report = reproduce(
                 args.scale,

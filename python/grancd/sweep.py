@@ -629,6 +629,13 @@ def _metrics(run: Any) -> dict[str, float | None]:
     }
 
 
+def _point_json(info: Mapping[str, Any]) -> str:
+    """The point.json of a point's directory: its index, hash and grid values."""
+    return json.dumps(
+        {"index": info["index"], "hash": str(info["hash"]), "values": info["values"]}, indent=2
+    )
+
+
 def _write_if_changed(path: pathlib.Path, text: str) -> None:
     try:
         if path.read_text() == text:
@@ -670,9 +677,7 @@ def run_point(
 
     path = pathlib.Path(point_dir)
     expected = str(info["hash"])
-    point_json = json.dumps(
-        {"index": info["index"], "hash": expected, "values": info["values"]}, indent=2
-    )
+    point_json = _point_json(info)
     result: dict[str, Any] = {"attempts": attempt, "error": "", "note": ""}
     record = _read_record(path)
     status = record.get("status")
@@ -748,15 +753,18 @@ def _finished_metrics(path: pathlib.Path, expected: str) -> dict[str, Any] | Non
     return {**_metrics(run), "status": "skipped", "attempts": int(stored.get("attempts", 1))}
 
 
-def _left_as_is(path: pathlib.Path, expected: str) -> dict[str, Any] | None:
+def _left_as_is(path: pathlib.Path, info: Mapping[str, Any]) -> dict[str, Any] | None:
     """The summary fields of a point a sweep with ``only`` does not run: a usable finished run
-    is ``skipped`` with its metrics; one stopped (or left ``running`` by a process that died)
-    is ``interrupted``, one that failed ``failed``, with the reason its status gives; ``None``
-    (``pending``) if it never started."""
+    is ``skipped`` with its metrics (and gets its point.json, as a skipped point does); one
+    stopped (or left ``running`` by a process that died) is ``interrupted``, one that failed
+    ``failed``, with the reason its status gives; ``None`` (``pending``) if it never started."""
     record = _read_record(path)
     status = record.get("status")
     if status == _FINISHED:
-        return _finished_metrics(path, expected)
+        finished = _finished_metrics(path, str(info["hash"]))
+        if finished is not None:
+            _write_if_changed(path / "point.json", _point_json(info))
+        return finished
     if status not in ("running", "interrupted", "failed"):
         return None
     return {
@@ -989,7 +997,7 @@ def run_sweep(
     if only is not None:  # the others are not run; summary.csv says how they were left
         for p in pts:
             if p.index not in only:
-                left = _left_as_is(root / p.hash, p.hash)
+                left = _left_as_is(root / p.hash, job(p)[2])
                 if left is not None:
                     slots[p.index] = result_of(p, left, 0.0)
     write_summary(slots, summary, keys)
