@@ -1,6 +1,6 @@
-"""The committed results (results/medium, results/medium-anj): they are their scales' points,
-small enough to keep, readable without results.h5, and still what the code makes (a slow test
-regenerates the first outputs of one point: runs are deterministic)."""
+"""The committed results (results/medium, results/medium-anj, results/paper-claims): they
+are their scales' points, small enough to keep, readable without results.h5, and still what the
+code makes (a slow test regenerates the first outputs of one point: runs are deterministic)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ MAX_BYTES = 20 * 2**20
 
 
 #: The scales results/ holds, each in results/<scale>/.
-EXPORTED_SCALES = ("medium", "medium-anj")
+EXPORTED_SCALES = ("medium", "medium-anj", "paper-claims")
 
 
 #: Points still running, exported part-way with their checkpoints (checkpoints/<scale>/), so

@@ -592,8 +592,9 @@ def export_results(
         meta = _config_header(src / "config.toml") if (src / "config.toml").exists() else {}
         version = meta.get("grancd_version", "?")
         commit = meta.get("source_commit", "not recorded")
-        versions.add(version)
-        commits.add(commit)
+        if meta:  # a point never started has made nothing
+            versions.add(version)
+            commits.add(commit)
         status = _status(src)
         if (src / "timing.json").exists():
             timing = json.loads((src / "timing.json").read_text())
