@@ -296,34 +296,26 @@ def reproduce(
     runs: dict[tuple[float, float], list[Run]] = {}
     failed: list[Any] = []
     missing: list[str] = []
-    if run and only is None:
-        for r in run_sweep(spec, scheduler=scheduler, workers=workers, progress=progress):
-            if r.status in ("finished", "skipped"):
-                key = (float(r.values["material.nu"]), float(r.values["contact.friction"]))
-                runs.setdefault(key, []).append(load(r.path))
-            else:
-                failed.append(r)
-    else:
-        if run:
-            for r in run_sweep(spec, scheduler, workers, progress, only=only):
-                if r.status not in ("finished", "skipped"):
-                    failed.append(r)
-        for point in spec.points():
-            path = out / "points" / point.hash
-            status = _read_status(path)
-            if any(r.hash == point.hash for r in failed):
-                continue  # reported as failed
-            if status == "finished":
-                key = (float(point.values["material.nu"]), float(point.values["contact.friction"]))
-                runs.setdefault(key, []).append(load(path))
-            else:
-                missing.append(f"{point_label(point.values)} ({status or 'not started'})")
-        if not runs and not run:
-            raise ConfigError(
-                f"invalid value for `out`: {str(out)!r} has no finished point of the {scale!r} "
-                "scale to report on (allowed: a reproduce directory with at least one, for "
-                "--report-only)"
-            )
+    if run:
+        results = run_sweep(spec, scheduler, workers, progress, only=only)
+        failed = [r for r in results if r.status not in ("finished", "skipped")]
+    # every finished point, whether it ran now or before (with ``only``, also those left alone)
+    for point in spec.points():
+        path = out / "points" / point.hash
+        status = _read_status(path)
+        if any(r.hash == point.hash for r in failed):
+            continue  # reported as failed
+        if status == "finished":
+            key = (float(point.values["material.nu"]), float(point.values["contact.friction"]))
+            runs.setdefault(key, []).append(load(path))
+        else:
+            missing.append(f"{point_label(point.values)} ({status or 'not started'})")
+    if not runs and not run:
+        raise ConfigError(
+            f"invalid value for `out`: {str(out)!r} has no finished point of the {scale!r} "
+            "scale to report on (allowed: a reproduce directory with at least one, for "
+            "--report-only)"
+        )
     if not runs:  # e.g. every point run was stopped: nothing to analyse
         states = ", ".join(
             f"{point_label(r.values)} {r.status}" + (f" ({r.error})" if r.error else "")
