@@ -5,6 +5,7 @@ jamming, plus the projected time of the paper's whole compaction.
     python bench/contact_step.py --n 30 --n-boundary 16
     python bench/contact_step.py --n 400 --n-boundary 64 --phi0 0.81
     python bench/contact_step.py --state /work/cache/states/state_n100_phi0.8600.npz
+    python bench/contact_step.py --state runs/paper-claims/points/HASH --threads 1
 
 
 The packing starts at ``phi0`` in a box of the paper's aspect ratio and is compressed at the
@@ -13,7 +14,8 @@ then ``--blocks`` blocks of ``--steps`` steps are timed. Figures are medians ove
 
 With ``--state FILE`` (an npz written by ``bench/compaction.py --save-state-at``) the system is
 rebuilt from the configuration and packing stored in the file, given the stored native state
-(``set_state_all``) and timed from there, with no approach phase. ``--threads`` (default 2) sizes
+(``set_state_all``) and timed from there, with no approach phase; given a run directory instead
+(a point of a sweep), it starts from that run's last checkpoint. ``--threads`` (default 2) sizes
 the native pool.
 """
 
@@ -22,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import pathlib
 import resource
 import statistics
 import time
@@ -56,12 +59,33 @@ def build(args: argparse.Namespace) -> tuple[grancd.ContactSystem, float, float]
     return system, width, mat.E_star
 
 
+def from_checkpoint(run: pathlib.Path, overrides: dict) -> tuple:
+    """The system of the run directory ``run`` at its last checkpoint (its resolved
+    configuration with ``overrides`` of dotted keys applied), the meshes of its particles and
+    the configuration."""
+    from grancd.simulation import CHECKPOINT, _packing_from_arrays
+
+    cfg = grancd.Config.from_toml(run / "config.toml").with_overrides(overrides)
+    with np.load(run / "packing.npz") as f:
+        packing = _packing_from_arrays(dict(f))
+    system = cfg.build_system(packing)
+    with np.load(run / CHECKPOINT) as f:
+        arrays = {k: f[k] for k in f.files if k not in ("progress", "previous_positions")}
+    system.set_state_all(arrays)
+    return system, packing.meshes(cfg.mesh.n_boundary), cfg
+
+
 def build_from_state(
     path: str, overrides: dict[str, Any] | None = None
 ) -> tuple[grancd.ContactSystem, dict[str, Any], grancd.Config]:
     """The system saved by ``bench/compaction.py``: built as the driver builds it (the stored
     configuration, with ``overrides`` of dotted keys applied, and packing), then given the
-    stored native state."""
+    stored native state. ``path`` may also be a run directory (a point of a sweep): its last
+    checkpoint."""
+    if pathlib.Path(path).is_dir():
+        system, _, cfg = from_checkpoint(pathlib.Path(path), overrides or {})
+        status = json.loads((pathlib.Path(path) / "status.json").read_text())
+        return system, {"run": str(path), "output": status.get("outputs")}, cfg
     with np.load(path) as f:
         arrays = dict(f)
     cfg = grancd.Config.loads(bytes(arrays.pop("bench_config")).decode())
@@ -194,7 +218,7 @@ def main() -> None:
         "--state",
         type=str,
         default=None,
-        help="time steps from this state (npz of bench/compaction.py)",
+        help="time steps from this state (npz of bench/compaction.py, or a run directory)",
     )
     ap.add_argument("--threads", type=int, default=2, help="native threads (default 2)")
     ap.add_argument(

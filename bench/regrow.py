@@ -18,9 +18,9 @@ import sys
 import time
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
-from contact_step import parse_override  # noqa: E402
-from rejections import from_checkpoint  # noqa: E402
+from contact_step import from_checkpoint, parse_override  # noqa: E402
 
+import grancd  # noqa: E402
 from grancd.observe import measure  # noqa: E402
 
 
@@ -33,13 +33,17 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
     extra = dict(map(parse_override, args.set))
+    # the pool is sized once per process; the configuration's threads are not read here
+    threads = grancd._core.init_threads(args.threads)
+    if threads != args.threads:
+        raise SystemExit(f"--threads {args.threads}: the native pool already runs {threads}")
 
     print(
         "dt_regrow_after  CPU s  steps  rejected  re-solved  steps/interval  Newton/step  "
         "sweeps/step  max pen. m  sigma_yy/E*  phi"
     )
     for value in args.values:
-        overrides = {**extra, "solver.dt_regrow_after": value, "output.threads": args.threads}
+        overrides = {**extra, "solver.dt_regrow_after": value}
         system, _, cfg = from_checkpoint(args.run, overrides)
         intervals = args.outputs * cfg.steps_per_output()
         t_end = system.time + intervals * cfg.solver.dt

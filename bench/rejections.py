@@ -27,9 +27,7 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from compaction import build_config  # noqa: E402
-from contact_step import parse_override  # noqa: E402
-
-import grancd  # noqa: E402
+from contact_step import from_checkpoint, parse_override  # noqa: E402
 
 
 def main() -> None:
@@ -91,21 +89,6 @@ def main() -> None:
     kinds = collections.Counter(re.sub(number, "#", m)[:60] for _, m in messages)
     for kind, n in kinds.most_common():
         print(f"  {n:5d} x {kind}…")
-
-
-def from_checkpoint(run: pathlib.Path, overrides: dict) -> tuple:
-    """The system of ``run`` at its last checkpoint, the meshes of its particles and its
-    configuration."""
-    from grancd.simulation import CHECKPOINT, _packing_from_arrays
-
-    cfg = grancd.Config.from_toml(run / "config.toml").with_overrides(overrides)
-    with np.load(run / "packing.npz") as f:
-        packing = _packing_from_arrays(dict(f))
-    system = cfg.build_system(packing)
-    with np.load(run / CHECKPOINT) as f:
-        arrays = {k: f[k] for k in f.files if k not in ("progress", "previous_positions")}
-    system.set_state_all(arrays)
-    return system, packing.meshes(cfg.mesh.n_boundary), cfg
 
 
 def kink_turn(system, meshes, message: str) -> float | None:
