@@ -6,9 +6,9 @@ out).run()``, end to end with frames off, and where its time goes before jamming
     python bench/compaction.py --preset quick --json quick.json
     python bench/compaction.py --preset paper --set packing.n=100 --set packing.phi0=0.74 \\
         --set packing.d_min=0.0192 --stop-phi 0.87 --save-state-at 0.86
-    python bench/compaction.py --packing-json /work/shared/packings/disks100_clean.json
+    python bench/compaction.py --packing-json PACKING.json
 
-``--packing-json`` runs a packing file of the shared format (``box`` = [W, H], ``particles`` =
+``--packing-json`` runs a packing file in JSON (``box`` = [W, H], ``particles`` =
 [[x, y, r], ...], ``setup`` = {E, nu, rho, friction, wall_friction, wall_speed, n_boundary,
 n_triangles, theta, dt, stop_wall_displacement}) with its stored setup and 200 outputs over the
 wall travel. ``--save-state-at`` writes, when Φ first passes each value, an npz with the native
@@ -78,7 +78,7 @@ def _parse_value(text: str) -> Any:
 
 
 def config_from_packing_json(path: str, base: grancd.Config) -> tuple[grancd.Config, dict]:
-    """The shared packing file as a configuration: explicit particles in its box, its stored
+    """The packing file as a configuration: explicit particles in its box, its stored
     setup (every key of ``setup`` maps to a config key) and 200 outputs over the wall travel."""
     data = json.loads(pathlib.Path(path).read_text())
     s = data["setup"]
@@ -482,7 +482,7 @@ def main() -> None:
     src = ap.add_mutually_exclusive_group()
     src.add_argument("--preset", default="paper", help="preset to start from (default paper)")
     src.add_argument("--config", help="configuration TOML file instead of a preset")
-    ap.add_argument("--packing-json", help="shared packing file run with its stored setup")
+    ap.add_argument("--packing-json", help="a packing file (JSON: box, particles, setup)")
     ap.add_argument(
         "--set",
         action="append",
@@ -492,7 +492,7 @@ def main() -> None:
     )
     ap.add_argument("--stop-phi", type=float, help="stop at this packing fraction")
     ap.add_argument("--threads", type=int, help="output.threads (default: the config's)")
-    ap.add_argument("--out", help="run directory (default: a new one under /work/cache or tmp)")
+    ap.add_argument("--out", help="run directory (default: a new one under the system tmp)")
     ap.add_argument("--save-state-at", type=float, nargs="+", default=[], metavar="PHI")
     ap.add_argument(
         "--save-state-above-jam",
@@ -517,8 +517,7 @@ def main() -> None:
     if args.out:
         base = pathlib.Path(args.out)
     else:
-        root = "/work/cache" if os.path.isdir("/work/cache") else None
-        base = pathlib.Path(tempfile.mkdtemp(prefix="compaction-", dir=root))
+        base = pathlib.Path(tempfile.mkdtemp(prefix="compaction-"))
     runs = []
     for k in range(args.repeat):
         out = base if args.repeat == 1 else base / f"run{k}"

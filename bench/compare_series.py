@@ -1,7 +1,7 @@
 """Compare two compaction series (not a test): Φ_J and σ_yy/E*(Φ) after jamming, e.g. a run of
-today's code against a baseline series kept in /work/cache.
+today's code against a baseline series kept outside the repository.
 
-    python bench/compare_series.py /work/cache/base_disks100/series.csv NEW/series.csv
+    python bench/compare_series.py BASE/series.csv NEW/series.csv
 
 Φ_J is :func:`grancd.analysis.jamming_point` on min(top, bottom) σ_yy/E* (``--threshold``,
 default 1e-4); E* is read from each run's config.toml when it sits beside the series (else

@@ -4,7 +4,7 @@ jamming, plus the projected time of the paper's whole compaction.
 
     python bench/contact_step.py --n 30 --n-boundary 16
     python bench/contact_step.py --n 400 --n-boundary 64 --phi0 0.81
-    python bench/contact_step.py --state /work/cache/states/state_n100_phi0.8600.npz
+    python bench/contact_step.py --state states/state_n100_phi0.8600.npz
     python bench/contact_step.py --state runs/paper-claims/points/HASH --threads 1
 
 
@@ -83,9 +83,12 @@ def build_from_state(
     stored native state. ``path`` may also be a run directory (a point of a sweep): its last
     checkpoint."""
     if pathlib.Path(path).is_dir():
+        from grancd.simulation import CHECKPOINT
+
         system, _, cfg = from_checkpoint(pathlib.Path(path), overrides or {})
-        status = json.loads((pathlib.Path(path) / "status.json").read_text())
-        return system, {"run": str(path), "output": status.get("outputs")}, cfg
+        with np.load(pathlib.Path(path) / CHECKPOINT) as f:
+            progress = json.loads(bytes(f["progress"]).decode())
+        return system, {"run": str(path), "output": progress["output"]}, cfg
     with np.load(path) as f:
         arrays = dict(f)
     cfg = grancd.Config.loads(bytes(arrays.pop("bench_config")).decode())
@@ -230,6 +233,10 @@ def main() -> None:
     )
     args = ap.parse_args()
     if args.state:
+        built = ["n", "n_boundary", "phi0", "nu", "friction", "dt", "jam", "seed", "parallel"]
+        given = [f"--{k.replace('_', '-')}" for k in built if getattr(args, k) != ap.get_default(k)]
+        if given:
+            ap.error(f"{' '.join(given)} build a packing; --state times a saved one (use --set)")
         main_state(args)
         return
     grancd._core.init_threads(args.threads)

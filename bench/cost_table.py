@@ -45,6 +45,8 @@ def main() -> None:
             continue
         key = (run.config.material.nu, run.config.contact.friction)
         groups.setdefault(key, []).append(point_costs(path))
+    if not groups:
+        ap.error(f"{args.points} holds no finished point with a timing.json")
     total = sum(c["cpu_s"] for costs in groups.values() for c in costs)
     columns = list(next(iter(groups.values()))[0])
     print("| ν | μ_f | seeds | " + " | ".join(columns) + " | share of CPU |")

@@ -38,6 +38,8 @@ def main() -> None:
     ap.add_argument("--to", type=float, default=0.2, help="final Δ/D")
     ap.add_argument("--at", type=float, nargs="+", default=[0.02, 0.05, 0.1, 0.15, 0.2])
     args = ap.parse_args()
+    if max(args.at) > args.to:  # np.interp would repeat the last load there
+        ap.error(f"--at {max(args.at)} is beyond --to {args.to} (allowed: every --at <= --to)")
     at = np.array(args.at)
     print("P/(E*R) at Δ/D = " + ", ".join(f"{a:g}" for a in at) + " (ratio to the reference)")
     for nu in args.nu:

@@ -39,7 +39,7 @@ def main() -> None:
         raise SystemExit(f"--threads {args.threads}: the native pool already runs {threads}")
 
     print(
-        "dt_regrow_after  CPU s  steps  rejected  re-solved  steps/interval  Newton/step  "
+        "dt_regrow_after  CPU s  steps  rejected  re-solved  steps/dt  Newton/step  "
         "sweeps/step  max pen. m  sigma_yy/E*  phi"
     )
     for value in args.values:
@@ -58,7 +58,7 @@ def main() -> None:
         steps = system.step - start_step
         print(
             f"{value:15d}  {cpu:5.1f}  {steps:5d}  {int(interval['rejections']):8d}  "
-            f"{int(totals['relinearisations']):9d}  {steps / intervals:14.2f}  "
+            f"{int(totals['relinearisations']):9d}  {steps / intervals:8.2f}  "
             f"{interval['newton_iterations'] / steps:11.2f}  "
             f"{interval['nlgs_sweeps'] / steps:11.1f}  "
             f"{interval['max_penetration']:10.3e}  "

@@ -3,7 +3,7 @@ time and prints, for every step that needed a cut, the failure that cut it (the 
 message: for the penetration guard, the node, the segment, its local coordinate ξ and the depth),
 then how often each kind occurred and where on their segments the guard's nodes were.
 
-    python bench/rejections.py --packing-json disks100_clean.json --steps 1100
+    python bench/rejections.py --packing-json PACKING.json --steps 1100
     python bench/rejections.py --preset paper --set solver.dt=2.0358e-4 --steps 3000
     python bench/rejections.py --from-run runs/medium/points/HASH --steps 300
 
@@ -36,11 +36,13 @@ def main() -> None:
     src.add_argument("--preset", default="paper")
     src.add_argument("--config", help="configuration TOML file instead of a preset")
     src.add_argument("--from-run", type=pathlib.Path, help="a run directory's last checkpoint")
-    ap.add_argument("--packing-json", help="shared packing file run with its stored setup")
+    ap.add_argument("--packing-json", help="a packing file (JSON: box, particles, setup)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--steps", type=int, default=1000, help="accepted steps to take")
     ap.add_argument("--show", type=int, default=10, help="messages to print")
     args = ap.parse_args()
+    if args.from_run is not None and args.packing_json is not None:
+        ap.error("--packing-json builds a run; --from-run continues one (give one of them)")
 
     if args.from_run is not None:
         system, meshes, cfg = from_checkpoint(args.from_run, dict(map(parse_override, args.set)))

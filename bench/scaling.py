@@ -2,8 +2,8 @@
 at N = 25, 100, 400 at the same distance past jamming (Φ − Φ_J = ``--dphi``, default 0.03), from
 states made by ``bench/compaction.py``, and the exponent a of a log-log fit cost ∝ N^a.
 
-    python bench/scaling.py --make --states-dir /work/cache/states/scaling     # make, then time
-    python bench/scaling.py --states-dir /work/cache/states/scaling            # time existing
+    python bench/scaling.py --make --states-dir STATES     # make, then time
+    python bench/scaling.py --states-dir STATES            # time existing
     python bench/scaling.py --state 25=a.npz --state 100=b.npz --state 400=c.npz
 
 ``--make`` runs, for every N missing a state, the paper setup (64 boundary nodes, 400 triangles,
@@ -95,7 +95,11 @@ def main() -> None:
     ap.add_argument("--n", type=int, nargs="+", default=[25, 100, 400])
     ap.add_argument("--dphi", type=float, default=0.03, help="Φ − Φ_J of the states")
     ap.add_argument("--phi0", type=float, default=0.74, help="Φ0 of the N != 400 packings")
-    ap.add_argument("--states-dir", default="/work/cache/states/scaling")
+    ap.add_argument(
+        "--states-dir",
+        default=str(pathlib.Path.home() / ".cache" / "grancd-bench" / "scaling"),
+        help="where the states are kept (default ~/.cache/grancd-bench/scaling)",
+    )
     ap.add_argument("--state", action="append", default=[], metavar="N=FILE")
     ap.add_argument("--make", action="store_true", help="make the missing states first")
     ap.add_argument("--blocks", type=int, default=5)

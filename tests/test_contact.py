@@ -21,6 +21,25 @@ def test_hertz_reference_table() -> None:
     # docs/verification.md#hertz: the dimensionless targets of the tests below
     for dd, p in [(0.005, 2.032e-3), (0.01, 4.535e-3), (0.02, 1.029e-2), (0.05, 3.148e-2)]:
         assert hertz_load(dd) == pytest.approx(p, rel=2e-3)
+    # solved to a relative tolerance, so far below the table too
+    tiny = hertz_load(1e-12)
+    b = np.sqrt(4 * tiny / np.pi)
+    assert (tiny / np.pi) * (2 * np.log(4 / b) - 1) == pytest.approx(1e-12, rel=1e-12)
+    for bad in (0.0, -0.01, 0.4, float("nan")):
+        with pytest.raises(grancd.ConfigError, match="invalid value for `delta_over_d`"):
+            hertz_load(bad)
+
+
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [({"to": 1.5}, "to"), ({"radius": -R}, "radius"), ({"speed": 0.0}, "speed")],
+)
+def test_squeeze_refuses_bad_input_when_called(kwargs, key) -> None:
+    """Refused at the call, before a system is built or a step taken (a plate that does not
+    move would never reach the squeeze)."""
+    args = {"radius": R, "to": 0.01, **kwargs}
+    with pytest.raises(grancd.ConfigError, match=f"invalid value for `{key}`"):
+        squeeze_between_plates(grancd.NeoHookean(E=E, nu=0.3), n_boundary=16, **args)
 
 
 def squeeze_disk(

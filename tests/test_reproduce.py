@@ -205,8 +205,24 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
             [*argv, "--report-only", "--export", str(tmp_path / "no"), "--out", str(tmp_path / "x")]
         )
     assert not (tmp_path / "x").exists() and not (tmp_path / "no").exists()
+    with pytest.raises(SystemExit):  # a pool for a command that runs nothing
+        main([*argv, "--report-only", "--workers", "1", "--out", str(tmp_path / "x")])
+    assert not (tmp_path / "x").exists()
     with pytest.raises(grancd.ConfigError, match="no finished point of the 'smoke' scale"):
         reproduce.reproduce("smoke", tmp_path / "empty", run=False)
+    # several exports in turn: the part-way one, then the whole one, give the whole report
+    both = tmp_path / "both"
+    assert main([*argv[:-1], str(part), str(dest), "--out", str(both), "--report-only"]) == 0
+    assert (both / "report.md").read_text() == (out / "report.md").read_text()
+    # an export of another scale, or none, is refused before anything is copied: the quick
+    # scale's nu0.05_mu0_seed1 is another configuration than smoke's of the same label
+    for wrong, match in [
+        (tmp_path / "nothing", "holds no point of the 'quick' scale"),
+        (dest, "was run with another configuration"),
+    ]:
+        with pytest.raises(grancd.ConfigError, match=match):
+            reproduce.reproduce("quick", tmp_path / "q", run=False, resume_from=wrong)
+        assert not (tmp_path / "q" / "points").exists()
     # point by point: --points runs just the points named; the others stay as they are, and
     # summary.csv says so (finished: skipped, the rest pending)
     other = reproduce.point_label(summary[0])
@@ -315,6 +331,21 @@ def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:
     assert reproduce.restore_points("smoke", dest, again) == 0  # finished here: kept
 
 
+def test_reproduce_exits_1_when_a_point_it_ran_failed(tmp_path) -> None:
+    """The exit status reads summary.csv: a failed or stopped point among those run (all, or
+    those of --points) gives 1; points left alone by --points do not count."""
+    from grancd.cli import _points_left_unfinished
+
+    header = "index,material.nu,contact.friction,packing.seed,hash,status\n"
+    rows = [(0.05, 0.0, "finished"), (0.05, 0.8, "failed"), (0.495, 0.0, "interrupted")]
+    (tmp_path / "summary.csv").write_text(
+        header + "".join(f"{i},{nu},{mu},1,h{i},{st}\n" for i, (nu, mu, st) in enumerate(rows))
+    )
+    assert _points_left_unfinished(tmp_path, None)
+    assert not _points_left_unfinished(tmp_path, ["nu0.05_mu0_seed1"])
+    assert _points_left_unfinished(tmp_path, ["nu0.05_mu0_seed1", "nu0.495_mu0_seed1"])
+
+
 def fake_point(out, nu: float, mu: float, seed: int, status: str) -> None:
     """A point directory with the files an export reads (their content is not parsed)."""
     values = {"material.nu": nu, "contact.friction": mu, "packing.seed": seed}
@@ -347,6 +378,24 @@ def test_export_keeps_the_drawn_map_of_the_lowest_finished_seed(tmp_path) -> Non
     assert with_map == ["nu0.34_mu0_seed2"]
     kept = tmp_path / "dest" / "points" / "nu0.34_mu0_seed2" / digest.NON_AFFINE_MAP
     assert kept.read_text() == f"{digest.NON_AFFINE_MAP} of 0.34 0.0 2\n"
+
+
+def test_export_keeps_no_map_while_the_drawn_point_runs(tmp_path) -> None:
+    """The map is that of the grid's map_group (from summary.csv, which lists every point),
+    not of the finished points': with (0.34, 0) unfinished no point keeps its map, even where
+    the finished ones alone would pick a group, here one with no finished point at all."""
+    out = tmp_path / "out"
+    fake_point(out, 0.34, 0.8, 1, "finished")
+    fake_point(out, 0.05, 0.0, 1, "finished")
+    fake_point(out, 0.34, 0.0, 1, "running")
+    header = "index,material.nu,contact.friction,packing.seed,hash,status\n"
+    grid = [(0.05, 0.0), (0.05, 0.8), (0.34, 0.0), (0.34, 0.8)]
+    (out / "summary.csv").write_text(
+        header + "".join(f"{i},{nu},{mu},1,h{i},pending\n" for i, (nu, mu) in enumerate(grid))
+    )
+    labels = reproduce.export_points(out, tmp_path / "dest")
+    assert sorted(labels) == ["nu0.05_mu0_seed1", "nu0.34_mu0.8_seed1"]
+    assert not list((tmp_path / "dest" / "points").glob(f"*/{digest.NON_AFFINE_MAP}"))
 
 
 def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:
@@ -449,6 +498,15 @@ def synthetic_measures() -> reproduce._Measures:
 def test_report_claim_lines_on_synthetic_measures() -> None:
     sc = reproduce.Scale("smoke", {}, NU, (0.0, 0.8), (1, 2, 3), 0.86, 0.91)
     report = reproduce._report(sc, "synthetic", {}, [], synthetic_measures(), 0.0, 0.8)
+    assert "- Left out:" not in report
+    # a run an analysis could not use is named in the report, with the reason
+    note = "nu0.34_mu0_seed2 is not in Φ_J, ε_J and Z: no output\nabove the threshold"
+    m = dataclasses.replace(synthetic_measures(), left_out=[note])
+    with_note = reproduce._report(sc, "synthetic", {}, [], m, 0.0, 0.8)
+    assert (
+        "- Left out: nu0.34_mu0_seed2 is not in Φ_J, ε_J and Z: no output above the threshold."
+        in with_note.splitlines()
+    )
     claims = claim_lines(report)
     # the calibration: the scatter one seed contributes, and the single-seed tolerance from it
     verdicts = reproduce.claim_verdicts(sc, synthetic_measures(), 0.0, 0.8)
@@ -618,6 +676,6 @@ def test_a_grid_with_no_finished_point_says_so(tmp_path, monkeypatch) -> None:
     with pytest.raises(grancd.GrancdError, match="no point of the 'smoke' scale") as err:
         reproduce.reproduce("smoke", tmp_path / "out")
     assert "nu0.495_mu0.8_seed1 failed (SolverError: element 3 inverted)" in str(err.value)
-    assert "say why in their log.txt" in str(err.value) and "again" not in str(err.value)
+    assert "say why in their error.txt" in str(err.value) and "again" not in str(err.value)
     with pytest.raises(grancd.ConfigError, match="invalid value for `points`"):
         reproduce.reproduce("smoke", tmp_path / "out", run=False, points=["nu0.05_mu0_seed1"])

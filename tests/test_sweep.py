@@ -9,6 +9,7 @@ import json
 import math
 import os
 import pathlib
+import re
 import shutil
 import signal
 import time
@@ -192,6 +193,30 @@ def test_only_lists_the_others_as_they_were_left(pool_sweep, tmp_path) -> None:
         "pending",
         "skipped",
     ]
+
+
+def test_an_unusable_finished_point_is_failed_and_kept(pool_sweep, tmp_path) -> None:
+    """A finished point whose directory holds another configuration (here: its config.toml
+    edited) is neither rerun nor deleted: it is reported failed, saying why, whether the sweep
+    runs it or leaves it alone (``only``)."""
+    _, spec, _, _ = pool_sweep
+    shutil.copytree(spec.out, tmp_path / "copy")
+    spec = dataclasses.replace(spec, out=tmp_path / "copy")
+    first = spec.out / "points" / points(spec)[0].hash
+    cfg = first / "config.toml"
+    text = re.sub(r"(?m)^friction = 0\.0$", "friction = 0.3", cfg.read_text())
+    assert text != cfg.read_text()
+    cfg.write_text(text)
+    before = snapshot(first)
+    for only in (None, [1]):
+        results = {r.index: r for r in run_sweep(spec, only=only)}
+        rows = read_summary(spec.out / "summary.csv")
+        assert rows[0]["status"] == "failed" and rows[1]["status"] == "skipped"
+        assert "holds another configuration" in rows[0]["error"], rows[0]["error"]
+        assert "it is kept" in rows[0]["error"]
+        if only is None:  # retried once, as any failed point, and still not touched
+            assert (results[0].status, results[0].attempts) == ("failed", 2)
+        assert snapshot(first) == before
 
 
 def test_failed_point_is_retried_once_and_reported(tmp_path) -> None:

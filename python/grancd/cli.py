@@ -1,10 +1,12 @@
 """Command line: ``grancd run``, ``resume``, ``check``, ``plot``, ``sweep``, ``reproduce``,
 ``demo``. Exit codes: 0 done, 2 an error (bad input or a failed run; the message on standard
-error, no traceback), 130 interrupted (resumable), 1 a sweep with failed or interrupted points."""
+error, no traceback), 130 interrupted (resumable), 1 a sweep or reproduce with failed or
+interrupted points (the report of the others is still written)."""
 
 from __future__ import annotations
 
 import argparse
+import csv
 import json
 import pathlib
 import shlex
@@ -179,9 +181,11 @@ def main(argv: list[str] | None = None) -> int:
     p_rep.add_argument(
         "--resume-from",
         type=pathlib.Path,
+        nargs="+",
         metavar="RESULTS",
-        help="first copy the finished points of an export RESULTS into OUT: they are not run "
-        "again (a grid continues from committed results on another machine)",
+        help="first copy the points of one or more exports RESULTS into OUT: finished ones are "
+        "not run again, part-way ones go on from their checkpoints (a grid continues from "
+        "committed results on another machine; e.g. results/SCALE checkpoints/SCALE)",
     )
     p_rep.add_argument(
         "--points",
@@ -250,9 +254,9 @@ def main(argv: list[str] | None = None) -> int:
             if args.workers is not None and args.scheduler is not None:
                 parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
             if args.export is not None and args.report_only:
-                parser.error("--export keeps a whole grid; --report-only analyses part of one")
-            if args.points is not None and args.report_only:
-                parser.error("--points runs part of a grid; --report-only runs nothing")
+                parser.error("--export copies what a run made; --report-only runs nothing")
+            if args.report_only and (args.points, args.workers, args.scheduler) != (None,) * 3:
+                parser.error("--points, --workers and --scheduler run points; --report-only none")
             out = args.out or pathlib.Path(f"runs/reproduce-{args.scale}")
             report = reproduce(
                 args.scale,
@@ -270,6 +274,8 @@ def main(argv: list[str] | None = None) -> int:
 
                 command = shlex.join(["grancd", *(sys.argv[1:] if argv is None else argv)])
                 print(f"exported to {export_results(out, args.export, command)}")
+            if not args.report_only and _points_left_unfinished(out, args.points):
+                return 1
     except Interrupted as err:
         print(f"grancd: {err}", file=sys.stderr)
         return 130
@@ -277,6 +283,20 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grancd: error: {err}", file=sys.stderr)
         return 2
     return 0
+
+
+def _points_left_unfinished(out: pathlib.Path, labels: list[str] | None) -> bool:
+    """Whether a point this command ran (those of ``labels``, else the whole grid) failed or
+    was stopped, as ``out/summary.csv`` records it (a partial report is still written)."""
+    from .reproduce import point_label
+
+    with open(out / "summary.csv") as f:
+        rows = list(csv.DictReader(f))
+    return any(
+        row["status"] in ("failed", "interrupted")
+        for row in rows
+        if labels is None or point_label(row) in labels
+    )
 
 
 def _run_summary(run) -> str:

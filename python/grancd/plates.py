@@ -17,16 +17,28 @@ from .mesh import disk_mesh
 PLATE_GAP = 1e-7
 
 
+#: The largest Δ/D :func:`hertz_load` solves for (the law itself is a small-strain one).
+HERTZ_MAX_DELTA_OVER_D = 0.35
+
+
 def hertz_load(delta_over_d: float) -> float:
     """P/(E* R) of a disk between rigid plates at diameter change Δ/D (Johnson 1985, §5.6):
     Δ = 2 (P/πE*)(2 ln(4R/b) − 1), b = sqrt(4PR/πE*)."""
     from scipy.optimize import brentq
 
+    if not 0 < delta_over_d <= HERTZ_MAX_DELTA_OVER_D:
+        raise ConfigError(
+            f"invalid value for `delta_over_d`: {delta_over_d!r} (allowed: "
+            f"0 < delta_over_d <= {HERTZ_MAX_DELTA_OVER_D})"
+        )
+
     def excess(p: float) -> float:
         b = np.sqrt(4 * p / np.pi)
         return (p / np.pi) * (2 * np.log(4 / b) - 1) - delta_over_d
 
-    return float(brentq(excess, 1e-12, 0.5, xtol=1e-15))
+    # P/(E* R) = 0.5 is Δ/D = 0.354: the bracket holds every allowed Δ/D; the tolerance is
+    # relative, so that a tiny load is solved as precisely as a large one
+    return float(brentq(excess, 1e-300, 0.5, xtol=1e-300, rtol=1e-14))
 
 
 def squeeze_between_plates(
@@ -48,6 +60,9 @@ def squeeze_between_plates(
     ``predictor`` is ``solver.predictor`` (default: the solver's)."""
     if not 0 < to < 1:
         raise ConfigError(f"invalid value for `to`: {to!r} (allowed: 0 < to < 1, a Δ/D)")
+    for name, value in (("radius", radius), ("speed", speed)):
+        if not (isinstance(value, (int, float)) and 0 < value < float("inf")):
+            raise ConfigError(f"invalid value for `{name}`: {value!r} (allowed: > 0, finite)")
     mesh = disk_mesh(radius, n_boundary, n_triangles).translated((2 * radius, radius + PLATE_GAP))
     system = ContactSystem(
         [mesh],
@@ -59,6 +74,12 @@ def squeeze_between_plates(
         ),
         element=element,
     )
+    return _squeeze(system, material, radius, to)
+
+
+def _squeeze(
+    system: ContactSystem, material: NeoHookean, radius: float, to: float
+) -> Iterator[tuple[ContactSystem, float, np.ndarray]]:
     while True:
         system.advance(1)
         walls = system.walls()

@@ -11,19 +11,20 @@ Scales (``--scale``):
 - ``smoke``: the ``smoke`` preset, ν ∈ {0.05, 0.495} × μ_f ∈ {0, 0.8}, one seed, to Φ = 0.80 —
   a minute; a test of the pipeline, not physics (16 disks).
 - ``quick``: the ``quick`` preset (50 disks), the full ν × μ_f grid, one seed, to Φ = 0.90.
-- ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.95. A point at
-  ν = 0.34 takes 6–23 min of one core (323 s at μ_f = 0.2, 1 371 s at μ_f = 0); one at
-  ν = 0.495 about 18 min
-  (1 085 and 1 094 CPU s at μ_f = 0: plain T3 locks, about 9 Newton iterations per step past
-  Φ ≈ 0.85); one at ν = 0.05 about an hour: it needs ε ≈ 0.4 and, past Φ ≈ 0.86, runs at about a
-  third of dt (nodes sliding over the concave kinks of its compressed boundaries trip the
-  penetration guard). The 36 points are about 17–20 core-hours, 9–10 h on 2 cores;
-  `grancd reproduce` continues a stopped grid, and ``--resume-from`` an exported one
-  (:func:`export_points` with ``part_way`` keeps the points still running too).
+- ``medium``: 150 disks, n_boundary 32, the full grid × 3 seeds, to Φ = 0.95. Measured (CPU
+  seconds of one core, seed means, ``bench/cost_table.py``): 290–490 s a point with friction,
+  1 100–1 940 s without (ν 0.495, 0.34, 0.05: frictionless steps are cut where boundary nodes
+  slide over the concave kinks of compressed neighbours, and ν = 0.05 needs ε ≈ 0.4). The 36
+  points are 6.5 core-hours, about 3.3 h on 2 cores; `grancd reproduce` continues a stopped
+  grid, and ``--resume-from`` an exported one (:func:`export_points` with ``part_way`` keeps
+  the points still running too).
 - ``medium-anj``: medium's ν = 0.495, μ_f = 0 points with the averaged-nodal-J element (plain
   T3 locks at ν = 0.495), to compare with the medium master curve.
 - ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
   Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
+- ``paper-claims``: the six paper-size points the claims compare (ν ∈ {0.05, 0.34, 0.495} ×
+  μ_f ∈ {0, 0.8}, seed 1); measured: ν 0.34, μ_f 0.8 took 2.8 core-hours. ``paper-claims-anj``:
+  the averaged-nodal-J twins of its ν = 0.495 points.
 
 The smaller scales cannot reach the paper's Φ targets (pdf at Φ = 0.86, map at Φ = 0.91), so each
 scale has its own targets; the report states the ones used.
@@ -36,7 +37,7 @@ import json
 import os
 import pathlib
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -45,7 +46,7 @@ from . import analysis, digest
 from .config import Config
 from .errors import ConfigError, GrancdError
 from .simulation import Run, load
-from .sweep import _read_status
+from .sweep import _read_record, _read_status
 
 #: (ν, μ_f) → seed → a value or a curve: the same seed is the same packing at every (ν, μ_f).
 BySeed = dict[tuple[float, float], dict[int, Any]]
@@ -84,6 +85,8 @@ class _Measures:
     #: The report's jamming threshold and how it was chosen.
     threshold: float
     threshold_rule: str
+    #: Runs an analysis could not use, and why (each a line of the report).
+    left_out: list[str] = field(default_factory=list)
 
 
 #: Single-seed tolerances calibrated on a scale with several seeds: scale → claim → the
@@ -246,6 +249,18 @@ NU_COLOURS = {0.05: "tab:red", 0.34: "tab:green", 0.495: "tab:blue"}
 MAP_NU, MAP_FRICTION = 0.34, 0.2
 
 
+def _run_label(run: Run) -> str:
+    """The point label of a finished run (``nu0.34_mu0.8_seed1``)."""
+    cfg = run.config
+    return point_label(
+        {
+            "material.nu": cfg.material.nu,
+            "contact.friction": cfg.contact.friction,
+            "packing.seed": cfg.packing.seed,
+        }
+    )
+
+
 def map_group(nus: tuple[float, ...], frictions: tuple[float, ...]) -> tuple[float, float]:
     """The (ν, μ_f) whose lowest seed the report draws the non-affine map of: the closest to
     the paper's."""
@@ -258,12 +273,13 @@ def reproduce(
     scheduler: Any = None,
     workers: int | None = None,
     progress: bool = False,
-    resume_from: str | os.PathLike[str] | None = None,
+    resume_from: str | os.PathLike[str] | Sequence[str | os.PathLike[str]] | None = None,
     run: bool = True,
     points: Sequence[str] | None = None,
 ) -> pathlib.Path:
     """Run the grid of ``scale`` into ``out/`` (skipping finished points, and first restoring
-    those an export ``resume_from`` holds: :func:`restore_points`), then write
+    those an export ``resume_from`` holds, or several exports in turn: :func:`restore_points`),
+    then write
     ``out/figures/*.png``, ``out/data/*.csv`` and ``out/report.md``; returns the report path.
     With ``run=False`` nothing runs: the report is that of the points ``out`` has finished, and
     says which are missing (a first look at a grid still running; its verdicts are those of
@@ -271,10 +287,16 @@ def reproduce(
     started in that order (with ``workers=1`` one after the other, each on every core: a grid
     worked through point by point on a small machine); the report is then that of every point
     ``out`` has finished, as with ``run=False``."""
-    from .sweep import run_sweep
+    from .sweep import check_pool, run_sweep
 
     out = pathlib.Path(out)
     spec = sweep_spec(scale, out)
+    check_pool(workers, scheduler)
+    if not run and (workers is not None or scheduler is not None):
+        raise ConfigError(
+            "invalid value for `workers`/`scheduler`: run=False (--report-only) runs nothing "
+            "(allowed: None)"
+        )
     only = None
     if points is not None and not run:
         raise ConfigError(
@@ -290,8 +312,15 @@ def reproduce(
                 f"points of the {scale!r} scale: {', '.join(index)})"
             )
         only = [index[label] for label in points]
-    if resume_from is not None:
-        restore_points(scale, resume_from, out)
+    sources = (
+        []
+        if resume_from is None
+        else [resume_from]
+        if isinstance(resume_from, (str, os.PathLike))
+        else list(resume_from)
+    )
+    for source in sources:
+        restore_points(scale, source, out)
     sc = SCALES[scale]
     runs: dict[tuple[float, float], list[Run]] = {}
     failed: list[Any] = []
@@ -325,7 +354,7 @@ def reproduce(
         if any(r.status == "interrupted" for r in failed):
             advice.append("run the same command again to continue the interrupted points")
         if any(r.status == "failed" for r in failed):
-            advice.append("the failed points say why in their log.txt and status.json")
+            advice.append("the failed points say why in their error.txt and log.txt")
         raise GrancdError(
             f"no point of the {scale!r} scale in {str(out)!r} has finished, so there is no "
             f"report yet: {states or 'none ran'}" + "".join(f"; {a}" for a in advice)
@@ -367,14 +396,6 @@ def _gzip_copy(src: pathlib.Path, dest: pathlib.Path) -> None:
             z.write(f.read())
 
 
-def _status(path: pathlib.Path) -> dict[str, Any]:
-    """The whole status.json of a point (its outputs and steps too); {} if unreadable."""
-    try:
-        return dict(json.loads((path / "status.json").read_text()))
-    except (OSError, ValueError):
-        return {}
-
-
 #: What an export adds for a point stopped part-way, so that it goes on elsewhere: the packing,
 #: the log, and its last checkpoint (``checkpoint.npz``, compressed, with the digest's state).
 PART_WAY_FILES = ("packing.npz", "log.txt", "point.json")
@@ -386,6 +407,20 @@ def _points_of(out: pathlib.Path) -> list[tuple[pathlib.Path, dict[str, Any]]]:
     for src in sorted((out / "points").glob("*/point.json")):
         found.append((src.parent, json.loads(src.read_text())["values"]))
     return found
+
+
+def _grid_of(
+    out: pathlib.Path, values: list[dict[str, Any]]
+) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """The ν and μ_f of the grid in ``out``: from its summary.csv, which lists every point of
+    the grid whether it ran or not, else from the points ``values`` found there."""
+    if (out / "summary.csv").exists():
+        with open(out / "summary.csv") as f:
+            values = list(csv.DictReader(f))
+    return (
+        tuple(sorted({float(v["material.nu"]) for v in values})),
+        tuple(sorted({float(v["contact.friction"]) for v in values})),
+    )
 
 
 def _export_finished(src: pathlib.Path, target: pathlib.Path, with_map: bool) -> None:
@@ -439,8 +474,9 @@ def export_points(
 ) -> list[str]:
     """Copy every finished point of the reproduce directory ``out`` into
     ``dest/points/<label>/`` (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine
-    map only for the point the report draws, :func:`map_group`'s lowest seed: a map is
-    megabytes at 400 disks), writing a point's
+    map only for the point the report draws, the lowest finished seed of the grid's
+    :func:`map_group`, and none while that has no finished seed: a map is megabytes at 400
+    disks), writing a point's
     digest first if it has none. With ``part_way``, a point stopped or still running with a
     checkpoint is exported too, as of that checkpoint, with what it needs to go on
     (:data:`PART_WAY_FILES`, its checkpoint, its digest so far; status ``interrupted``), so that
@@ -454,19 +490,16 @@ def export_points(
     out, dest = pathlib.Path(out), pathlib.Path(dest)
     found = _points_of(out)
     status_of = {src: _read_status(src) for src, _ in found}
-    # the map fig7 draws: that of the lowest finished seed of map_group's (ν, μ_f)
+    # the map fig7 draws: that of the lowest finished seed of the grid's map_group (ν, μ_f);
+    # none if that point has not finished
     finished_points = {
         (float(v["material.nu"]), float(v["contact.friction"]), int(v["packing.seed"]))
         for src, v in found
         if status_of[src] == "finished"
     }
-    drawn = None
-    if finished_points:
-        nu, mu = map_group(
-            tuple(sorted({k[0] for k in finished_points})),
-            tuple(sorted({k[1] for k in finished_points})),
-        )
-        drawn = min(k for k in finished_points if k[:2] == (nu, mu))
+    nus, frictions = _grid_of(out, [v for _, v in found])
+    group = map_group(nus, frictions) if nus else None
+    drawn = min((k for k in finished_points if k[:2] == group), default=None)
     labels = []
     for src, values in found:
         status = status_of[src]
@@ -502,7 +535,7 @@ def export_points(
 
 def _progress(path: pathlib.Path) -> int:
     """How far the point ``path`` has gone: its status's outputs (-1 if it has none)."""
-    return int(_status(path).get("outputs", -1))
+    return int(_read_record(path).get("outputs", -1))
 
 
 def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.PathLike[str]) -> int:
@@ -511,15 +544,39 @@ def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.Pa
     analyses them from their digests, and resumes those exported part-way from their
     checkpoints (without results.h5: their digests carry them), so a grid continues from
     committed results on a new machine. A point ``out`` has finished, or taken further, is
-    kept. Returns the number of points restored."""
+    kept. Returns the number of points restored. An export that holds no point of ``scale``,
+    or one of another configuration (another scale's point of the same label, or one made
+    before the scale changed), is refused before anything is copied."""
     import gzip
     import shutil
 
     from .simulation import CHECKPOINT
 
     results, out = pathlib.Path(results), pathlib.Path(out)
+    points = sweep_spec(scale, out).points()
+    held = [p for p in points if (results / "points" / point_label(p.values)).is_dir()]
+    if not held:
+        raise ConfigError(
+            f"invalid value for `resume_from`: {str(results)!r} holds no point of the "
+            f"{scale!r} scale (allowed: an export of it, with points/<label>/ directories)"
+        )
+    for point in held:
+        src = results / "points" / point_label(point.values)
+        try:
+            found = Config.from_toml(src / "config.toml").hash()
+        except GrancdError as err:
+            raise ConfigError(
+                f"invalid value for `resume_from`: {str(src)!r} has no readable config.toml "
+                f"({err}) (allowed: an export of the {scale!r} scale)"
+            ) from err
+        if found != point.hash:
+            raise ConfigError(
+                f"invalid value for `resume_from`: {str(src)!r} was run with another "
+                f"configuration (hash {found}; the {scale!r} scale's {point_label(point.values)} "
+                f"is {point.hash}) (allowed: an export of the {scale!r} scale as it is today)"
+            )
     restored = 0
-    for point in sweep_spec(scale, out).points():
+    for point in held:
         src = results / "points" / point_label(point.values)
         target = out / "points" / point.hash
         status = _read_status(src)
@@ -587,7 +644,7 @@ def export_results(
         if meta:  # a point never started has made nothing
             versions.add(version)
             commits.add(commit)
-        status = _status(src)
+        status = _read_record(src)
         if (src / "timing.json").exists():
             timing = json.loads((src / "timing.json").read_text())
             wall, cpu, sessions = timing["wall_seconds"], timing["cpu_seconds"], timing["sessions"]
@@ -652,6 +709,7 @@ def _figures_and_report(
     mu_mid = _closest(sc.friction, MAP_FRICTION)
     mu_hi = max(sc.friction)
     mu_lo = min(sc.friction)
+    left_out: list[str] = []
 
     def save(fig, name: str) -> None:
         fig.tight_layout()
@@ -734,7 +792,8 @@ def _figures_and_report(
             for run in runs.get((nu, mu), []):
                 try:
                     s, info = analysis.particle_stress_samples(run, sc.phi_pdf, tolerance=0.02)
-                except ConfigError:
+                except ConfigError as err:
+                    left_out.append(f"{_run_label(run)} is not in fig 4: {err}")
                     continue
                 samples.append(s)
                 walls.append(info.wall_stress)
@@ -786,7 +845,8 @@ def _figures_and_report(
             seed = run.config.packing.seed
             try:
                 z = analysis.z_excess(run, threshold)
-            except ConfigError:
+            except ConfigError as err:
+                left_out.append(f"{_run_label(run)} is not in Φ_J, ε_J and Z: {err}")
                 z = None
             if z is not None:
                 phi_j.setdefault((nu, mu), []).append(z["phi_j"])
@@ -873,6 +933,7 @@ def _figures_and_report(
         map_note,
         threshold,
         threshold_rule,
+        left_out,
     )
     verdicts = claim_verdicts(sc, measures, mu_lo, mu_hi)
     _write_csv(data / "calibration.csv", list(CALIBRATION_COLUMNS), calibration_rows(verdicts))
@@ -1234,6 +1295,7 @@ def _report(
     for claim, v in verdicts:
         lines.append(claim_line(claim, v))
     lines.append(m.map_note)
+    lines += [f"- Left out: {' '.join(note.split())}." for note in m.left_out]
     lines += [
         "",
         "## Calibration",

@@ -21,7 +21,9 @@ From Python::
 
 Each point runs in ``OUT/points/<hash>`` (``hash`` = :meth:`Config.hash` of its resolved
 configuration) with ``point.json`` (its index and grid values). A point whose ``status.json``
-says ``finished`` is skipped, so calling the sweep again only runs what is missing; a point
+says ``finished`` is skipped, so calling the sweep again only runs what is missing (one that
+cannot be read back, or holds another configuration, is reported ``failed`` and kept as it is,
+never deleted); a point
 stopped midway (``status.json`` ``running`` or ``interrupted``, with a checkpoint) is resumed
 from its checkpoint; anything else is started afresh. A point that fails has its error (type,
 message, traceback) written to ``OUT/points/<hash>/error.txt`` and is retried once: from its last
@@ -681,12 +683,19 @@ def run_point(
     result: dict[str, Any] = {"attempts": attempt, "error": "", "note": ""}
     record = _read_record(path)
     status = record.get("status")
-    if attempt == 1 and status == _FINISHED:
-        finished = _finished_metrics(path, expected)
-        if finished is not None:
-            _write_if_changed(path / "point.json", point_json)
-            return {**result, **finished, "wall_time": time.perf_counter() - t0}
-        record = {}  # not a usable finished run: run it again below
+    if status == _FINISHED:  # never deleted: hours of results are not thrown away unasked
+        try:
+            finished = _finished_metrics(path, expected)
+        except ConfigError as err:
+            return {
+                **result,
+                **_empty_metrics(),
+                "status": "failed",
+                "error": _one_line(str(err)),
+                "wall_time": time.perf_counter() - t0,
+            }
+        _write_if_changed(path / "point.json", point_json)
+        return {**result, **finished, "wall_time": time.perf_counter() - t0}
     resumable = _resumable(path, record, attempt)
     previous_error = ""
     if not resumable and path.exists():
@@ -736,34 +745,40 @@ def run_point(
     return {**result, **metrics, "status": _FINISHED, "wall_time": wall}
 
 
-def _finished_metrics(path: pathlib.Path, expected: str) -> dict[str, Any] | None:
+def _finished_metrics(path: pathlib.Path, expected: str) -> dict[str, Any]:
     """The summary fields of the finished run in ``path`` (status ``skipped``, its attempts
-    and metrics), or ``None`` if it is not a usable finished run of the configuration hash
-    ``expected``."""
+    and metrics); a ConfigError saying why if it is not a usable finished run of the
+    configuration hash ``expected``."""
     from . import simulation
 
     try:
         run = simulation.load(path)
         if run.config.hash() != expected:
-            raise ConfigError(f"{path} holds another configuration")
+            raise ConfigError(f"it holds another configuration (hash {run.config.hash()})")
         metrics_file = path / "metrics.json"  # absent if run by `grancd run`
         stored = json.loads(metrics_file.read_text()) if metrics_file.exists() else {}
-    except (OSError, ValueError, GrancdError):
-        return None
-    return {**_metrics(run), "status": "skipped", "attempts": int(stored.get("attempts", 1))}
+        return {**_metrics(run), "status": "skipped", "attempts": int(stored.get("attempts", 1))}
+    except (OSError, ValueError, GrancdError) as err:
+        raise ConfigError(
+            f"the finished run in {str(path)!r} cannot be used ({_one_line(str(err))}); it is "
+            "kept: move it away to run the point again"
+        ) from err
 
 
 def _left_as_is(path: pathlib.Path, info: Mapping[str, Any]) -> dict[str, Any] | None:
     """The summary fields of a point a sweep with ``only`` does not run: a usable finished run
-    is ``skipped`` with its metrics (and gets its point.json, as a skipped point does); one
-    stopped (or left ``running`` by a process that died) is ``interrupted``, one that failed
-    ``failed``, with the reason its status gives; ``None`` (``pending``) if it never started."""
+    is ``skipped`` with its metrics (and gets its point.json, as a skipped point does), an
+    unusable one ``failed``; one stopped (or left ``running`` by a process that died) is
+    ``interrupted``, one that failed ``failed``, with the reason its status gives; ``None``
+    (``pending``) if it never started."""
     record = _read_record(path)
     status = record.get("status")
     if status == _FINISHED:
-        finished = _finished_metrics(path, str(info["hash"]))
-        if finished is not None:
-            _write_if_changed(path / "point.json", _point_json(info))
+        try:
+            finished = _finished_metrics(path, str(info["hash"]))
+        except ConfigError as err:
+            return {**_empty_metrics(), "status": "failed", "attempts": 0, "error": str(err)}
+        _write_if_changed(path / "point.json", _point_json(info))
         return finished
     if status not in ("running", "interrupted", "failed"):
         return None
@@ -898,6 +913,19 @@ class _Dask:
             self.client.close()
 
 
+def check_pool(workers: int | None, scheduler: Any) -> None:
+    """Refuse a local pool size that is not a positive integer, or one given with a Dask
+    cluster (which has its own workers)."""
+    bad = isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
+    if workers is not None and bad:
+        raise ConfigError(f"invalid value for `--workers`: {workers!r} (allowed: integer >= 1)")
+    if workers is not None and scheduler is not None:
+        raise ConfigError(
+            "invalid value for `--workers`: it sizes the local process pool; a Dask cluster "
+            "(`--scheduler`) has its own workers"
+        )
+
+
 def run_sweep(
     spec: SweepSpec,
     scheduler: Any = None,
@@ -923,14 +951,7 @@ def run_sweep(
     (:class:`~grancd.simulation.Interrupted`); running it again continues it."""
     from .simulation import Interrupted
 
-    bad = isinstance(workers, bool) or not isinstance(workers, int) or workers < 1
-    if workers is not None and bad:
-        raise ConfigError(f"invalid value for `--workers`: {workers!r} (allowed: integer >= 1)")
-    if workers is not None and scheduler is not None:
-        raise ConfigError(
-            "invalid value for `--workers`: it sizes the local process pool; a Dask cluster "
-            "(`--scheduler`) has its own workers"
-        )
+    check_pool(workers, scheduler)
     pts = points(spec)
     if only is not None:
         unknown = [i for i in only if not 0 <= i < len(pts)]
