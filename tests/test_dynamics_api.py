@@ -193,6 +193,18 @@ def test_impact_is_cut_not_crashed() -> None:
         assert system.dt < 5e-4
 
 
+def test_a_native_panic_is_a_solver_error() -> None:
+    """Every binding calls the core inside a guard that turns a panic (a bug) into
+    grancd.SolverError with its message; pyo3's own PanicException derives from BaseException
+    and would get past `except Exception` in a sweep."""
+    with pytest.raises(grancd.SolverError, match=r"internal error in the native core \(please"):
+        grancd._core._panic_inside_guard("a planted bug")
+    try:
+        grancd._core._panic_inside_guard("a planted bug")
+    except Exception as err:  # noqa: BLE001 - what a sweep's worker catches
+        assert "a planted bug" in str(err)
+
+
 @pytest.mark.parametrize("predictor", ["constant", "adaptive"])
 def test_checkpoint_round_trip_through_npz_is_bit_identical(tmp_path, predictor) -> None:
     reference = two_disks(dt=5e-4, predictor=predictor)

@@ -12,6 +12,7 @@ __all__ = [
     "ContactSystem",
     "NeoHookean",
     "__version__",
+    "_panic_inside_guard",
     "check_contact_params",
     "check_solver_params",
     "contact_param_schema",
@@ -90,6 +91,7 @@ class ContactSystem:
     def set_state_all(self, state: Checkpoint) -> None: ...
 
 def init_threads(n: int) -> int: ...
+def _panic_inside_guard(message: str) -> None: ...
 
 class _ParamSpec(TypedDict):
     name: str

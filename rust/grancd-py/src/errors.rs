@@ -36,6 +36,22 @@ where
     F: FnOnce() -> grancd_core::Result<T> + Send,
 {
     let outcome = py.detach(|| catch_unwind(AssertUnwindSafe(f)));
+    to_py_result(py, outcome)
+}
+
+/// As [`run_detached`], holding the interpreter: for the quick calls into the core (reading
+/// state, one particle's fields) that every binding makes through one of the two.
+pub fn guarded<T, F>(py: Python<'_>, f: F) -> PyResult<T>
+where
+    F: FnOnce() -> grancd_core::Result<T>,
+{
+    to_py_result(py, catch_unwind(AssertUnwindSafe(f)))
+}
+
+fn to_py_result<T>(
+    py: Python<'_>,
+    outcome: std::thread::Result<grancd_core::Result<T>>,
+) -> PyResult<T> {
     match outcome {
         Ok(Ok(v)) => Ok(v),
         Ok(Err(e)) => Err(to_py_err(py, e)),

@@ -21,12 +21,20 @@ fn init_threads(n: usize) -> usize {
     rayon::current_num_threads()
 }
 
+/// Panic with `message` inside the guard every binding calls the core through: a test that a
+/// panic (a bug; the core does not panic on input) reaches Python as `grancd.SolverError`.
+#[pyfunction]
+fn _panic_inside_guard(py: Python<'_>, message: String) -> PyResult<()> {
+    errors::guarded(py, || -> grancd_core::Result<()> { panic!("{message}") })
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<material::NeoHookean>()?;
     m.add_class::<system::ContactSystem>()?;
     m.add_function(wrap_pyfunction!(init_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_inside_guard, m)?)?;
     m.add_function(wrap_pyfunction!(system::solver_param_schema, m)?)?;
     m.add_function(wrap_pyfunction!(system::check_solver_params, m)?)?;
     m.add_function(wrap_pyfunction!(system::contact_param_schema, m)?)?;

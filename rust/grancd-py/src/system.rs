@@ -17,7 +17,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray1, PyReadonlyArra
 use pyo3::prelude::*;
 use pyo3::types::{PyBool, PyDict, PyTuple};
 
-use crate::errors::{config_error, run_detached, to_py_err};
+use crate::errors::{config_error, guarded, run_detached, to_py_err};
 
 fn bad(name: &str, value: impl std::fmt::Display, allowed: &str) -> GrancdError {
     GrancdError::invalid_parameter(name, value, allowed)
@@ -236,15 +236,17 @@ impl ContactSystem {
                 .collect();
             placed.push((*template, xy));
         }
-        let bodies =
-            bodies_from_templates(&meshes, placed, material, rho, element, mass).map_err(err)?;
-        let walls = walls
-            .into_iter()
-            .map(|(point, normal, velocity, mu)| {
-                Wall::new(point, normal, velocity)?.with_friction(mu)
-            })
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(err)?;
+        let bodies = guarded(py, || {
+            bodies_from_templates(&meshes, placed, material, rho, element, mass)
+        })?;
+        let walls = guarded(py, || {
+            walls
+                .into_iter()
+                .map(|(point, normal, velocity, mu)| {
+                    Wall::new(point, normal, velocity)?.with_friction(mu)
+                })
+                .collect::<Result<Vec<_>, _>>()
+        })?;
         let inner = run_detached(py, move || {
             integrator::ContactSystem::new(bodies, walls, friction, params)
         })?;
@@ -305,16 +307,12 @@ impl ContactSystem {
     ) -> PyResult<()> {
         let q: Vec<f64> = q.as_array().iter().copied().collect();
         let v: Vec<f64> = v.as_array().iter().copied().collect();
-        self.inner
-            .set_particle_state(p, &q, &v)
-            .map_err(|e| to_py_err(py, e))
+        guarded(py, || self.inner.set_particle_state(p, &q, &v))
     }
 
     /// Restore the clock and the wall positions (resume from a checkpoint).
     fn set_clock(&mut self, py: Python<'_>, time: f64, step: u64, dt: f64) -> PyResult<()> {
-        self.inner
-            .set_clock(time, step, dt)
-            .map_err(|e| to_py_err(py, e))
+        guarded(py, || self.inner.set_clock(time, step, dt))
     }
 
     fn set_wall(
@@ -324,10 +322,11 @@ impl ContactSystem {
         point: [f64; 2],
         velocity: [f64; 2],
     ) -> PyResult<()> {
-        self.inner
-            .set_wall_point(w, point)
-            .and_then(|_| self.inner.set_wall_velocity(w, velocity))
-            .map_err(|e| to_py_err(py, e))
+        guarded(py, || {
+            self.inner
+                .set_wall_point(w, point)
+                .and_then(|_| self.inner.set_wall_velocity(w, velocity))
+        })
     }
 
     /// Walls as (n_walls, 3, 2): point, inward normal, velocity.
@@ -350,10 +349,10 @@ impl ContactSystem {
     ) -> PyResult<(Arr2<'py>, Arr1<'py>, Arr1<'py>, Arr1<'py>)> {
         let body = self.body(py, p)?;
         let q = body.q().to_vec();
-        let stress = body
-            .element_cauchy(&q)
-            .map_err(|e| to_py_err(py, e.in_particle(p)))?;
-        let js = body.element_jacobians(&q).map_err(|e| to_py_err(py, e))?;
+        let (stress, js) = guarded(py, || {
+            let stress = body.element_cauchy(&q).map_err(|e| e.in_particle(p))?;
+            Ok((stress, body.element_jacobians(&q)?))
+        })?;
         let areas: Vec<f64> = body.reference_elements().iter().map(|t| t.area).collect();
         let flat: Vec<f64> = stress
             .iter()
@@ -373,24 +372,24 @@ impl ContactSystem {
 
     /// Deformed area of every particle (Σ J A0).
     fn particle_areas<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let areas = self
-            .inner
-            .bodies()
-            .enumerate()
-            .map(|(p, b)| b.deformed_area(b.q()).map_err(|e| e.in_particle(p)))
-            .collect::<Result<Vec<f64>, _>>()
-            .map_err(|e| to_py_err(py, e))?;
+        let areas = guarded(py, || {
+            self.inner
+                .bodies()
+                .enumerate()
+                .map(|(p, b)| b.deformed_area(b.q()).map_err(|e| e.in_particle(p)))
+                .collect::<Result<Vec<f64>, _>>()
+        })?;
         Ok(PyArray1::from_vec(py, areas))
     }
 
     /// (kinetic, elastic) energy per unit thickness (J/m).
     fn energies(&self, py: Python<'_>) -> PyResult<(f64, f64)> {
-        self.inner.energies().map_err(|e| to_py_err(py, e))
+        guarded(py, || self.inner.energies())
     }
 
     /// Contacts of the last step as a dict of arrays (the columns of the core's `ContactTable`).
     fn contacts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let t = self.inner.contact_table();
+        let t = guarded(py, || Ok(self.inner.contact_table()))?;
         let n = t.len();
         let d = PyDict::new(py);
         d.set_item("candidate", PyArray1::from_vec(py, t.candidate))?;
@@ -431,7 +430,7 @@ impl ContactSystem {
     /// The complete state (checkpoint) as a flat dict of arrays, ready for `numpy.savez`; the
     /// arrays and their format version are the core's [`Checkpoint`].
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let f = self.inner.state().to_flat();
+        let f = guarded(py, || Ok(self.inner.state().to_flat()))?;
         let d = PyDict::new(py);
         d.set_item("format", PyArray1::from_vec(py, f.format))?;
         d.set_item("positions", PyArray1::from_vec(py, f.positions))?;
