@@ -193,6 +193,17 @@ def test_impact_is_cut_not_crashed() -> None:
         assert system.dt < 5e-4
 
 
+def test_advance_to_refuses_a_time_it_would_never_reach() -> None:
+    """The native loop holds no interpreter to check Ctrl-C: an infinite or NaN target would
+    never return, so it is refused before any step."""
+    mesh = grancd.disk_mesh(0.005, 16).translated((0.02, 0.02))
+    system = ContactSystem([mesh], MAT, 1180.0, box_walls(0.04, 0.04))
+    for bad in (float("inf"), float("nan")):
+        with pytest.raises(grancd.ConfigError, match="invalid value for `time`"):
+            system.advance_to(bad)
+    assert system.step == 0
+
+
 def test_a_native_panic_is_a_solver_error() -> None:
     """Every binding calls the core inside a guard that turns a panic (a bug) into
     grancd.SolverError with its message; pyo3's own PanicException derives from BaseException

@@ -10,6 +10,7 @@ between chunks of steps.
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, cast
@@ -203,6 +204,9 @@ class ContactSystem:
 
     def advance_to(self, time: float, max_steps: int | None = None) -> int:
         """Advance until ``time`` (the last step lands on it exactly); returns the steps taken."""
+        if not math.isfinite(float(time)):
+            # the native loop runs with the interpreter released: it could not be interrupted
+            raise ConfigError(f"invalid value for `time`: {time!r} (allowed: a finite time, s)")
         if max_steps is None:
             return int(self._native.advance_to(float(time)))
         return int(self._native.advance_to(float(time), int(max_steps)))
