@@ -173,3 +173,21 @@ fn penetration_measures_survive_a_restore() {
     assert_eq!(a.new_penetration, b.new_penetration);
     assert_eq!(resumed.state(), reference.state());
 }
+
+/// Moving a wall checks its point and velocity before either changes: a refused move (not
+/// finite, no such wall) leaves every wall as it was.
+#[test]
+fn a_refused_wall_move_changes_no_wall() {
+    let mut sim = squeezed_disks(0.3, 0.5);
+    let before: Vec<_> = sim.walls().iter().map(|w| (w.point, w.velocity)).collect();
+    assert!(sim.set_wall(1, [0.0, f64::NAN], [0.0, -0.01]).is_err());
+    assert!(sim.set_wall(1, [0.0, 0.02], [f64::INFINITY, 0.0]).is_err());
+    assert!(sim.set_wall(9, [0.0, 0.02], [0.0, 0.0]).is_err());
+    let after: Vec<_> = sim.walls().iter().map(|w| (w.point, w.velocity)).collect();
+    assert_eq!(before, after);
+    sim.set_wall(1, [0.0, 0.02], [0.0, -0.01]).unwrap();
+    assert_eq!(
+        (sim.walls()[1].point, sim.walls()[1].velocity),
+        ([0.0, 0.02], [0.0, -0.01])
+    );
+}

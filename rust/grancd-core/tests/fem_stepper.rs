@@ -521,3 +521,34 @@ fn temporal_order_of_positions() {
         assert!((lo..=hi).contains(&ratio), "theta {theta}: ratio {ratio}");
     }
 }
+
+/// A refused state (an inverted element; non-finite velocities) leaves the stepper exactly as it
+/// was: its positions, velocities and the force f(q_n) its next step starts from (its residual
+/// at a trial velocity is bit-identical).
+#[test]
+fn refused_state_leaves_the_stepper_unchanged() {
+    let mut s = disk(ElementKind::T3, MassKind::Lumped);
+    let v: Vec<f64> = s.body().q().iter().map(|x| 0.3 * x).collect();
+    let q = s.body().q().to_vec();
+    s.set_state(&q, &v).unwrap();
+    let p = tight(1e-4, 0.5);
+    let trial: Vec<f64> = v.iter().map(|x| 1.01 * x).collect();
+    let mut before = vec![0.0; q.len()];
+    s.residual(&trial, &p, &mut before).unwrap();
+    // mirrored in x: every element turns inside out (J < 0)
+    let flipped: Vec<f64> = q
+        .iter()
+        .enumerate()
+        .map(|(i, x)| if i % 2 == 0 { -x } else { *x })
+        .collect();
+    let mut nan = v.clone();
+    nan[3] = f64::NAN;
+    for (bad_q, bad_v) in [(&flipped, &v), (&q, &nan)] {
+        assert!(s.set_state(bad_q, bad_v).is_err());
+        assert_eq!(s.body().q(), &q[..]);
+        assert_eq!(s.body().v(), &v[..]);
+        let mut after = vec![0.0; q.len()];
+        s.residual(&trial, &p, &mut after).unwrap();
+        assert_eq!(before, after);
+    }
+}

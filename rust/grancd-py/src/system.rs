@@ -322,11 +322,7 @@ impl ContactSystem {
         point: [f64; 2],
         velocity: [f64; 2],
     ) -> PyResult<()> {
-        guarded(py, || {
-            self.inner
-                .set_wall_point(w, point)
-                .and_then(|_| self.inner.set_wall_velocity(w, velocity))
-        })
+        guarded(py, || self.inner.set_wall(w, point, velocity))
     }
 
     /// Walls as (n_walls, 3, 2): point, inward normal, velocity.

@@ -338,11 +338,21 @@ impl BodyStepper {
         self.update_external()
     }
 
-    /// Replace the state at t_n (positions and velocities); recomputes f(q_n).
+    /// Replace the state at t_n (positions and velocities); recomputes f(q_n). A state refused
+    /// (wrong length, not finite, an inverted element) leaves the stepper as it was.
     pub fn set_state(&mut self, q: &[f64], v: &[f64]) -> Result<()> {
-        self.body.set_positions(q)?;
-        self.body.set_velocities(v)?;
-        self.update_force_n()
+        let (q_old, v_old) = (self.body.q().to_vec(), self.body.v().to_vec());
+        let set = self
+            .body
+            .set_positions(q)
+            .and_then(|()| self.body.set_velocities(v))
+            .and_then(|()| self.update_force_n());
+        if set.is_err() {
+            self.body.set_positions(&q_old)?;
+            self.body.set_velocities(&v_old)?;
+            self.update_force_n()?;
+        }
+        set
     }
 
     /// q(v) = q_n + h[(1−θ)v_n + θ v].

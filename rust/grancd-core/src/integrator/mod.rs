@@ -237,13 +237,22 @@ impl ContactSystem {
         Ok(())
     }
 
-    /// Set the wall positions (for resuming from a checkpoint).
-    pub fn set_wall_point(&mut self, w: usize, point: [f64; 2]) -> Result<()> {
+    /// Move wall `w` to `point` with `velocity` (resume from a checkpoint); both are checked
+    /// before either changes.
+    pub fn set_wall(&mut self, w: usize, point: [f64; 2], velocity: [f64; 2]) -> Result<()> {
+        if !point.iter().chain(&velocity).all(|x| x.is_finite()) {
+            return Err(GrancdError::invalid_parameter(
+                "wall point and velocity",
+                format!("{point:?}, {velocity:?}"),
+                "finite",
+            ));
+        }
         let wall = self
             .walls
             .get_mut(w)
             .ok_or_else(|| GrancdError::InvalidInput(format!("no wall {w}")))?;
         wall.point = point;
+        wall.velocity = velocity;
         self.scratch.previous_end_valid = false;
         Ok(())
     }
