@@ -242,6 +242,17 @@ def test_corrupt_checkpoint_is_a_config_error() -> None:
         system.set_state_all(state)
     with pytest.raises(ConfigError, match="lacks `clock`"):
         system.set_state_all({k: v for k, v in system.get_state().items() if k != "clock"})
+    # a clock it could not run from is refused before any particle changes
+    system.advance(2)
+    before = [system.positions(p).copy() for p in range(2)]
+    for clock in ([0.0, 0.0], [float("nan"), 1e-4], [0.0, -1e-4]):
+        bad = system.get_state()
+        bad["clock"] = np.array(clock)
+        bad["positions"] = bad["positions"] + 1e-4
+        with pytest.raises(ConfigError, match="must be finite with dt > 0"):
+            system.set_state_all(bad)
+        for p in range(2):
+            np.testing.assert_array_equal(system.positions(p), before[p])
 
 
 def test_checkpoint_of_another_format_is_refused() -> None:

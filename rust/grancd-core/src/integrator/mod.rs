@@ -75,6 +75,17 @@ pub struct ContactSystem {
     scratch: step::StepScratch,
 }
 
+/// A clock a system can run from: a finite time and a finite, positive step.
+fn check_clock(time: f64, dt: f64) -> Result<()> {
+    if time.is_finite() && dt.is_finite() && dt > 0.0 {
+        Ok(())
+    } else {
+        Err(GrancdError::InvalidInput(format!(
+            "clock time {time}, dt {dt}: must be finite with dt > 0"
+        )))
+    }
+}
+
 impl ContactSystem {
     /// A simulation of `bodies` (their current positions and velocities are the initial state)
     /// inside `walls`, with Coulomb coefficient `friction` between particles.
@@ -226,11 +237,7 @@ impl ContactSystem {
 
     /// Restore the clock (for resuming from a checkpoint): time, accepted steps, current step.
     pub fn set_clock(&mut self, time: f64, step: u64, dt: f64) -> Result<()> {
-        if !(time.is_finite() && dt.is_finite() && dt > 0.0) {
-            return Err(GrancdError::InvalidInput(format!(
-                "clock time {time}, dt {dt}: must be finite with dt > 0"
-            )));
-        }
+        check_clock(time, dt)?;
         self.time = time;
         self.step = step;
         self.h = dt.min(self.params.dt);
@@ -419,6 +426,21 @@ impl ContactSystem {
                 state.walls.len(),
                 self.particles.len(),
                 self.walls.len()
+            )));
+        }
+        // what can be checked before anything changes is; a particle whose own state is refused
+        // further on leaves the system partly restored (build a new one)
+        check_clock(state.time, state.dt)?;
+        if let Some(w) = state.walls.iter().find(|w| {
+            !w.point
+                .iter()
+                .chain(&w.normal)
+                .chain(&w.velocity)
+                .all(|x| x.is_finite())
+        }) {
+            return Err(GrancdError::InvalidInput(format!(
+                "checkpoint wall {:?} is not finite",
+                (w.point, w.normal, w.velocity)
             )));
         }
         let j_min = self.params.j_min;
