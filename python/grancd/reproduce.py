@@ -773,9 +773,13 @@ def _figures_and_report(
                 ]
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨σ_yy⟩/E*")
-        ax.set_title(f"μ_f = {mu}")
-        ax.legend(loc="upper left")
-        inset.set_xlabel("ε", fontsize=7, labelpad=1)
+        if any(runs.get((nu, mu)) for nu in sc.nu):
+            ax.set_title(f"μ_f = {mu}")
+            ax.legend(loc="upper left")
+            inset.set_xlabel("ε", fontsize=7, labelpad=1)
+        else:  # a partial report: say so rather than draw empty axes and an empty legend
+            ax.set_title(f"μ_f = {mu}: no finished run")
+            inset.remove()
     save(fig, "fig3_stress_phi.png")
     _write_csv(
         data / "fig3_stress_phi.csv",
@@ -908,7 +912,8 @@ def _figures_and_report(
     for ax, mu in zip(axes7[:-1], curve_mus, strict=True):
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨u_na⟩ / vδt")
-        ax.set_title(f"μ_f = {mu}")
+        finished = any(runs.get((nu, mu)) for nu in sc.nu)
+        ax.set_title(f"μ_f = {mu}" + ("" if finished else ": no finished run"))
         by_label = dict(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
         if by_label:  # one entry per ν, not per seed
             ax.legend(by_label.values(), by_label.keys(), fontsize=7, loc="upper left")
