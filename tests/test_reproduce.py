@@ -246,6 +246,11 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert f"Not finished: {other} (not started)." in text
     # and exported as it stands: the finished points and the partial report
     assert main([*argv, "--export", str(tmp_path / "kept")]) == 0
+    # over an export holding a finished point this directory lacks: refused, nothing copied
+    before = {str(p): p.stat().st_mtime_ns for p in dest.rglob("*")}
+    assert main([*argv, "--export", str(dest)]) == 2
+    assert f"has not finished: {other}" in capsys.readouterr().err
+    assert {str(p): p.stat().st_mtime_ns for p in dest.rglob("*")} == before
     kept = sorted(p.name for p in (tmp_path / "kept" / "points").iterdir())
     assert kept == sorted(reproduce.point_label(r) for r in summary[1:])
     assert (tmp_path / "kept" / "report.md").read_text() == text

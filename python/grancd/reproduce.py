@@ -602,6 +602,27 @@ def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.Pa
     return restored
 
 
+def _finished_points_an_export_would_drop(out: pathlib.Path, dest: pathlib.Path) -> list[str]:
+    """Labels of the finished points of the export ``dest`` that are points of the grid in
+    ``out`` with the same configuration (not stale) but not finished in ``out``."""
+    with open(out / "summary.csv") as f:
+        grid = {point_label(row): row["hash"] for row in csv.DictReader(f)}
+    lost = []
+    for path in sorted((dest / "points").glob("*/status.json")):
+        label, src = path.parent.name, path.parent
+        if label not in grid or _read_status(src) != "finished":
+            continue
+        if _read_status(out / "points" / grid[label]) == "finished":
+            continue
+        try:
+            same = Config.from_toml(src / "config.toml").hash() == grid[label]
+        except GrancdError:
+            same = False  # unreadable: not a point worth keeping
+        if same:
+            lost.append(label)
+    return lost
+
+
 def export_results(
     out: str | os.PathLike[str], dest: str | os.PathLike[str], command: str
 ) -> pathlib.Path:
@@ -611,7 +632,9 @@ def export_results(
     ``command``, the version and source commit each point was run with (from its config.toml),
     and its wall and CPU time. ``dest``'s figures, data and points are replaced, and a partial
     report there (``partial/``, from ``--report-only``) is removed, so a re-export leaves nothing
-    stale. Returns ``dest``."""
+    stale. An export that would drop a finished point of ``dest`` that is still one of the
+    grid's (same configuration) but that ``out`` has not finished is refused before anything is
+    copied: restore ``dest`` into ``out`` first (``--resume-from``). Returns ``dest``."""
     import datetime
     import shutil
 
@@ -622,6 +645,13 @@ def export_results(
         raise ConfigError(
             f"invalid value for `out`: {str(out)!r} holds no report (allowed: a directory "
             "written by grancd reproduce)"
+        )
+    lost = _finished_points_an_export_would_drop(out, dest)
+    if lost:
+        raise ConfigError(
+            f"invalid value for `dest`: {str(dest)!r} holds finished points that "
+            f"{str(out)!r} has not finished: {', '.join(lost)} (allowed: an export of every "
+            f"finished point; first restore them, e.g. --resume-from {str(dest)!r})"
         )
     dest.mkdir(parents=True, exist_ok=True)
     for sub in ("figures", "data", "points", "partial"):
