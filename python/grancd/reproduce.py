@@ -933,11 +933,11 @@ def _figures_and_report(
     ax5.set_ylabel("C_v (variance/mean², paper's Eq. 4)")
     ax5.set_yscale("log")
     ax5.set_title("C_v past Φ_J", fontsize=9)
-    _nu_mu_legend(ax5, sc.nu, mu_lo, mu_hi, colours)
+    _nu_mu_legend(ax5, sc.nu, mu_lo, mu_hi, colours, runs)
     save(fig5, "fig5_cv.png")
     ax6.set_xlabel("Φ − Φ_J")
     ax6.set_ylabel("Z")
-    _nu_mu_legend(ax6, sc.nu, mu_lo, mu_hi, colours)
+    _nu_mu_legend(ax6, sc.nu, mu_lo, mu_hi, colours, runs)
     save(fig6, "fig6_z.png")
     for ax, mu in zip(axes7[:-1], curve_mus, strict=True):
         ax.set_xlabel("Φ")
@@ -1012,18 +1012,29 @@ def report_threshold(sc: Scale, runs: dict[tuple[float, float], list[Run]]) -> t
 
 
 def _nu_mu_legend(
-    ax, nus: tuple[float, ...], mu_lo: float, mu_hi: float, colours: dict[float, str]
+    ax,
+    nus: tuple[float, ...],
+    mu_lo: float,
+    mu_hi: float,
+    colours: dict[float, str],
+    runs: dict[tuple[float, float], list[Run]],
 ) -> None:
     """A legend of the figures that tell ν by colour and μ_f (lowest ``o``, highest ``^``) by
-    marker."""
+    marker, with the ν and μ_f of which ``runs`` has a finished run (a partial report draws
+    fewer)."""
     from matplotlib.lines import Line2D
 
+    mus = (mu_lo,) if mu_hi == mu_lo else (mu_lo, mu_hi)
+    drawn = {key for key, group in runs.items() if group and key[1] in mus}
     handles = [
-        Line2D([], [], ls="", marker="s", color=colours.get(nu), label=f"ν={nu}") for nu in nus
+        Line2D([], [], ls="", marker="s", color=colours.get(nu), label=f"ν={nu}")
+        for nu in nus
+        if any(k[0] == nu for k in drawn)
     ]
     handles += [
         Line2D([], [], ls="", marker=m, color="0.3", ms=4, label=f"μ_f={mu}")
-        for m, mu in ((("o", mu_lo),) if mu_hi == mu_lo else (("o", mu_lo), ("^", mu_hi)))
+        for m, mu in zip(("o", "^"), mus, strict=False)  # one marker when mu_lo == mu_hi
+        if any(k[1] == mu for k in drawn)
     ]
     ax.legend(handles=handles, fontsize=7)
 
