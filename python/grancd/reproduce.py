@@ -768,8 +768,11 @@ def _figures_and_report(
                 ax.plot(s["strain"], s["phi"][0] * np.exp(s["strain"]), "k-", label="Φ0 exp(ε)")
     ax.set_xlabel("ε")
     ax.set_ylabel("Φ")
-    ax.set_title(f"μ_f = {mu_mid}")
-    ax.legend()
+    if any(runs.get((nu, mu_mid)) for nu in sc.nu):
+        ax.set_title(f"μ_f = {mu_mid}")
+        ax.legend()
+    else:
+        ax.set_title(f"μ_f = {mu_mid}: no finished run")
     save(fig, "fig2_phi_strain.png")
     _write_csv(data / "fig2_phi_strain.csv", ["nu", "friction", "seed", "strain", "phi"], rows)
 
