@@ -768,7 +768,7 @@ def _figures_and_report(
                 ax.plot(s["strain"], s["phi"][0] * np.exp(s["strain"]), "k-", label="Φ0 exp(ε)")
     ax.set_xlabel("ε")
     ax.set_ylabel("Φ")
-    if any(runs.get((nu, mu_mid)) for nu in sc.nu):
+    if _finished_at(runs, mu_mid):
         ax.set_title(f"μ_f = {mu_mid}")
         ax.legend()
     else:
@@ -806,7 +806,7 @@ def _figures_and_report(
                 ]
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨σ_yy⟩/E*")
-        if any(runs.get((nu, mu)) for nu in sc.nu):
+        if _finished_at(runs, mu):
             ax.set_title(f"μ_f = {mu}")
             ax.legend(loc="upper left")
             inset.set_xlabel("ε", fontsize=7, labelpad=1)
@@ -945,8 +945,7 @@ def _figures_and_report(
     for ax, mu in zip(axes7[:-1], curve_mus, strict=True):
         ax.set_xlabel("Φ")
         ax.set_ylabel("⟨u_na⟩ / vδt")
-        finished = any(runs.get((nu, mu)) for nu in sc.nu)
-        ax.set_title(f"μ_f = {mu}" + ("" if finished else ": no finished run"))
+        ax.set_title(f"μ_f = {mu}" + ("" if _finished_at(runs, mu) else ": no finished run"))
         by_label = dict(zip(*reversed(ax.get_legend_handles_labels()), strict=True))
         if by_label:  # one entry per ν, not per seed
             ax.legend(by_label.values(), by_label.keys(), fontsize=7, loc="upper left")
@@ -1012,6 +1011,11 @@ def report_threshold(sc: Scale, runs: dict[tuple[float, float], list[Run]]) -> t
             f"({sorted(values)}) (allowed: one threshold, or a scale that sets its own)"
         )
     return values.pop(), "analysis.jamming_threshold of the runs"
+
+
+def _finished_at(runs: dict[tuple[float, float], list[Run]], mu: float) -> bool:
+    """Whether ``runs`` has a finished run at friction ``mu`` (a partial report may have none)."""
+    return any(group for (_, m), group in runs.items() if m == mu)
 
 
 def _nu_mu_legend(
