@@ -378,6 +378,20 @@ def test_cli_reports_a_bad_sweep_file(tmp_path, capsys) -> None:
     assert "missing.toml" in capsys.readouterr().err
 
 
+def test_cli_refuses_a_pool_size_with_a_cluster(tmp_path, capsys) -> None:
+    path = write_sweep(tmp_path, "out", '[grid]\n"contact.friction" = [0.0]\n')
+    pool = ["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"]
+    assert main(["sweep", str(path), "--quiet", *pool]) == 2
+    assert "invalid value for `--workers`" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+    assert main(["reproduce", "--scale", "smoke", "--out", str(tmp_path / "r"), *pool]) == 2
+    assert "a Dask cluster (`--scheduler`) has its own workers" in capsys.readouterr().err
+    assert not (tmp_path / "r").exists()
+    assert main(["sweep", str(path), "--quiet", "--workers", "0"]) == 2
+    assert "(allowed: integer >= 1)" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
 def test_base_file_is_relative_to_the_sweep_file(tmp_path) -> None:
     cfg = grancd.Config.preset("smoke").with_overrides({"material.E": 1.0e6})
     (tmp_path / "conf").mkdir()

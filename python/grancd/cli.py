@@ -239,8 +239,6 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "sweep":
             from .sweep import SweepSpec, describe, run_sweep
 
-            if args.workers is not None and args.scheduler is not None:
-                parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
             spec = SweepSpec.from_toml(args.sweep)
             results = run_sweep(
                 spec, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet
@@ -251,8 +249,6 @@ def main(argv: list[str] | None = None) -> int:
         elif args.command == "reproduce":
             from .reproduce import reproduce
 
-            if args.workers is not None and args.scheduler is not None:
-                parser.error("--workers sizes the local pool; a Dask cluster has its own workers")
             if args.export is not None and args.report_only:
                 parser.error("--export copies what a run made; --report-only runs nothing")
             if args.report_only and (args.points, args.workers, args.scheduler) != (None,) * 3:
