@@ -146,6 +146,39 @@ fn restored_state_continues_identically() {
     assert_eq!(resumed.state(), reference.state());
 }
 
+/// A checkpoint refused part-way (the last particle's positions mirrored, which inverts every
+/// element of it, after the others were set) leaves the system as it was: it goes on exactly
+/// like a system that never saw it.
+#[test]
+fn a_refused_checkpoint_changes_nothing() {
+    let mut reference = three_disks();
+    reference.advance(60).unwrap();
+    let mut refused = three_disks();
+    refused.advance(60).unwrap();
+    let mut other = three_disks();
+    other.advance(30).unwrap();
+    let mut bad = other.state();
+    let last = bad.particles.len() - 1;
+    bad.particles[last]
+        .positions
+        .iter_mut()
+        .step_by(2)
+        .for_each(|x| *x = -*x);
+    let err = refused.restore(&bad).unwrap_err().to_string();
+    assert!(
+        err.contains("particle 2") && err.contains("inverted"),
+        "{err}"
+    );
+    assert_eq!(refused.state(), reference.state());
+    reference.advance(60).unwrap();
+    refused.advance(60).unwrap();
+    assert!(
+        !reference.contacts().is_empty(),
+        "the test must exercise contacts"
+    );
+    assert_eq!(refused.state(), reference.state());
+}
+
 /// A disk (R = 5 mm, 24 boundary nodes) flying at 30 m/s into the right wall of a fixed box:
 /// an impact the first steps cannot resolve at dt = 5e-4.
 fn impact(params: SolverParams) -> ContactSystem {

@@ -417,7 +417,9 @@ impl ContactSystem {
 
     /// Continue from a state returned by [`ContactSystem::state`] of a system built from the
     /// same bodies, walls and parameters: positions, velocities, the iteration matrices (refactorised
-    /// where they were assembled), warm-start impulses, walls and clock.
+    /// where they were assembled), warm-start impulses, walls and clock. A state that is
+    /// refused (a particle's positions invert an element, a clock or wall is not finite, …)
+    /// leaves the system as it was.
     pub fn restore(&mut self, state: &SystemState) -> Result<()> {
         if state.particles.len() != self.particles.len() || state.walls.len() != self.walls.len() {
             return Err(GrancdError::InvalidInput(format!(
@@ -428,8 +430,6 @@ impl ContactSystem {
                 self.walls.len()
             )));
         }
-        // what can be checked before anything changes is; a particle whose own state is refused
-        // further on leaves the system partly restored (build a new one)
         check_clock(state.time, state.dt)?;
         if let Some(w) = state.walls.iter().find(|w| {
             !w.point
@@ -443,11 +443,40 @@ impl ContactSystem {
                 (w.point, w.normal, w.velocity)
             )));
         }
+        // a particle's own state can only be checked by setting it; if one is refused, the
+        // particles go back to the states they had, so a refused checkpoint changes nothing
+        let before = self.state().particles;
+        if let Err(e) = self.restore_particles(&state.particles) {
+            return match self.restore_particles(&before) {
+                Ok(()) => Err(e),
+                Err(back) => Err(GrancdError::InvalidInput(format!(
+                    "{e}; setting the particles back failed too ({back}): build a new system"
+                ))),
+            };
+        }
+        self.warm.set_entries(state.warm_start.iter().copied());
+        self.walls = state.walls.clone();
+        self.scratch.previous_end_valid = false;
+        self.time = state.time;
+        self.step = state.step;
+        self.h = state.dt;
+        self.good_steps_since_cut = state.good_steps_since_cut;
+        self.interval = IntervalCounters::default();
+        self.contacts.clear();
+        self.impulses.clear();
+        self.statuses.clear();
+        Ok(())
+    }
+
+    /// Set every particle to its state in `states` (one per particle), the iteration
+    /// matrices refactorised where they were assembled; the error names the first particle
+    /// refused.
+    fn restore_particles(&mut self, states: &[ParticleState]) -> Result<()> {
         let j_min = self.params.j_min;
         let results: Vec<Result<()>> = self
             .particles
             .par_iter_mut()
-            .zip(state.particles.par_iter())
+            .zip(states.par_iter())
             .map(|(part, ps)| {
                 part.stepper.set_state(&ps.positions, &ps.velocities)?;
                 part.reset_refresh();
@@ -462,17 +491,6 @@ impl ContactSystem {
         for (p, r) in results.into_iter().enumerate() {
             r.map_err(|e| e.in_particle(p))?;
         }
-        self.warm.set_entries(state.warm_start.iter().copied());
-        self.walls = state.walls.clone();
-        self.scratch.previous_end_valid = false;
-        self.time = state.time;
-        self.step = state.step;
-        self.h = state.dt;
-        self.good_steps_since_cut = state.good_steps_since_cut;
-        self.interval = IntervalCounters::default();
-        self.contacts.clear();
-        self.impulses.clear();
-        self.statuses.clear();
         Ok(())
     }
 
