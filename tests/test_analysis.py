@@ -321,6 +321,24 @@ def test_count_events_on_baseline_plus_spikes() -> None:
     assert count_events(u, factor=30.0) == 0
 
 
+def test_an_oscillating_episode_is_one_event() -> None:
+    """Samples that alternate about the threshold from one output to the next (a measured
+    medium run at 5 robust s.d. = 2.25: 2.62, 1.39, 2.72, 1.10, ...) are one episode: the
+    event lasts until the residual falls back below the release level (1 s.d.)."""
+    rng = np.random.default_rng(7)
+    u = 0.6 + 0.33 * rng.standard_normal(400)  # threshold about 0.6 + 5 × 0.33 = 2.25
+    burst = [2.62, 1.39, 2.72, 1.10, 2.65, 1.23, 2.56, 1.19, 2.59]
+    u[200 : 200 + len(burst)] = burst
+    u[320] = 2.5
+    np.testing.assert_array_equal(find_events(u), [202, 320])
+    # without hysteresis every excursion above the threshold counts
+    assert count_events(u, release=5.0) == 6
+    with pytest.raises(ConfigError, match="release"):
+        count_events(u, factor=3.0, release=4.0)
+    with pytest.raises(ConfigError, match="release"):
+        count_events(u, release=-1.0)
+
+
 def test_count_events_with_a_drifting_baseline() -> None:
     u, spikes = spiky(trend=3.0)
     # the global median baseline mistakes the upper end of the drift for events

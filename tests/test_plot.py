@@ -227,3 +227,15 @@ def test_frames_are_compressed_and_read_back(states, tmp_path) -> None:
         sizes[name] = (tmp_path / f"{name}.vtu").stat().st_size
     size = path.stat().st_size
     assert size < 0.75 * sizes["zlib"] < 0.75 * sizes["raw"]
+
+
+def test_z_without_rattlers_is_drawn_only_where_there_is_a_backbone() -> None:
+    """While all N particles are rattlers the series stores Z* = 0; the figure leaves it out."""
+    series = {
+        "phi": np.array([0.80, 0.81, 0.82, 0.83]),
+        "z_no_rattlers": np.array([0.0, 0.0, 3.6, 3.9]),
+        "n_rattlers": np.array([150.0, 150.0, 31.0, 12.0]),
+    }
+    phi, z = plot.backbone_z(series, 150)
+    np.testing.assert_array_equal(phi, [0.82, 0.83])
+    np.testing.assert_array_equal(z, [3.6, 3.9])

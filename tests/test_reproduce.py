@@ -684,3 +684,28 @@ def test_a_grid_with_no_finished_point_says_so(tmp_path, monkeypatch) -> None:
     assert "say why in their error.txt" in str(err.value) and "again" not in str(err.value)
     with pytest.raises(grancd.ConfigError, match="invalid value for `points`"):
         reproduce.reproduce("smoke", tmp_path / "out", run=False, points=["nu0.05_mu0_seed1"])
+
+
+def test_every_names_the_least_favourable_case() -> None:
+    """A claim made for every (ν, μ_f) takes the numbers of its weakest case: the lowest
+    verdict, and among equal verdicts the statistic least far inside its tolerance (for C_v, the
+    mean rank correlation nearest its negative tolerance), not the first listed."""
+
+    def verdict(label: str, rho: float, tol: float, scatter: float) -> analysis.ClaimVerdict:
+        return analysis.ClaimVerdict(
+            label, rho, tol, "rule", 3, float("nan"), "", "", f"ρ̄ = {rho}",
+            {"one_seed_scatter": scatter},
+        )  # fmt: skip
+
+    holds = {
+        "ν = 0.05, μ_f = 0": verdict(analysis.HOLDS, -0.965, -0.008, 0.0071),
+        "ν = 0.34, μ_f = 0": verdict(analysis.HOLDS, -0.902, -0.2, 0.127),
+        "ν = 0.495, μ_f = 0": verdict(analysis.HOLDS, -0.999, -0.001, 0.001),
+    }
+    every = reproduce._every(holds, "(ν, μ_f)")
+    assert every.verdict == analysis.HOLDS
+    assert (every.statistic, every.details["one_seed_scatter"]) == (-0.902, 0.127)
+    assert "3 holds" in every.text and "least favourable ν = 0.34, μ_f = 0" in every.text
+    mixed = {**holds, "ν = 0.05, μ_f = 0.8": verdict(analysis.INCONCLUSIVE, -0.99, -0.5, 0.3)}
+    worst = reproduce._every(mixed, "(ν, μ_f)")
+    assert worst.verdict == analysis.INCONCLUSIVE and worst.statistic == -0.99

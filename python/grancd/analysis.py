@@ -707,13 +707,19 @@ def _running_median(u: FloatArray, window: int) -> FloatArray:
     return np.median(view, axis=1)
 
 
-def find_events(u_na: ArrayLike, factor: float = 5.0, window: int | None = None) -> NDArray[Any]:
+def find_events(
+    u_na: ArrayLike, factor: float = 5.0, window: int | None = None, release: float = 1.0
+) -> NDArray[Any]:
     """Indices of the peaks of ``u_na`` above a robust baseline: the series' median (or its
     running median over ``window`` samples, for a drifting baseline) plus ``factor`` × the
     scaled median absolute deviation of the residual (1.4826·MAD, σ for Gaussian noise).
 
-    Each maximal run of consecutive samples above the threshold is one event; its index is
-    that of the run's largest sample.
+    An event starts where the residual exceeds ``factor`` robust standard deviations and lasts
+    until it falls back below ``release`` of them (a trigger with hysteresis): each maximal run
+    of samples above the release level that reaches the threshold is one event, and its index
+    is that of the run's largest sample. So an episode whose samples alternate about the
+    threshold from one output to the next (an oscillating rearrangement) is one event, not one
+    per excursion.
 
     Parameters
     ----------
@@ -723,6 +729,9 @@ def find_events(u_na: ArrayLike, factor: float = 5.0, window: int | None = None)
         Threshold in robust standard deviations (> 0).
     window
         Odd number ≥ 3 of samples of the running median; ``None`` for a constant baseline.
+    release
+        Level, in robust standard deviations (0 ≤ release ≤ ``factor``), below which an event
+        ends; ``release = factor`` counts every excursion above the threshold separately.
 
     Returns
     -------
@@ -738,21 +747,28 @@ def find_events(u_na: ArrayLike, factor: float = 5.0, window: int | None = None)
         if window % 2 == 0:
             raise ConfigError(f"invalid value for `window`: {window} (allowed: odd integer >= 3)")
         baseline = _running_median(u, window)
+    release = check_range(
+        "release", release, low=0.0, high=factor, low_inclusive=True, high_inclusive=True
+    )
     r = u - baseline
     mad = 1.4826 * float(np.median(np.abs(r - np.median(r))))
     above = r > max(factor * mad, 0.0)
     if not above.any():
         return np.zeros(0, dtype=int)
-    edges = np.diff(np.concatenate(([0], above.astype(np.int8), [0])))
+    held = r > max(release * mad, 0.0)
+    edges = np.diff(np.concatenate(([0], held.astype(np.int8), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
     return np.array(
-        [s + int(np.argmax(u[s:e])) for s, e in zip(starts, ends, strict=True)], dtype=int
+        [s + int(np.argmax(u[s:e])) for s, e in zip(starts, ends, strict=True) if above[s:e].any()],
+        dtype=int,
     )
 
 
-def count_events(u_na: ArrayLike, factor: float = 5.0, window: int | None = None) -> int:
-    """Number of non-affine events: ``len(find_events(u_na, factor, window))``."""
-    return int(find_events(u_na, factor, window).size)
+def count_events(
+    u_na: ArrayLike, factor: float = 5.0, window: int | None = None, release: float = 1.0
+) -> int:
+    """Number of non-affine events: ``len(find_events(u_na, factor, window, release))``."""
+    return int(find_events(u_na, factor, window, release).size)
 
 
 # ------------------------------------------------------------------------------ collapse
@@ -1704,6 +1720,7 @@ def claim_more_events(
     *,
     factors: Sequence[float] = EVENT_FACTORS,
     window: int | None = None,
+    release: float = 1.0,
     default_tolerance: DefaultTolerance = 0.0,
     k: float = K_SEED,
     factor: float = CONTROL_FACTOR,
@@ -1726,8 +1743,9 @@ def claim_more_events(
         Seed → ⟨u_na⟩/vδt series (:func:`non_affine_series`).
     factors
         Detection thresholds in robust standard deviations; the middle one is reported.
-    window
-        Running-median window of :func:`find_events` (``None``: constant baseline).
+    window, release
+        Running-median window (``None``: constant baseline) and release level of
+        :func:`find_events`.
     default_tolerance
         Tolerance on d̄ with a single seed (declared: 0, at least one more event).
     k, factor
@@ -1760,7 +1778,7 @@ def claim_more_events(
             raise ConfigError(
                 f"invalid value for `{name}`: {m!r} (allowed: a non-empty mapping seed → series)"
             )
-        return {s: float(count_events(u, f, window)) for s, u in m.items()}
+        return {s: float(count_events(u, f, window, min(release, f))) for s, u in m.items()}
 
     per_f = []
     details: dict[str, float] = {}

@@ -262,6 +262,13 @@ def network_targets(run: Run, requested: Sequence[float] | None) -> list[float]:
     return [] if jam is None else [jam.phi + NETWORK_ABOVE_JAMMING]
 
 
+def backbone_z(series: dict[str, np.ndarray], n_particles: int) -> tuple[np.ndarray, np.ndarray]:
+    """Φ and Z* at the outputs that have a backbone: while every particle is a rattler Z* is
+    undefined (the series stores 0 there)."""
+    backbone = series["n_rattlers"] < n_particles
+    return series["phi"][backbone], series["z_no_rattlers"][backbone]
+
+
 def plot_run(
     path: str | os.PathLike[str],
     network_phi: Sequence[float] | None = None,
@@ -309,7 +316,7 @@ def plot_run(
 
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     ax.plot(s["phi"], s["z"], ".", ms=3, label="Z (particles)")
-    ax.plot(s["phi"], s["z_no_rattlers"], ".", ms=3, label="Z (rattlers removed)")
+    ax.plot(*backbone_z(s, run.config.packing.n), ".", ms=3, label="Z (rattlers removed)")
     ax.set_xlabel("packing fraction Φ (–)")
     ax.set_ylabel("coordination number (contacts per particle)")
     ax.legend()

@@ -109,7 +109,7 @@ BORROWED_CALIBRATIONS: dict[str, dict[str, float]] = {
         "ε_J independent of ν at μ_f = 0.2": 0.01324,
         "ε_J independent of ν at μ_f = 0.4": 0.004232,
         "ε_J independent of ν at μ_f = 0.8": 0.004268,
-        "C_v decreases beyond Φ_J + 0.01": -0.01167,
+        "C_v decreases beyond Φ_J + 0.01": -0.2096,
     },
 }
 #: How a borrowed tolerance names where it comes from, per scale.
@@ -1070,7 +1070,8 @@ def _map_panel(ax, runs, nu: float, mu: float, phi_map: float) -> str:
 
 
 def _phi_j_table(sc: Scale, phi_j: dict[tuple[float, float], list[float]]) -> list[str]:
-    """Markdown table of Φ_J (mean ± std over seeds) per ν (rows) and μ_f (columns)."""
+    """Markdown table of Φ_J per ν (rows) and μ_f (columns): the seed mean ± the seed s.d.
+    (ddof 1, as every tolerance), or the one value with "(1 seed)"."""
     lines = [
         "| ν \\ μ_f | " + " | ".join(str(mu) for mu in sc.friction) + " |",
         "|---|" + "---|" * len(sc.friction),
@@ -1079,7 +1080,10 @@ def _phi_j_table(sc: Scale, phi_j: dict[tuple[float, float], list[float]]) -> li
         cells = []
         for mu in sc.friction:
             v = phi_j.get((nu, mu), [])
-            cells.append(f"{np.mean(v):.4f} ± {np.std(v):.4f}" if v else "—")
+            if len(v) > 1:
+                cells.append(f"{np.mean(v):.4f} ± {np.std(v, ddof=1):.4f}")
+            else:
+                cells.append(f"{v[0]:.4f} (1 seed)" if v else "—")
         lines.append(f"| {nu} | " + " | ".join(cells) + " |")
     return lines
 
@@ -1123,11 +1127,19 @@ def _attempt(
         return str(err)
 
 
-def _every(verdicts: dict[Any, analysis.ClaimVerdict], name: str) -> analysis.ClaimVerdict:
+def _every(
+    verdicts: dict[Any, analysis.ClaimVerdict],
+    name: str,
+    margin: Callable[[analysis.ClaimVerdict], float] = lambda v: v.tolerance - v.statistic,
+) -> analysis.ClaimVerdict:
     """One verdict for a claim made for every (ν, μ_f): it does not hold if it fails for one,
-    holds if it holds for all; its numbers are those of the first least favourable case."""
+    holds if it holds for all. Its numbers (and the one-seed scatter the calibration table
+    takes from it) are those of the least favourable case: the lowest verdict, and among
+    equal verdicts the one whose statistic lies least far inside its tolerance (``margin``;
+    the default is that of a claim whose statistic must lie below its tolerance, as
+    "C_v decreases")."""
     rank = {analysis.DOES_NOT_HOLD: 0, analysis.INCONCLUSIVE: 1, analysis.HOLDS: 2}
-    key, worst = min(verdicts.items(), key=lambda kv: rank[kv[1].verdict])
+    key, worst = min(verdicts.items(), key=lambda kv: (rank[kv[1].verdict], margin(kv[1])))
     counts = ", ".join(
         f"{sum(v.verdict == label for v in verdicts.values())} {label}"
         for label in analysis.VERDICTS
@@ -1322,7 +1334,13 @@ def _report(
             "finished; its "
             "verdicts are those of the points there are.** Not finished: "
             + ", ".join(missing)
-            + ".",
+            + "."
+            + (
+                " The jamming threshold below is drawn from the finished runs, so it, and every "
+                "Φ_J and ε_J read at it, may move when the others finish."
+                if sc.jamming_threshold == "noise"
+                else ""
+            ),
             "",
         ]
     lines += [
@@ -1338,7 +1356,7 @@ def _report(
         lines += ["**Smoke scale: a test of the pipeline on 16 disks, not a physics result.**", ""]
     for r in failed:
         lines.append(f"- failed point {r.values}: {r.error}")
-    lines += ["## Jamming point Φ_J on the mobile wall (mean ± std over seeds)", ""]
+    lines += ["## Jamming point Φ_J on the mobile wall (mean ± s.d. over seeds)", ""]
     lines += _phi_j_table(sc, m.phi_j)
     lines += ["", "Φ_J read on min(top, bottom) plate stress:", ""]
     lines += _phi_j_table(sc, m.phi_j_min)
