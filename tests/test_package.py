@@ -84,3 +84,27 @@ def test_tests_import_the_installed_wheel() -> None:
     assert package in installed
     assert pathlib.Path(grancd._core.__file__).resolve() in installed
     assert any(f.name == "LICENSE" for f in dist.files or [])
+
+
+def test_a_checkout_is_dirty_only_when_its_code_changed(tmp_path) -> None:
+    """Results written into a checkout (an export) leave its commit clean; a code change does
+    not."""
+    import subprocess
+
+    from grancd.provenance import checkout_commit
+
+    repo = tmp_path / "repo"
+    (repo / "python").mkdir(parents=True)
+    (repo / "results").mkdir()
+    for f in ("python/x.py", "results/report.md"):
+        (repo / f).write_text("a\n")
+    git = ["git", "-C", str(repo), "-c", "user.name=t", "-c", "user.email=t@t"]
+    subprocess.run(["git", "init", "-q", str(repo)], check=True)
+    subprocess.run([*git, "add", "-A"], check=True)
+    subprocess.run([*git, "commit", "-qm", "c"], check=True)
+    head = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True).stdout
+    assert checkout_commit(repo) == head.strip()
+    (repo / "results" / "report.md").write_text("b\n")
+    assert checkout_commit(repo) == head.strip()
+    (repo / "python" / "x.py").write_text("b\n")
+    assert checkout_commit(repo) == head.strip() + "-dirty"

@@ -16,12 +16,23 @@ from ._core import __version__
 NOT_A_CHECKOUT = "unknown (not a git checkout)"
 
 
+#: What makes the package's numbers: a change to any of these makes a checkout dirty.
+CODE_PATHS = ("python", "rust", "Cargo.toml", "Cargo.lock", "pyproject.toml")
+
+
 @functools.cache
 def source_commit() -> str:
-    """The commit of the source tree this package is imported from, with ``-dirty`` when it
-    has uncommitted changes to tracked files, or :data:`NOT_A_CHECKOUT`. Cached: the
-    package's own sources do not change under a running process that matters here."""
-    root = pathlib.Path(__file__).resolve().parent.parent.parent
+    """The commit of the source tree this package is imported from, with ``-dirty`` when its
+    code (:data:`CODE_PATHS`) has uncommitted changes, or :data:`NOT_A_CHECKOUT`. Results,
+    docs and benchmarks are left out, so that exporting results into the checkout does not
+    mark the code that made them dirty. Cached: the package's own sources do not change under
+    a running process that matters here."""
+    return checkout_commit(pathlib.Path(__file__).resolve().parent.parent.parent)
+
+
+def checkout_commit(root: pathlib.Path) -> str:
+    """The commit of the git checkout at ``root``, with ``-dirty`` when its code
+    (:data:`CODE_PATHS`) has uncommitted changes, or :data:`NOT_A_CHECKOUT`."""
     if not (root / ".git").exists():
         return NOT_A_CHECKOUT
     try:
@@ -33,7 +44,8 @@ def source_commit() -> str:
             timeout=10,
         ).stdout.strip()
         dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no", "--"]
+            + list(CODE_PATHS),
             capture_output=True,
             text=True,
             check=True,
