@@ -137,3 +137,18 @@ def test_only_the_drawn_point_keeps_its_non_affine_map() -> None:
     assert (nu, mu) == (0.34, 0.2)
     with_map = [p.name for p in exported_points() if (p / digest.NON_AFFINE_MAP).exists()]
     assert with_map == ["nu0.34_mu0.2_seed1"]
+
+
+@pytest.mark.parametrize("scale", EXPORTED_SCALES)
+def test_reports_are_what_the_code_makes(scale, tmp_path) -> None:
+    """The committed report of each scale is the one today's analysis writes from its
+    committed points (and the part-way ones): a change to a measure or a rule regenerates it."""
+    exports = [RESULTS / scale]
+    if (CHECKPOINTS / scale).exists():
+        exports.append(CHECKPOINTS / scale)
+    report = reproduce.reproduce(scale, tmp_path / scale, run=False, resume_from=exports)
+    committed = (RESULTS / scale / "report.md").read_text(encoding="utf-8")
+    assert report.read_text(encoding="utf-8") == committed, (
+        f"results/{scale}/report.md is not what the code makes: regenerate it "
+        f"(grancd reproduce --scale {scale} ... --export results/{scale})"
+    )
