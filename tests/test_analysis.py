@@ -30,6 +30,7 @@ from grancd.analysis import (
     INCONCLUSIVE,
     K_SEED,
     ClaimVerdict,
+    backbone_point,
     claim_collapse,
     claim_decreasing,
     claim_independent,
@@ -60,6 +61,21 @@ def synthetic(eps_j: float = 0.05):
     phi = 0.8 * np.exp(eps)
     stress = 1e-3 * np.clip(eps - eps_j, 0.0, None) ** 1.5 / 0.15**1.5
     return eps, phi, stress
+
+
+def test_backbone_point_is_where_a_backbone_holds_for_good() -> None:
+    """The first output from which not every particle is a rattler at every later output: a
+    backbone that forms and breaks again (output 1) does not count."""
+    series = {
+        "strain": np.linspace(0.0, 0.05, 6),
+        "phi": np.array([0.80, 0.805, 0.81, 0.815, 0.82, 0.825]),
+        "n_rattlers": np.array([10, 9, 10, 8, 5, 2]),
+    }
+    bp = backbone_point(series, 10)
+    assert (bp.index, bp.phi, bp.strain) == (3, 0.815, 0.03)
+    assert backbone_point({**series, "n_rattlers": np.full(6, 10)}, 10) is None
+    with pytest.raises(ConfigError, match="n_particles"):
+        backbone_point(series, 0)
 
 
 def test_jamming_point_of_a_power_law_onset() -> None:

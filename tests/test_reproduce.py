@@ -485,6 +485,7 @@ def synthetic_measures() -> reproduce._Measures:
     return reproduce._Measures(
         phi_j={},
         phi_j_min={},
+        phi_backbone={},
         eps_j=eps_j,
         strain_step=5e-4,
         z_curves=z,

@@ -51,11 +51,31 @@ def jamming_point(
             f"invalid value for `series`: arrays of shapes {eps.shape}, {ph.shape}, {s.shape} "
             "(allowed: three 1D arrays of the same length)"
         )
-    below = np.flatnonzero(~(s > threshold))
-    start = 0 if below.size == 0 else int(below[-1]) + 1
-    if start >= len(s):
+    start = _first_for_good(s > threshold)
+    if start is None:
         return None
     return JammingPoint(start, float(eps[start]), float(ph[start]), threshold)
+
+
+def _first_for_good(holds: NDArray[np.bool_]) -> int | None:
+    """The first index from which ``holds`` is true at every later index, or None."""
+    fails = np.flatnonzero(~holds)
+    start = 0 if fails.size == 0 else int(fails[-1]) + 1
+    return None if start >= len(holds) else start
+
+
+def backbone_point(series: Mapping[str, ArrayLike], n_particles: int) -> JammingPoint | None:
+    """The first output from which the packing has a backbone (not every particle a rattler,
+    :func:`grancd.observe.rattlers`) at every later output: rigidity of the contact network,
+    which the wall-stress reading of :func:`jamming_point` does not require. ``threshold`` of
+    the result is nan; ``None`` if the series never has one for good."""
+    n_particles = check_int("n_particles", n_particles, low=1)
+    n_rattlers = _vector("n_rattlers", series["n_rattlers"])
+    start = _first_for_good(n_rattlers < n_particles)
+    if start is None:
+        return None
+    eps, ph = np.asarray(series["strain"], float), np.asarray(series["phi"], float)
+    return JammingPoint(start, float(eps[start]), float(ph[start]), float("nan"))
 
 
 def jamming_sensitivity(

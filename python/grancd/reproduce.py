@@ -69,6 +69,8 @@ class _Measures:
     phi_j: dict[tuple[float, float], list[float]]
     #: (ν, μ_f) → seed → ε_J, and the median strain between outputs (ε_J's resolution).
     phi_j_min: dict[tuple[float, float], list[float]]
+    #: Φ from which the contact network has a backbone for good (analysis.backbone_point).
+    phi_backbone: dict[tuple[float, float], list[float]]
     eps_j: BySeed
     strain_step: float
     #: The jammed branch at μ_f = min against the collapse variable and against the control.
@@ -866,6 +868,7 @@ def _figures_and_report(
     rows5, rows6, rows7 = [], [], []
     phi_j: dict[tuple[float, float], list[float]] = {}
     phi_j_min: dict[tuple[float, float], list[float]] = {}
+    phi_backbone: dict[tuple[float, float], list[float]] = {}
     eps_j: BySeed = {}
     strain_steps = []
     z_curves: Family = {}
@@ -892,6 +895,9 @@ def _figures_and_report(
             jp_min = analysis.series_jamming_point(s, e_star, threshold, wall="min")
             if jp_min is not None:
                 phi_j_min.setdefault((nu, mu), []).append(jp_min.phi)
+            rigid = analysis.backbone_point(s, run.config.packing.n)
+            if rigid is not None:
+                phi_backbone.setdefault((nu, mu), []).append(rigid.phi)
             cvs = analysis.cv_series(run)
             na = analysis.non_affine_series(run)
             u_na.setdefault((nu, mu), {})[seed] = na["u_na"]
@@ -958,6 +964,7 @@ def _figures_and_report(
     measures = _Measures(
         phi_j,
         phi_j_min,
+        phi_backbone,
         eps_j,
         float(np.median(strain_steps)) if strain_steps else 0.0,
         z_curves,
@@ -1360,6 +1367,16 @@ def _report(
     lines += _phi_j_table(sc, m.phi_j)
     lines += ["", "Φ_J read on min(top, bottom) plate stress:", ""]
     lines += _phi_j_table(sc, m.phi_j_min)
+    lines += [
+        "",
+        "Φ from which some particles are not rattlers (after rattler removal they keep "
+        "3 force-bearing contacts without friction, 2 with) at every later output. Without "
+        "friction this is the first sign of a rigid network, which the wall-stress reading "
+        "above does not require (docs/method.md#analyses); with friction force chains meet "
+        "the two-contact rule long before jamming:",
+        "",
+    ]
+    lines += _phi_j_table(sc, m.phi_backbone)
     lines += ["", "## The paper's claims", "", RULES, ""]
     if verdicts is None:
         verdicts = claim_verdicts(sc, m, mu_lo, mu_hi)
