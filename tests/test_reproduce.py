@@ -26,7 +26,7 @@ from claims_data import (
     u_na,
 )
 from grancd import Config, analysis, digest, reproduce
-from grancd.analysis import series_jamming_point
+from grancd.analysis import backbone_point, series_jamming_point
 from grancd.cli import main
 from grancd.provenance import source_commit
 
@@ -57,7 +57,8 @@ def check_outputs(out, n_points: int) -> str:
 
 
 def phi_j_rows(out, wall: str) -> list[str]:
-    """The rows the report's Φ_J table of the one-seed smoke grid must have for ``wall``."""
+    """The rows the report's Φ_J table of the one-seed smoke grid must have for ``wall``
+    ("backbone": the table of the Φ from which the network keeps non-rattlers)."""
     with open(out / "summary.csv") as f:
         points = list(csv.DictReader(f))
     cells: dict[float, list[str]] = {}
@@ -70,8 +71,11 @@ def phi_j_rows(out, wall: str) -> list[str]:
             ]
             run = grancd.load(out / "points" / row["hash"])
             e_star = run.config.material().E_star
-            jp = series_jamming_point(run.series, e_star, wall=wall)
-            cells.setdefault(nu, []).append(f"{jp.phi:.4f} ± 0.0000")
+            if wall == "backbone":
+                jp = backbone_point(run.series, run.config.packing.n)
+            else:
+                jp = series_jamming_point(run.series, e_star, wall=wall)
+            cells.setdefault(nu, []).append(f"{jp.phi:.4f} (1 seed)")
     return [f"| {nu} | " + " | ".join(c) + " |" for nu, c in cells.items()]
 
 
@@ -80,9 +84,9 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
     report = check_outputs(out, 4)
     # every (ν, μ_f) of the smoke grid jammed and has its Φ_J in both tables: read on the
-    # mobile wall first, then on min(top, bottom)
+    # mobile wall first, then on min(top, bottom), then where the network keeps a backbone
     table = [line for line in report.splitlines() if line.startswith("| 0.")]
-    assert table == phi_j_rows(out, "mobile") + phi_j_rows(out, "min")
+    assert table == phi_j_rows(out, "mobile") + phi_j_rows(out, "min") + phi_j_rows(out, "backbone")
     claims = claim_lines(report)
     assert list(claims) == [
         "σ_yy/E* against Φ collapses over ν at μ_f = 0.0",
@@ -184,7 +188,7 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert f"s_J = {threshold:.3g} ({rule})" in text
     for (nu, mu), (run,) in runs.items():
         jp = series_jamming_point(run.series, run.config.material().E_star, threshold)
-        assert f"{jp.phi:.4f} ± 0.0000" in text, (nu, mu)
+        assert f"{jp.phi:.4f} (1 seed)" in text, (nu, mu)
     fixed = dataclasses.replace(sc, jamming_threshold=2e-3)
     assert reproduce.report_threshold(fixed, runs) == (2e-3, "set for this scale")
     # a first look at a grid still running: the report of the finished points, nothing run
