@@ -8,7 +8,9 @@ default 1e-4); E* is read from each run's config.toml when it sits beside the se
 ``--e-star``). The stresses are compared on the Φ grid of the first series from the later Φ_J
 + ``--past-jam`` (default 0.01) on (linear interpolation of log σ in Φ): median, signed median
 (a bias) and largest relative difference; the coordination number Z likewise (linear
-interpolation, differences relative to the reference's Z).
+interpolation, differences relative to the reference's Z). The solver counters (steps,
+Newton iterations, sweeps, rejected steps) are summed per Φ window of the reference's Φ_J up to
+the Φ both runs reached, with their ratios: what a changed step costs on the same packing.
 """
 
 from __future__ import annotations
@@ -109,6 +111,42 @@ def compare(ref: Curve, other: Curve, past_jam: float, from_phi: float = 0.0) ->
     return out
 
 
+#: Solver counters of series.csv summed per window (each output's counters belong to the
+#: interval that ends at it).
+COUNTERS = ("newton_iterations", "nlgs_sweeps", "rejected_steps")
+
+
+def counters(ref: Curve, other: Curve, width: float = 0.05) -> dict:
+    """Steps, Newton iterations, sweeps and rejected steps of each run per Φ window of the
+    reference's Φ_J (before it, Φ_J … Φ_J + ``width``, beyond), up to the Φ both reached, and
+    their ratios other / reference: what a changed step costs on the same packing."""
+    if ref.phi_j is None:
+        return {}
+    end = min(ref.phi[-1], other.phi[-1])
+    edges = {
+        "before": (-np.inf, ref.phi_j),
+        "jamming": (ref.phi_j, ref.phi_j + width),
+        "beyond": (ref.phi_j + width, np.inf),
+    }
+    out: dict = {"phi_end": float(end)}
+    for name, (lo, hi) in edges.items():
+        row: dict = {}
+        for label, c in (("reference", ref), ("other", other)):
+            s = c.series
+            # an interval belongs to the window its output lands in, until either run stops
+            done = np.maximum.accumulate(c.phi) <= end
+            inside = (c.phi >= lo) & (c.phi < hi) & done
+            steps = np.diff(np.concatenate(([0.0], s["step"])))
+            row[label] = {"outputs": int(inside.sum()), "steps": float(steps[inside].sum())}
+            row[label] |= {k: float(s[k][inside].sum()) for k in COUNTERS}
+        row["ratio"] = {
+            k: row["other"][k] / row["reference"][k] if row["reference"][k] else None
+            for k in ("steps", *COUNTERS)
+        }
+        out[name] = row
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("reference")
@@ -130,6 +168,7 @@ def main() -> None:
     )
     out: dict = {"threshold": args.threshold, "reference": ref.summary(), "other": other.summary()}
     out.update(compare(ref, other, args.past_jam))
+    out["counters"] = counters(ref, other)
     print(json.dumps(out, indent=2))
     if args.json:
         pathlib.Path(args.json).write_text(json.dumps(out, indent=2))
