@@ -66,9 +66,11 @@ def _first_for_good(holds: NDArray[np.bool_]) -> int | None:
 
 def backbone_point(series: Mapping[str, ArrayLike], n_particles: int) -> JammingPoint | None:
     """The first output from which the packing has a backbone (not every particle a rattler,
-    :func:`grancd.observe.rattlers`) at every later output: rigidity of the contact network,
-    which the wall-stress reading of :func:`jamming_point` does not require. ``threshold`` of
-    the result is nan; ``None`` if the series never has one for good."""
+    :func:`grancd.observe.rattlers`) at every later output. Without friction (three contacts
+    to stay) it marks a rigid network, which the wall-stress reading of :func:`jamming_point`
+    does not require; with friction the two-contact rule is met by force chains long before
+    jamming. ``threshold`` of the result is nan; ``None`` if the series never has one for
+    good."""
     n_particles = check_int("n_particles", n_particles, low=1)
     n_rattlers = _vector("n_rattlers", series["n_rattlers"])
     start = _first_for_good(n_rattlers < n_particles)

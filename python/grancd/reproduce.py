@@ -1134,19 +1134,17 @@ def _attempt(
         return str(err)
 
 
-def _every(
-    verdicts: dict[Any, analysis.ClaimVerdict],
-    name: str,
-    margin: Callable[[analysis.ClaimVerdict], float] = lambda v: v.tolerance - v.statistic,
-) -> analysis.ClaimVerdict:
+def _every(verdicts: dict[Any, analysis.ClaimVerdict], name: str) -> analysis.ClaimVerdict:
     """One verdict for a claim made for every (ν, μ_f): it does not hold if it fails for one,
     holds if it holds for all. Its numbers (and the one-seed scatter the calibration table
     takes from it) are those of the least favourable case: the lowest verdict, and among
-    equal verdicts the one whose statistic lies least far inside its tolerance (``margin``;
-    the default is that of a claim whose statistic must lie below its tolerance, as
-    "C_v decreases")."""
+    equal verdicts the one whose statistic lies least far inside its tolerance. Its one use,
+    "C_v decreases", needs the statistic below the tolerance, so the margin is
+    tolerance − statistic."""
     rank = {analysis.DOES_NOT_HOLD: 0, analysis.INCONCLUSIVE: 1, analysis.HOLDS: 2}
-    key, worst = min(verdicts.items(), key=lambda kv: (rank[kv[1].verdict], margin(kv[1])))
+    key, worst = min(
+        verdicts.items(), key=lambda kv: (rank[kv[1].verdict], kv[1].tolerance - kv[1].statistic)
+    )
     counts = ", ".join(
         f"{sum(v.verdict == label for v in verdicts.values())} {label}"
         for label in analysis.VERDICTS

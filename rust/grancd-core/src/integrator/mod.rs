@@ -396,16 +396,7 @@ impl ContactSystem {
     /// Everything a resumed run needs to continue exactly as this one would.
     pub fn state(&self) -> SystemState {
         SystemState {
-            particles: self
-                .particles
-                .iter()
-                .map(|p| ParticleState {
-                    positions: p.stepper.body().q().to_vec(),
-                    velocities: p.stepper.body().v().to_vec(),
-                    refresh: p.refresh_state.clone(),
-                    increments: p.increments.to_flat(),
-                })
-                .collect(),
+            particles: self.particle_states(),
             warm_start: self.warm.entries(),
             walls: self.walls.clone(),
             time: self.time,
@@ -413,6 +404,18 @@ impl ContactSystem {
             dt: self.h,
             good_steps_since_cut: self.good_steps_since_cut,
         }
+    }
+
+    fn particle_states(&self) -> Vec<ParticleState> {
+        self.particles
+            .iter()
+            .map(|p| ParticleState {
+                positions: p.stepper.body().q().to_vec(),
+                velocities: p.stepper.body().v().to_vec(),
+                refresh: p.refresh_state.clone(),
+                increments: p.increments.to_flat(),
+            })
+            .collect()
     }
 
     /// Continue from a state returned by [`ContactSystem::state`] of a system built from the
@@ -445,7 +448,7 @@ impl ContactSystem {
         }
         // a particle's own state can only be checked by setting it; if one is refused, the
         // particles go back to the states they had, so a refused checkpoint changes nothing
-        let before = self.state().particles;
+        let before = self.particle_states();
         if let Err(e) = self.restore_particles(&state.particles) {
             return match self.restore_particles(&before) {
                 Ok(()) => Err(e),
