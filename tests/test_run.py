@@ -664,6 +664,35 @@ def test_resume_after_a_kill_at_each_phase_gives_the_uninterrupted_run(
     assert _kill_and_resume(config, reference, tmp_path / "run", point)
 
 
+def test_resume_sizes_the_thread_pool_from_output_threads(kill_reference, tmp_path) -> None:
+    """`grancd resume` sizes the native pool from ``output.threads`` before anything native
+    runs (it used to build the system first, which started the pool at rayon's default size and
+    ignored the setting). RAYON_NUM_THREADS = 5 is that default here, so the requested 3 is
+    seen only if the setting is applied first; the series is the 1-process-default run's."""
+    _, reference = kill_reference
+    config = tmp_path / "run.toml"
+    config.write_text(KILL_CONFIG.replace("[output]\n", "[output]\nthreads = 3\n"))
+    out = tmp_path / "run"
+    env = {**os.environ, "RAYON_NUM_THREADS": "5", "GRANCD_CRASH_AT": "checkpoint:3"}
+    killed = subprocess.run(
+        [*CLI, "run", str(config), "--out", str(out), "--quiet"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert killed.returncode == -signal.SIGKILL, killed.stderr
+    del env["GRANCD_CRASH_AT"]
+    done = subprocess.run(
+        [*CLI, "resume", str(out), "--quiet"], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert done.returncode == 0, done.stderr
+    log = (out / "log.txt").read_text()
+    assert "warning: output.threads" not in log
+    assert re.search(r"resumed at output \d+ \(step \d+\) on 3 native threads", log), log
+    assert (out / "series.csv").read_bytes() == (reference / "series.csv").read_bytes()
+
+
 def test_a_run_without_its_results_h5_resumes_and_keeps_its_digest(
     kill_reference, tmp_path
 ) -> None:

@@ -382,6 +382,8 @@ class Simulation:
             return self.run(progress)
         self._clock = _RunClock(self.out, resumed=True)
         with self._end_recorded():
+            # Before anything native runs: the pool can be sized once per process.
+            threads = self._init_threads()
             with np.load(self.out / "packing.npz") as f:
                 packing = _packing_from_arrays(dict(f))
             system = self._build(packing)
@@ -397,8 +399,10 @@ class Simulation:
             system.set_state_all(arrays)
             _truncate_csv(self.out / "series.csv", progress_state["rows"])
             self._truncate_results(outputs)
-            self._init_threads()
-            self._log(f"resumed at output {progress_state['output']} (step {system.step})")
+            self._log(
+                f"resumed at output {progress_state['output']} (step {system.step}) on "
+                f"{threads} native threads"
+            )
             return self._loop(system, packing, progress_state, previous, progress)
 
     def _resume_digest(self, state: dict[str, NDArray[Any]], outputs: int) -> None:
