@@ -64,6 +64,13 @@ def _first_for_good(holds: NDArray[np.bool_]) -> int | None:
     return None if start >= len(holds) else start
 
 
+def has_backbone(n_rattlers: ArrayLike, n_particles: int) -> NDArray[np.bool_]:
+    """Per output, whether some particle is not a rattler (the contact network has a
+    backbone, and Z* of the series is defined there)."""
+    n_particles = check_int("n_particles", n_particles, low=1)
+    return _vector("n_rattlers", n_rattlers) < n_particles
+
+
 def backbone_point(series: Mapping[str, ArrayLike], n_particles: int) -> JammingPoint | None:
     """The first output from which the packing has a backbone (not every particle a rattler,
     :func:`grancd.observe.rattlers`) at every later output. Without friction (three contacts
@@ -71,9 +78,7 @@ def backbone_point(series: Mapping[str, ArrayLike], n_particles: int) -> Jamming
     does not require; with friction the two-contact rule is met by force chains long before
     jamming. ``threshold`` of the result is nan; ``None`` if the series never has one for
     good."""
-    n_particles = check_int("n_particles", n_particles, low=1)
-    n_rattlers = _vector("n_rattlers", series["n_rattlers"])
-    start = _first_for_good(n_rattlers < n_particles)
+    start = _first_for_good(has_backbone(series["n_rattlers"], n_particles))
     if start is None:
         return None
     eps, ph = np.asarray(series["strain"], float), np.asarray(series["phi"], float)

@@ -265,7 +265,9 @@ def network_targets(run: Run, requested: Sequence[float] | None) -> list[float]:
 def backbone_z(series: dict[str, np.ndarray], n_particles: int) -> tuple[np.ndarray, np.ndarray]:
     """Φ and Z* at the outputs that have a backbone: while every particle is a rattler Z* is
     undefined (the series stores 0 there)."""
-    backbone = series["n_rattlers"] < n_particles
+    from .analysis import has_backbone
+
+    backbone = has_backbone(series["n_rattlers"], n_particles)
     return series["phi"][backbone], series["z_no_rattlers"][backbone]
 
 
