@@ -710,6 +710,13 @@ def test_claim_more_events() -> None:
     r = claim_more_events(weak, fewer, fewer, fewer)
     assert r.verdict == INCONCLUSIVE and "depends on the threshold" in r.reason
     assert [r.details[f"difference_at_{f:g}"] for f in EVENT_FACTORS] == [2.0, 2.0, 0.0]
+    assert v.details["rate_difference_per_100_outputs"] == pytest.approx(1.0)  # 1.5 − 0.5
+    assert "Per 100 outputs (not judged): Δ = 1 ± 0," in v.text
+    # twice the outputs and twice the events: Δ = 1 event per run, the same rate per output
+    longer = {s: u_na([20, 150], n=400) for s in (1, 2, 3)}
+    q = claim_more_events(longer, fewer, fewer, fewer)
+    assert q.statistic == 1.0 and q.details["rate_difference_per_100_outputs"] == 0.0
+    assert (q.details["outputs_more"], q.details["outputs_fewer"]) == (400.0, 200.0)
     one = claim_more_events({1: more[1]}, {1: fewer[1]}, {1: fewer[1]}, {1: fewer[1]})
     assert one.verdict == HOLDS and one.calibration == "uncalibrated (1 seed)"
     with pytest.raises(ConfigError, match="control_fewer"):

@@ -1833,6 +1833,16 @@ def claim_more_events(
         details[f"difference_at_{f:g}"] = d.mean
         details[f"control_at_{f:g}"] = c.mean
     f, d, c, tol, rule, _, reason = per_f[len(per_f) // 2]
+    # A more compressible packing needs more outputs to reach the same Φ, so it has more
+    # samples to find events in: the rate per output says whether that explains Δ.
+    rate = paired_difference(
+        {s: 100.0 * n / np.asarray(more[s]).size for s, n in counts("more", f).items()},
+        {s: 100.0 * n / np.asarray(fewer[s]).size for s, n in counts("fewer", f).items()},
+        name="more, fewer",
+    )
+    details["rate_difference_per_100_outputs"] = rate.mean
+    details["outputs_more"] = float(np.mean([np.asarray(u).size for u in more.values()]))
+    details["outputs_fewer"] = float(np.mean([np.asarray(u).size for u in fewer.values()]))
     details["one_seed_scatter"] = d.se * np.sqrt(d.n) if d.n > 1 else float("nan")
     details["one_seed_factor"] = null_factor("one_sided")
     verdicts = {v for *_, v, _ in per_f}
@@ -1849,7 +1859,11 @@ def claim_more_events(
         f"{what}: Δ = {d.mean:.3g}{se} events per run over {_seeds(d.n)} at {f:g}σ "
         f"({others or 'one threshold'}), needs > {tol:.3g} ({rule}), ≤ {0.0 - tol:.3g} "
         f"refutes; control ({control_what}): "
-        f"Δ = {c.mean:.3g} (needs |Δ| ≤ Δ/{factor:g}); {reason}"
+        f"Δ = {c.mean:.3g} (needs |Δ| ≤ Δ/{factor:g}); {reason}. Per 100 outputs "
+        f"(not judged): Δ = {rate.mean:.3g}"
+        + (f" ± {rate.se:.2g}" if rate.n > 1 else "")
+        + f", from {details['outputs_more']:.0f} against {details['outputs_fewer']:.0f} "
+        "outputs per run"
     )
     return ClaimVerdict(
         verdict,
