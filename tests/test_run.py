@@ -618,12 +618,12 @@ def _assert_same_run(out, reference) -> None:
     assert set(FIGURES) <= set(figures)
 
 
-def _killed_at(config, out, point: str) -> bool:
-    """Run `grancd run` killed (SIGKILL) at crash point ``point``; False if the run ended
-    before reaching the point."""
+def _killed_at(config, out, point: str, env: dict[str, str] | None = None) -> bool:
+    """Run `grancd run` killed (SIGKILL) at crash point ``point`` (``env``: more environment
+    variables); False if the run ended before reaching the point."""
     killed = subprocess.run(
         [*CLI, "run", str(config), "--out", str(out), "--quiet"],
-        env={**os.environ, "GRANCD_CRASH_AT": point},
+        env={**os.environ, **(env or {}), "GRANCD_CRASH_AT": point},
         capture_output=True,
         text=True,
         timeout=300,
@@ -634,9 +634,13 @@ def _killed_at(config, out, point: str) -> bool:
     return True
 
 
-def _resume(out) -> None:
+def _resume(out, env: dict[str, str] | None = None) -> None:
     done = subprocess.run(
-        [*CLI, "resume", str(out), "--quiet"], capture_output=True, text=True, timeout=300
+        [*CLI, "resume", str(out), "--quiet"],
+        env={**os.environ, **(env or {})},
+        capture_output=True,
+        text=True,
+        timeout=300,
     )
     assert done.returncode == 0, done.stderr
 
@@ -668,25 +672,15 @@ def test_resume_sizes_the_thread_pool_from_output_threads(kill_reference, tmp_pa
     """`grancd resume` sizes the native pool from ``output.threads`` before anything native
     runs (it used to build the system first, which started the pool at rayon's default size and
     ignored the setting). RAYON_NUM_THREADS = 5 is that default here, so the requested 3 is
-    seen only if the setting is applied first; the series is the 1-process-default run's."""
+    seen only if the setting is applied first. The series is the reference's: the thread count
+    does not change results."""
     _, reference = kill_reference
     config = tmp_path / "run.toml"
     config.write_text(KILL_CONFIG.replace("[output]\n", "[output]\nthreads = 3\n"))
     out = tmp_path / "run"
-    env = {**os.environ, "RAYON_NUM_THREADS": "5", "GRANCD_CRASH_AT": "checkpoint:3"}
-    killed = subprocess.run(
-        [*CLI, "run", str(config), "--out", str(out), "--quiet"],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert killed.returncode == -signal.SIGKILL, killed.stderr
-    del env["GRANCD_CRASH_AT"]
-    done = subprocess.run(
-        [*CLI, "resume", str(out), "--quiet"], env=env, capture_output=True, text=True, timeout=300
-    )
-    assert done.returncode == 0, done.stderr
+    env = {"RAYON_NUM_THREADS": "5"}
+    assert _killed_at(config, out, "checkpoint:3", env)
+    _resume(out, env)
     log = (out / "log.txt").read_text()
     assert "warning: output.threads" not in log
     assert re.search(r"resumed at output \d+ \(step \d+\) on 3 native threads", log), log
