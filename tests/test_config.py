@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import hashlib
 import io
 import math
 import re
@@ -296,6 +297,22 @@ def test_hash_is_stable_and_sensitive() -> None:
     ]
     hashes = {c.hash() for c in changed}
     assert h not in hashes and len(hashes) == len(changed)
+
+
+def test_a_key_added_later_keeps_the_hashes_of_earlier_runs() -> None:
+    """A key of HASH_OMITS_AT at its listed value is left out of the hashed text, so the runs
+    made before it existed keep their hashes (their point and checkpoint names); any other
+    value changes the hash."""
+    from grancd.config import HASH_OMITS_AT
+
+    cfg = Config.preset("paper")
+    text = cfg.resolved().dumps()
+    for key, value in HASH_OMITS_AT.items():
+        line = f"{key.partition('.')[2]} = {str(value).lower()}"
+        assert line in text.splitlines(), key
+        text = "".join(f"{t}\n" for t in text.splitlines() if t != line)
+        assert cfg.replace(key, not value).hash() != cfg.hash()
+    assert cfg.hash() == hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
 def test_unreachable_phi0_is_reported_by_make_packing() -> None:

@@ -38,6 +38,8 @@ class SolverParams:
     inexact_newton: bool = True
     #: Newton start: v_n, or v_n + α(v_n − v_{n−1}) with α fitted per particle
     predictor: Literal["constant", "adaptive"] = "adaptive"
+    #: if v_n inverts an element, start Newton toward the velocity that keeps q_n (else cut)
+    reversed_start: bool = False
     #: how the gap enters the normal velocity (see Method)
     contact_law: Literal["gap_sgr", "iqs"] = "gap_sgr"
     #: multiplier of the gap term g/h
@@ -112,6 +114,7 @@ class SolverParamsDict(TypedDict, total=False):
     refresh_contraction: float
     inexact_newton: bool
     predictor: Literal["constant", "adaptive"]
+    reversed_start: bool
     contact_law: Literal["gap_sgr", "iqs"]
     gap_scale: float
     alert_distance: float

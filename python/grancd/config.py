@@ -758,6 +758,11 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {value!r} ({type(value).__name__}) as TOML")
 
 
+#: Keys added after runs were made and kept, with the value that reproduces those runs: a
+#: configuration with that value hashes as if the key did not exist (:meth:`Config.hash`).
+HASH_OMITS_AT: dict[str, Any] = {"solver.reversed_start": False}
+
+
 def _dump_tables(data: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
     out = [header] if header else []
     for section, table in data.items():
@@ -1191,8 +1196,17 @@ class Config:
         return self.with_overrides(over)
 
     def hash(self) -> str:
-        """First 16 hex digits of the sha256 of the canonical TOML of :meth:`resolved`."""
-        return hashlib.sha256(self.resolved().dumps().encode("utf-8")).hexdigest()[:16]
+        """First 16 hex digits of the sha256 of the canonical TOML of :meth:`resolved`, without
+        the keys of :data:`HASH_OMITS_AT` that have their listed value: a key added later, at
+        the value that reproduces the runs made before it, leaves their hashes (the names of
+        their points and checkpoints) as they were."""
+        table = self.resolved()._full_dict()
+        for key, value in HASH_OMITS_AT.items():
+            section, _, name = key.partition(".")
+            if table[section].get(name) == value:
+                del table[section][name]
+        text = _dump_tables(table, "# grancd configuration\n")
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
     @property
     def rattler_min_contacts(self) -> int:

@@ -83,6 +83,8 @@ class StepReport(StageTimes):
     unguarded: int
     #: 1 if the step was re-solved on a contact set re-detected on its end geometry
     relinearisations: int
+    #: particles whose Newton loop started behind v_n (``solver.reversed_start``)
+    reversed_starts: int
     energy: EnergyBalance
 
 
@@ -122,6 +124,8 @@ class Totals(StageTimes):
     unguarded: float
     #: steps re-solved on a contact set re-detected on their end geometry (not rejections)
     relinearisations: float
+    #: particle steps whose Newton loop started behind v_n (``solver.reversed_start``)
+    reversed_starts: float
     #: rejected steps by the failure that cut them (together: ``rejections``)
     rejected_element_inverted: float
     rejected_factorisation_failed: float

@@ -191,3 +191,60 @@ fn a_refused_wall_move_changes_no_wall() {
         ([0.0, 0.02], [0.0, -0.01])
     );
 }
+
+/// One free disk (no contact) whose boundary node 0 moves inward at `speed` while the rest is at
+/// rest: a mesh-scale mode far faster than the step resolves (ω h ≈ 6 at h = 2·10⁻⁴ s).
+fn ringing_node(speed: f64, reversed_start: bool) -> ContactSystem {
+    let (r, centre) = (0.005, [0.02, 0.02]);
+    let walls = box_walls(0.04, 0.04, [0.0, 0.0]).unwrap();
+    let params = SolverParams {
+        dt: 2e-4,
+        theta: 0.5,
+        reversed_start,
+        ..Default::default()
+    };
+    let mut sim =
+        ContactSystem::new(vec![disk_body(r, 24, centre, 0.34)], walls, 0.0, params).unwrap();
+    let body = sim.body(0).unwrap();
+    let q = body.q().to_vec();
+    let node = body.boundary()[0];
+    let mut v = vec![0.0; q.len()];
+    v[2 * node] = -speed * (q[2 * node] - centre[0]) / r;
+    v[2 * node + 1] = -speed * (q[2 * node + 1] - centre[1]) / r;
+    sim.set_particle_state(0, &q, &v).unwrap();
+    sim
+}
+
+#[test]
+fn a_step_whose_start_inverts_an_element_is_solved_from_behind_v_n() {
+    let speed = 6.0;
+    // q_n + h v_n pushes the node 1.2 mm in, through its element: without the reversed start
+    // the step is rejected and cut
+    let mut cut = ringing_node(speed, false);
+    cut.step_once(None).unwrap();
+    let report = cut.last_report();
+    eprintln!("cut: {report:?}");
+    assert!(report.rejections >= 1, "{report:?}");
+    assert!(cut.current_dt() < 2e-4);
+    // from behind v_n the full step converges: no rejection, a closed energy budget, and
+    // under θ = ½ without contact hardly any numerical dissipation (θ = ½ conserves energy up
+    // to the nonlinearity of the forces within the step: measured 0.5 % here)
+    let mut sim = ringing_node(speed, true);
+    let (k0, e0) = sim.energies().unwrap();
+    let report = sim.step_once(None).unwrap().clone();
+    assert_eq!(report.rejections, 0, "{report:?}");
+    assert_eq!(report.reversed_starts, 1);
+    assert_eq!(report.dt, 2e-4);
+    let (k1, e1) = sim.energies().unwrap();
+    let total = k0 + e0;
+    let e = report.energy;
+    assert!(e.residual().abs() <= 1e-6 * total, "{e:?}");
+    assert!(
+        e.numerical_dissipation.abs() <= 0.01 * total,
+        "energy {total:.6e} -> {:.6e}: {e:?}",
+        k1 + e1
+    );
+    // the mode turned back within the step, as θ = ½ makes a mode with ω h ≫ 1 do
+    assert!(k1 > 0.2 * k0, "kinetic {k0:.3e} -> {k1:.3e}");
+    assert_eq!(sim.totals().reversed_starts, 1);
+}

@@ -124,6 +124,7 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     d.set_item("new_penetration", r.new_penetration)?;
     d.set_item("unguarded", r.unguarded)?;
     d.set_item("relinearisations", r.relinearisations)?;
+    d.set_item("reversed_starts", r.reversed_starts)?;
     d.set_item("energy", energy_dict(py, &r.energy)?)?;
     d.set_item("time_detection", r.time_detection)?;
     d.set_item("time_bulk", r.time_bulk)?;
@@ -579,6 +580,7 @@ impl ContactSystem {
             ("new_penetration", t.new_penetration),
             ("unguarded", t.unguarded as f64),
             ("relinearisations", t.relinearisations as f64),
+            ("reversed_starts", t.reversed_starts as f64),
             ("time_detection", t.time_detection),
             ("time_bulk", t.time_bulk),
             ("time_factorisation", t.time_factorisation),

@@ -66,6 +66,14 @@ pub struct SolverParams {
     pub inexact_check_every: usize,
     /// Where each particle's Newton loop starts (see [`Predictor`]).
     pub predictor: Predictor,
+    /// When even v_n would invert an element at the full step, start a particle's Newton loop
+    /// from v_n moved toward −(1 − θ)/θ v_n (the velocity that keeps q = q_n) until no element
+    /// inverts, instead of rejecting and cutting the step. Under θ = ½ a mesh-scale mode of a
+    /// boundary node can ring at metres per second in a packing compressed at centimetres per
+    /// second; such a mode reverses within the step, so q_n + h v_n inverts its element while the
+    /// step's solution does not. Off by default: it changes the trajectory of every run whose
+    /// steps were cut that way (`StepReport::reversed_starts` counts where it acts).
+    pub reversed_start: bool,
     /// Velocity-level interaction law and gap multiplier.
     pub contact_law: ContactLaw,
     pub gap_scale: f64,
@@ -121,6 +129,7 @@ impl Default for SolverParams {
             inexact_newton: true,
             inexact_check_every: 4,
             predictor: Predictor::Adaptive,
+            reversed_start: false,
             contact_law: ContactLaw::GapSgr,
             gap_scale: 1.0,
             alert_distance: 0.0,

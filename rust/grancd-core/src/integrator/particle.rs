@@ -75,6 +75,8 @@ pub(super) struct Particle {
     /// The last accepted velocity increments, newest first (at most two; checkpoints keep
     /// them, so that a resumed run predicts as the uninterrupted one).
     pub increments: VelocityIncrements,
+    /// This step's Newton loop started behind v_n (`SolverParams::reversed_start`).
+    pub started_reversed: bool,
 }
 
 /// The last two accepted increments d_n = v_n − v_{n−1} and d_{n−1} of one particle.
@@ -189,6 +191,7 @@ impl Particle {
             compliance_updated: false,
             shifted: false,
             increments: VelocityIncrements::default(),
+            started_reversed: false,
         })
     }
 
@@ -221,10 +224,18 @@ impl Particle {
 
     /// Start the Newton loop at the predictor v⁰ (see [`Predictor`]): R(v⁰). An extrapolated
     /// v⁰ that would invert an element is replaced by v_n: the predictor is only a starting
-    /// point, and v_n is the one the step is known to start from.
-    pub fn predict(&mut self, tp: &ThetaParams, predictor: Predictor) -> Result<()> {
+    /// point, and v_n is the one the step is known to start from. If v_n inverts one too, the
+    /// step is cut, or with `reversed_start` the loop starts behind v_n
+    /// ([`Self::start_behind_v_n`]; `started_reversed` says so).
+    pub fn predict(
+        &mut self,
+        tp: &ThetaParams,
+        predictor: Predictor,
+        reversed_start: bool,
+    ) -> Result<()> {
         self.previous_change = f64::INFINITY;
         self.refresh_next = false;
+        self.started_reversed = false;
         self.v.copy_from_slice(self.stepper.body().v());
         let alpha = match predictor {
             Predictor::Constant => None,
@@ -241,7 +252,25 @@ impl Particle {
                 other => return other.map(|_| ()),
             }
         }
-        self.stepper.residual(&self.v, tp, &mut self.r).map(|_| ())
+        match self.stepper.residual(&self.v, tp, &mut self.r) {
+            Err(GrancdError::ElementInverted { .. }) if reversed_start => {
+                self.started_reversed = true;
+                self.start_behind_v_n(tp)
+            }
+            other => other.map(|_| ()),
+        }
+    }
+
+    /// v⁰ = v_n moved toward −(1 − θ)/θ v_n, the velocity that keeps q = q_n, by halvings until
+    /// no element inverts (q(v⁰) = q_n + s h v_n with s = 1, ½, ¼, …).
+    fn start_behind_v_n(&mut self, tp: &ThetaParams) -> Result<()> {
+        let back = -(1.0 - tp.theta) / tp.theta;
+        for (s, v) in self.v_next.iter_mut().zip(self.stepper.body().v()) {
+            *s = back * v;
+        }
+        self.stepper
+            .backtrack(&self.v_next, &mut self.v, tp, &mut self.r)
+            .map(|_| ())
     }
 
     /// Refresh the iteration matrix if `policy` says it is stale, then bring G_p up to date for

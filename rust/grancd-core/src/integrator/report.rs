@@ -39,6 +39,8 @@ pub struct StepReport {
     pub newton_velocity_change: f64,
     pub newton_residual: f64,
     pub halvings: u32,
+    /// Particles whose Newton loop started behind v_n (`SolverParams::reversed_start`).
+    pub reversed_starts: u32,
     /// Every Newton iteration of the step, in order.
     pub newton_trace: Vec<NewtonIteration>,
     /// Numeric factorisations of iteration matrices and boundary-compliance computations.
@@ -149,6 +151,7 @@ pub struct RunCounters {
     pub unguarded: u64,
     /// Accepted steps re-solved on a contact set re-detected on their end geometry.
     pub relinearisations: u64,
+    pub reversed_starts: u64,
     pub time_detection: f64,
     pub time_bulk: f64,
     pub time_factorisation: f64,
@@ -174,6 +177,7 @@ impl RunCounters {
         self.new_penetration = crate::numeric::nan_max(self.new_penetration, r.new_penetration);
         self.unguarded += r.unguarded as u64;
         self.relinearisations += r.relinearisations as u64;
+        self.reversed_starts += r.reversed_starts as u64;
         self.time_detection += r.time_detection;
         self.time_bulk += r.time_bulk;
         self.time_factorisation += r.time_factorisation;

@@ -444,6 +444,11 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         Predictor,
         predictor
     ),
+    flag!(
+        "reversed_start",
+        "if v_n inverts an element, start Newton toward the velocity that keeps q_n (else cut)",
+        reversed_start
+    ),
     choice!(
         "contact_law",
         "how the gap enters the normal velocity (see Method)",

@@ -328,13 +328,15 @@ impl ContactSystem {
     fn predict(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
         let t0 = Instant::now();
         let step = self.step + 1;
-        let predictor = self.params.predictor;
+        let (predictor, reversed) = (self.params.predictor, self.params.reversed_start);
         for_each_particle(
             &mut self.particles,
             &mut self.compliances,
             step,
-            |_, part, _| part.predict(tp, predictor),
+            |_, part, _| part.predict(tp, predictor, reversed),
         )?;
+        report.reversed_starts =
+            self.particles.iter().filter(|p| p.started_reversed).count() as u32;
         report.time_bulk += t0.elapsed().as_secs_f64();
         Ok(())
     }
