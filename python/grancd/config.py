@@ -762,6 +762,9 @@ def _toml_value(value: Any) -> str:
 #: configuration with that value hashes as if the key did not exist (:meth:`Config.hash`).
 HASH_OMITS_AT: dict[str, Any] = {"solver.reversed_start": False}
 
+#: First line of a configuration written by grancd.
+_HEADER = "# grancd configuration\n"
+
 
 def _dump_tables(data: Mapping[str, Mapping[str, Any]], header: str = "") -> str:
     out = [header] if header else []
@@ -1109,7 +1112,7 @@ class Config:
     def dumps(self) -> str:
         """Canonical TOML text (fixed section and key order, floats by ``repr`` so they
         round-trip exactly); ``Config.loads(cfg.dumps()) == cfg``."""
-        return _dump_tables(self._full_dict(), "# grancd configuration\n")
+        return _dump_tables(self._full_dict(), _HEADER)
 
     def to_toml(self, path: str | os.PathLike[str]) -> None:
         """Write :meth:`dumps` to ``path``."""
@@ -1205,7 +1208,7 @@ class Config:
             section, _, name = key.partition(".")
             if table[section].get(name) == value:
                 del table[section][name]
-        text = _dump_tables(table, "# grancd configuration\n")
+        text = _dump_tables(table, _HEADER)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
     @property

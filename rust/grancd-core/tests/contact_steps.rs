@@ -193,7 +193,7 @@ fn a_refused_wall_move_changes_no_wall() {
 }
 
 /// One free disk (no contact) whose boundary node 0 moves inward at `speed` while the rest is at
-/// rest: a mesh-scale mode far faster than the step resolves (ω h ≈ 6 at h = 2·10⁻⁴ s).
+/// rest: a mesh-scale motion that the step of 2·10⁻⁴ s does not resolve.
 fn ringing_node(speed: f64, reversed_start: bool) -> ContactSystem {
     let (r, centre) = (0.005, [0.02, 0.02]);
     let walls = box_walls(0.04, 0.04, [0.0, 0.0]).unwrap();
