@@ -1799,13 +1799,20 @@ def claim_more_events(
         "control_fewer": control_fewer,
     }
 
+    counted: dict[tuple[str, float], dict[Any, float]] = {}
+
     def counts(name: str, f: float) -> dict[Any, float]:
+        if (name, f) in counted:
+            return counted[name, f]
         m = series[name]
         if not isinstance(m, Mapping) or not m:
             raise ConfigError(
                 f"invalid value for `{name}`: {m!r} (allowed: a non-empty mapping seed → series)"
             )
-        return {s: float(count_events(u, f, window, min(release, f))) for s, u in m.items()}
+        counted[name, f] = {
+            s: float(count_events(u, f, window, min(release, f))) for s, u in m.items()
+        }
+        return counted[name, f]
 
     per_f = []
     details: dict[str, float] = {}

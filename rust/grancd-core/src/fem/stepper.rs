@@ -598,6 +598,23 @@ impl BodyStepper {
         }
     }
 
+    /// Start a step whose v_n inverts an element at q_n + h v_n from v_n (in `v` on entry) moved
+    /// toward −(1 − θ)/θ v_n, the velocity that keeps q = q_n, by [`Self::backtrack`] halvings
+    /// (q(v) = q_n + s h v_n with s = 1, ½, ¼, …); `v_safe` is scratch of the same length.
+    pub fn start_behind_v_n(
+        &mut self,
+        v: &mut [f64],
+        v_safe: &mut [f64],
+        p: &ThetaParams,
+        r: &mut [f64],
+    ) -> Result<(ResidualNorms, usize)> {
+        let back = -(1.0 - p.theta) / p.theta;
+        for (s, vn) in v_safe.iter_mut().zip(self.body.v()) {
+            *s = back * vn;
+        }
+        self.backtrack(v_safe, v, p, r)
+    }
+
     /// Energy terms of a step ending at velocity `v` (see [`StepEnergy`]), from the forces of the
     /// last residual evaluation at `v` (evaluated again if that was elsewhere).
     pub fn step_energy(&mut self, v: &[f64], p: &ThetaParams) -> Result<StepEnergy> {
@@ -664,9 +681,10 @@ impl BodyStepper {
         let mut norms = match self.residual(&v, p, &mut r) {
             Ok(norms) => norms,
             Err(GrancdError::ElementInverted { .. }) => {
-                let back = -(1.0 - p.theta) / p.theta;
-                let v_safe: Vec<f64> = v.iter().map(|x| back * x).collect();
-                let (norms, halvings) = self.backtrack(&v_safe, &mut v, p, &mut r).map_err(at)?;
+                let mut v_safe = vec![0.0; n];
+                let (norms, halvings) = self
+                    .start_behind_v_n(&mut v, &mut v_safe, p, &mut r)
+                    .map_err(at)?;
                 report.halvings += halvings;
                 norms
             }

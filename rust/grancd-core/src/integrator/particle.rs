@@ -226,7 +226,7 @@ impl Particle {
     /// v⁰ that would invert an element is replaced by v_n: the predictor is only a starting
     /// point, and v_n is the one the step is known to start from. If v_n inverts one too, the
     /// step is cut, or with `reversed_start` the loop starts behind v_n
-    /// ([`Self::start_behind_v_n`]; `started_reversed` says so).
+    /// (`BodyStepper::start_behind_v_n`; `started_reversed` says so).
     pub fn predict(
         &mut self,
         tp: &ThetaParams,
@@ -255,22 +255,12 @@ impl Particle {
         match self.stepper.residual(&self.v, tp, &mut self.r) {
             Err(GrancdError::ElementInverted { .. }) if reversed_start => {
                 self.started_reversed = true;
-                self.start_behind_v_n(tp)
+                self.stepper
+                    .start_behind_v_n(&mut self.v, &mut self.v_next, tp, &mut self.r)
+                    .map(|_| ())
             }
             other => other.map(|_| ()),
         }
-    }
-
-    /// v⁰ = v_n moved toward −(1 − θ)/θ v_n, the velocity that keeps q = q_n, by halvings until
-    /// no element inverts (q(v⁰) = q_n + s h v_n with s = 1, ½, ¼, …).
-    fn start_behind_v_n(&mut self, tp: &ThetaParams) -> Result<()> {
-        let back = -(1.0 - tp.theta) / tp.theta;
-        for (s, v) in self.v_next.iter_mut().zip(self.stepper.body().v()) {
-            *s = back * v;
-        }
-        self.stepper
-            .backtrack(&self.v_next, &mut self.v, tp, &mut self.r)
-            .map(|_| ())
     }
 
     /// Refresh the iteration matrix if `policy` says it is stale, then bring G_p up to date for
