@@ -326,13 +326,36 @@ def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:
     with np.load(old / "points" / label / reproduce.PART_WAY_CHECKPOINT) as f:
         for key in digest.STATE_KEYS:
             np.testing.assert_array_equal(f[key], arrays[key], err_msg=key)
+    # the command line's end-of-sitting export: the part-way points alone, also when nothing
+    # has finished to report on (a refusal to report, after the export)
+    ckpts = tmp_path / "checkpoints"
+    argv = ["reproduce", "--scale", "smoke", "--out", str(tmp_path / "out"), "--report-only"]
+    assert main([*argv, "--checkpoints", str(ckpts)]) == 2
+    assert sorted(p.name for p in (ckpts / "points").iterdir()) == [label]
+    assert sorted(p.name for p in (ckpts / "points" / label).iterdir()) == sorted(
+        p.name for p in exported.iterdir()
+    )
+    assert json.loads((ckpts / "points" / label / "status.json").read_text()) == status
+    # refused, before anything is copied, over a directory that has the point further along
+    # (here: where it has not started), or over an export of results
+    before = {str(p): p.stat().st_mtime_ns for p in ckpts.rglob("*")}
+    elsewhere = tmp_path / "elsewhere"
+    with pytest.raises(grancd.ConfigError, match=rf"has not taken as far: {label} \(21 outputs"):
+        reproduce.reproduce("smoke", elsewhere, run=False, checkpoints=ckpts)
+    assert {str(p): p.stat().st_mtime_ns for p in ckpts.rglob("*")} == before
+    (tmp_path / "results" / "report.md").write_text("a report\n")
+    with pytest.raises(grancd.ConfigError, match="holds finished points or a report"):
+        reproduce.export_checkpoints("smoke", tmp_path / "out", tmp_path / "results")
     # another machine: restored, resumed from the checkpoint, and the same run at the end
     again = tmp_path / "again"
     assert reproduce.restore_points("smoke", dest, again) == 1
     path = again / "points" / point.hash
     assert not (path / "results.h5").exists()
     assert reproduce.restore_points("smoke", dest, again) == 0  # it is as far along already
+    assert reproduce.export_checkpoints("smoke", again, ckpts) == [label]
     grancd.resume(path)
+    # finished there: it leaves the checkpoints, which are then removed
+    assert reproduce.export_checkpoints("smoke", again, ckpts) == [] and not ckpts.exists()
     assert (path / "series.csv").read_bytes() == (reference.path / "series.csv").read_bytes()
     for name in (digest.OBSERVABLES, digest.PARTICLE_STRESS):
         assert (path / name).read_bytes() == (reference.path / name).read_bytes(), name

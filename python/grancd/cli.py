@@ -179,6 +179,15 @@ def main(argv: list[str] | None = None) -> int:
         "with PROVENANCE.md (command, version, commit, time per point): the part to commit",
     )
     p_rep.add_argument(
+        "--checkpoints",
+        type=pathlib.Path,
+        metavar="DEST",
+        help="at the end, also when the command is stopped or nothing has finished, copy the "
+        "points of OUT stopped part-way into DEST with their last checkpoints (e.g. "
+        "checkpoints/SCALE; DEST then holds exactly those), so that --resume-from RESULTS "
+        "DEST continues them on another machine",
+    )
+    p_rep.add_argument(
         "--resume-from",
         type=pathlib.Path,
         nargs="+",
@@ -263,7 +272,9 @@ def main(argv: list[str] | None = None) -> int:
                 resume_from=args.resume_from,
                 run=not args.report_only,
                 points=args.points,
+                checkpoints=args.checkpoints,
             )
+            _say_checkpoints(args)
             print(f"wrote {report} and the figures in {report.parent / 'figures'}")
             if args.export is not None:
                 from .reproduce import export_results
@@ -273,12 +284,21 @@ def main(argv: list[str] | None = None) -> int:
             if not args.report_only and _points_left_unfinished(out, args.points):
                 return 1
     except Interrupted as err:
+        _say_checkpoints(args)
         print(f"grancd: {err}", file=sys.stderr)
         return 130
     except GrancdError as err:
         print(f"grancd: error: {err}", file=sys.stderr)
         return 2
     return 0
+
+
+def _say_checkpoints(args: argparse.Namespace) -> None:
+    """Name the points a reproduce command with --checkpoints left part-way there."""
+    dest = getattr(args, "checkpoints", None)
+    if dest is not None:
+        held = sorted(p.name for p in (dest / "points").glob("*"))
+        print(f"points part-way in {dest}: {' '.join(held) or 'none'}")
 
 
 def _points_left_unfinished(out: pathlib.Path, labels: list[str] | None) -> bool:

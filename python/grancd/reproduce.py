@@ -16,8 +16,8 @@ Scales (``--scale``):
   1 100–1 940 s without (ν 0.495, 0.34, 0.05: frictionless steps are cut where boundary nodes
   slide over the concave kinks of compressed neighbours, and ν = 0.05 needs ε ≈ 0.4). The 36
   points are 6.5 core-hours, about 3.3 h on 2 cores; `grancd reproduce` continues a stopped
-  grid, and ``--resume-from`` an exported one (:func:`export_points` with ``part_way`` keeps
-  the points still running too).
+  grid, and ``--resume-from`` an exported one (``--checkpoints``, :func:`export_checkpoints`,
+  keeps the points still running too).
 - ``medium-anj``: medium's ν = 0.495, μ_f = 0 points with the averaged-nodal-J element (plain
   T3 locks at ν = 0.495), to compare with the medium master curve.
 - ``paper``: the ``paper`` preset (400 disks, 64 boundary nodes), the full grid × 3 seeds, to
@@ -278,6 +278,7 @@ def reproduce(
     resume_from: str | os.PathLike[str] | Sequence[str | os.PathLike[str]] | None = None,
     run: bool = True,
     points: Sequence[str] | None = None,
+    checkpoints: str | os.PathLike[str] | None = None,
 ) -> pathlib.Path:
     """Run the grid of ``scale`` into ``out/`` (skipping finished points, and first restoring
     those an export ``resume_from`` holds, or several exports in turn: :func:`restore_points`),
@@ -288,8 +289,11 @@ def reproduce(
     the points there are). ``points`` (labels such as ``nu0.34_mu0.8_seed1``) runs only those,
     started in that order (with ``workers=1`` one after the other, each on every core: a grid
     worked through point by point on a small machine); the report is then that of every point
-    ``out`` has finished, as with ``run=False``."""
-    from .sweep import check_pool, run_sweep
+    ``out`` has finished, as with ``run=False``. ``checkpoints`` (a directory such as
+    ``checkpoints/SCALE``): at the end, also when the grid is stopped or nothing has finished,
+    :func:`export_checkpoints` copies the points stopped part-way there; a directory it would
+    refuse is refused before anything runs."""
+    from .sweep import check_pool
 
     out = pathlib.Path(out)
     spec = sweep_spec(scale, out)
@@ -323,6 +327,28 @@ def reproduce(
     )
     for source in sources:
         restore_points(scale, source, out)
+    if checkpoints is None:
+        return _run_and_report(scale, out, spec, scheduler, workers, progress, run, only)
+    check_checkpoints(scale, out, pathlib.Path(checkpoints))
+    try:
+        return _run_and_report(scale, out, spec, scheduler, workers, progress, run, only)
+    finally:
+        export_checkpoints(scale, out, checkpoints)
+
+
+def _run_and_report(
+    scale: str,
+    out: pathlib.Path,
+    spec: Any,
+    scheduler: Any,
+    workers: int | None,
+    progress: bool,
+    run: bool,
+    only: list[int] | None,
+) -> pathlib.Path:
+    """The body of :func:`reproduce` once its input is checked and exports restored."""
+    from .sweep import run_sweep
+
     sc = SCALES[scale]
     runs: dict[tuple[float, float], list[Run]] = {}
     failed: list[Any] = []
@@ -472,7 +498,10 @@ def _export_part_way(src: pathlib.Path, target: pathlib.Path) -> int:
 
 
 def export_points(
-    out: str | os.PathLike[str], dest: str | os.PathLike[str], part_way: bool = False
+    out: str | os.PathLike[str],
+    dest: str | os.PathLike[str],
+    part_way: bool = False,
+    finished: bool = True,
 ) -> list[str]:
     """Copy every finished point of the reproduce directory ``out`` into
     ``dest/points/<label>/`` (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine
@@ -482,9 +511,9 @@ def export_points(
     digest first if it has none. With ``part_way``, a point stopped or still running with a
     checkpoint is exported too, as of that checkpoint, with what it needs to go on
     (:data:`PART_WAY_FILES`, its checkpoint, its digest so far; status ``interrupted``), so that
-    :func:`restore_points` continues it on another machine. Other points are left out; a point
-    already exported is replaced. Safe to call while the grid runs. Returns the labels
-    exported."""
+    :func:`restore_points` continues it on another machine; ``finished=False`` exports only
+    those. Other points are left out; a point already exported is replaced. Safe to call while
+    the grid runs. Returns the labels exported."""
     import shutil
 
     from .simulation import CHECKPOINT
@@ -505,10 +534,9 @@ def export_points(
     labels = []
     for src, values in found:
         status = status_of[src]
-        finished = status == "finished"
-        if not finished and not (
-            part_way and status in ("running", "interrupted") and (src / CHECKPOINT).exists()
-        ):
+        done = status == "finished"
+        stopped = status in ("running", "interrupted") and (src / CHECKPOINT).exists()
+        if not (done and finished or stopped and part_way):
             continue
         label = point_label(values)
         target = dest / "points" / label
@@ -517,7 +545,7 @@ def export_points(
         shutil.rmtree(staging, ignore_errors=True)
         staging.mkdir(parents=True)
         try:
-            if finished:
+            if done:
                 key = (
                     float(values["material.nu"]),
                     float(values["contact.friction"]),
@@ -533,6 +561,65 @@ def export_points(
         staging.rename(target)
         labels.append(label)
     return labels
+
+
+def export_checkpoints(
+    scale: str, out: str | os.PathLike[str], dest: str | os.PathLike[str]
+) -> list[str]:
+    """Copy the points of ``scale`` that the reproduce directory ``out`` holds stopped part-way
+    (or still running) into ``dest/points/<label>/``, as of their last checkpoints
+    (:func:`export_points` with ``part_way``, and no finished point), so that another machine
+    continues them (``--resume-from results/SCALE dest``). ``dest`` then holds exactly those: a
+    point it held that ``out`` has since finished leaves it (an export of the results keeps it),
+    and ``dest`` is removed when no point is left. Refused before anything is copied when that
+    would drop a point of ``dest`` of today's configuration that ``out`` has neither finished
+    nor taken as far (restore it first: ``--resume-from dest``). Returns the labels exported."""
+    import shutil
+
+    out, dest = pathlib.Path(out), pathlib.Path(dest)
+    check_checkpoints(scale, out, dest)
+    labels = export_points(out, dest, part_way=True, finished=False)
+    for stale in (dest / "points").glob("*"):
+        if stale.name not in labels and not stale.name.startswith("."):
+            shutil.rmtree(stale)
+    if not labels:
+        for empty in (dest / "points", dest):
+            if empty.is_dir() and not any(empty.iterdir()):
+                empty.rmdir()
+    return labels
+
+
+def check_checkpoints(scale: str, out: pathlib.Path, dest: pathlib.Path) -> None:
+    """Refuse ``dest`` for :func:`export_checkpoints` from ``out``: a directory with a report or
+    finished points (an export of results), or one holding a point of today's configuration
+    that ``out`` has neither finished nor taken as far."""
+    held = {p.parent.name: p.parent for p in sorted((dest / "points").glob("*/status.json"))}
+    if (dest / "report.md").exists() or any(_read_status(p) == "finished" for p in held.values()):
+        raise ConfigError(
+            f"invalid value for `checkpoints`: {str(dest)!r} holds finished points or a report "
+            "(allowed: a directory of points stopped part-way; results go to --export)"
+        )
+    grid = {point_label(p.values): p.hash for p in sweep_spec(scale, out).points()}
+    lost = []
+    for label, there in held.items():
+        if label not in grid:
+            continue
+        here = out / "points" / grid[label]
+        if _read_status(here) == "finished" or _progress(here) >= _progress(there):
+            continue
+        try:
+            same = Config.from_toml(there / "config.toml").hash() == grid[label]
+        except GrancdError:
+            same = False  # unreadable: not a point worth keeping
+        if same:
+            lost.append(f"{label} ({_progress(there)} outputs there, {_progress(here)} here)")
+    if lost:
+        raise ConfigError(
+            f"invalid value for `checkpoints`: {str(dest)!r} holds points that {str(out)!r} "
+            f"has not taken as far: {', '.join(lost)} (allowed: a directory that has every "
+            f"point of it at least as far along; first restore them, e.g. --resume-from "
+            f"{str(dest)!r})"
+        )
 
 
 def _progress(path: pathlib.Path) -> int:
