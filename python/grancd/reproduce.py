@@ -607,11 +607,7 @@ def check_checkpoints(scale: str, out: pathlib.Path, dest: pathlib.Path) -> None
         here = out / "points" / grid[label]
         if _read_status(here) == "finished" or _progress(here) >= _progress(there):
             continue
-        try:
-            same = Config.from_toml(there / "config.toml").hash() == grid[label]
-        except GrancdError:
-            same = False  # unreadable: not a point worth keeping
-        if same:
+        if _same_configuration(there, grid[label]):
             lost.append(f"{label} ({_progress(there)} outputs there, {_progress(here)} here)")
     if lost:
         raise ConfigError(
@@ -703,13 +699,18 @@ def _finished_points_an_export_would_drop(out: pathlib.Path, dest: pathlib.Path)
             continue
         if _read_status(out / "points" / grid[label]) == "finished":
             continue
-        try:
-            same = Config.from_toml(src / "config.toml").hash() == grid[label]
-        except GrancdError:
-            same = False  # unreadable: not a point worth keeping
-        if same:
+        if _same_configuration(src, grid[label]):
             lost.append(label)
     return lost
+
+
+def _same_configuration(src: pathlib.Path, point_hash: str) -> bool:
+    """Whether the exported point ``src`` was run with the configuration of hash
+    ``point_hash`` (an unreadable one is not a point worth keeping)."""
+    try:
+        return Config.from_toml(src / "config.toml").hash() == point_hash
+    except GrancdError:
+        return False
 
 
 def export_results(
