@@ -710,13 +710,26 @@ def test_claim_more_events() -> None:
     r = claim_more_events(weak, fewer, fewer, fewer)
     assert r.verdict == INCONCLUSIVE and "depends on the threshold" in r.reason
     assert [r.details[f"difference_at_{f:g}"] for f in EVENT_FACTORS] == [2.0, 2.0, 0.0]
-    assert v.details["rate_difference_per_100_outputs"] == pytest.approx(1.0)  # 1.5 − 0.5
-    assert "Per 100 outputs (not judged): Δ = 1 ± 0," in v.text
-    # twice the outputs and twice the events: Δ = 1 event per run, the same rate per output
+    # the rate per 0.1 of strain, reported only when the strains are given
+    assert "strain" not in v.text and "rate_difference_per_0.1_strain" not in v.details
+    spans = {
+        "strain_more": dict.fromkeys((1, 2, 3), 0.2),
+        "strain_fewer": dict.fromkeys((1, 2, 3), 0.1),
+    }
+    p = claim_more_events(more, fewer, fewer, fewer, **spans)
+    assert p.details["rate_difference_per_0.1_strain"] == pytest.approx(0.5)  # 3/2 − 1/1
+    assert "Per 0.1 of strain (not judged): Δ = 0.5 ± 0, from ε = 0.2 against 0.1 per run" in p.text
+    assert p.verdict == v.verdict and p.statistic == v.statistic  # not judged
+    # twice the strain and twice the events: Δ = 1 event per run, the same rate per strain
     longer = {s: u_na([20, 150], n=400) for s in (1, 2, 3)}
-    q = claim_more_events(longer, fewer, fewer, fewer)
-    assert q.statistic == 1.0 and q.details["rate_difference_per_100_outputs"] == 0.0
-    assert (q.details["outputs_more"], q.details["outputs_fewer"]) == (400.0, 200.0)
+    q = claim_more_events(longer, fewer, fewer, fewer, **spans)
+    assert q.statistic == 1.0 and q.details["rate_difference_per_0.1_strain"] == 0.0
+    with pytest.raises(ConfigError, match="strain_fewer"):
+        claim_more_events(more, fewer, fewer, fewer, **{**spans, "strain_fewer": {1: 0.1}})
+    with pytest.raises(ConfigError, match="strain_more"):
+        claim_more_events(
+            more, fewer, fewer, fewer, **{**spans, "strain_more": {1: 0.2, 2: 0.0, 3: 0.2}}
+        )
     one = claim_more_events({1: more[1]}, {1: fewer[1]}, {1: fewer[1]}, {1: fewer[1]})
     assert one.verdict == HOLDS and one.calibration == "uncalibrated (1 seed)"
     with pytest.raises(ConfigError, match="control_fewer"):

@@ -1739,6 +1739,20 @@ def claim_decreasing(
     )
 
 
+def _events_per_strain(
+    counts: Mapping[Any, float], strain: Mapping[Any, float], name: str
+) -> dict[Any, float]:
+    """Seed → events per 0.1 of the strain its series covers, for the seeds of ``counts``."""
+    missing = [s for s in counts if s not in strain]
+    bad = {s: e for s, e in strain.items() if not (np.isfinite(e) and e > 0)}
+    if missing or bad:
+        raise ConfigError(
+            f"invalid value for `{name}`: {dict(strain)!r} (allowed: seed → a positive strain, "
+            f"for every seed of the counts: {sorted(counts)})"
+        )
+    return {s: 0.1 * n / strain[s] for s, n in counts.items()}
+
+
 def claim_more_events(
     more: Mapping[Any, ArrayLike],
     fewer: Mapping[Any, ArrayLike],
@@ -1753,6 +1767,8 @@ def claim_more_events(
     factor: float = CONTROL_FACTOR,
     what: str = "events",
     control_what: str = "the control condition",
+    strain_more: Mapping[Any, float] | None = None,
+    strain_fewer: Mapping[Any, float] | None = None,
 ) -> ClaimVerdict:
     """Claim "``more`` has more non-affine events than ``fewer``" (e.g. ν = 0.05 against
     ν = 0.495 at μ_f = 0.8), from paired per-seed differences of event counts.
@@ -1779,6 +1795,12 @@ def claim_more_events(
         The rule's constants (:data:`K_SEED`, :data:`CONTROL_FACTOR`).
     what, control_what
         Names in the verdict's text.
+    strain_more, strain_fewer
+        Seed → the strain each run's series covers. Given both, the text also reports (not
+        judged) the difference of events per 0.1 of strain: a more compressible packing needs
+        more strain to reach the same Φ, so it has more to find events in. (Per strain, not per
+        output: an output is a fixed number of steps, so where steps are cut it covers less
+        strain and the outputs are denser.)
 
     Returns
     -------
@@ -1840,16 +1862,22 @@ def claim_more_events(
         details[f"difference_at_{f:g}"] = d.mean
         details[f"control_at_{f:g}"] = c.mean
     f, d, c, tol, rule, _, reason = per_f[len(per_f) // 2]
-    # A more compressible packing needs more outputs to reach the same Φ, so it has more
-    # samples to find events in: the rate per output says whether that explains Δ.
-    rate = paired_difference(
-        {s: 100.0 * n / np.asarray(more[s]).size for s, n in counts("more", f).items()},
-        {s: 100.0 * n / np.asarray(fewer[s]).size for s, n in counts("fewer", f).items()},
-        name="more, fewer",
-    )
-    details["rate_difference_per_100_outputs"] = rate.mean
-    details["outputs_more"] = float(np.mean([np.asarray(u).size for u in more.values()]))
-    details["outputs_fewer"] = float(np.mean([np.asarray(u).size for u in fewer.values()]))
+    rate_text = ""
+    if strain_more is not None and strain_fewer is not None:
+        rate = paired_difference(
+            _events_per_strain(counts("more", f), strain_more, "strain_more"),
+            _events_per_strain(counts("fewer", f), strain_fewer, "strain_fewer"),
+            name="more, fewer",
+        )
+        details["rate_difference_per_0.1_strain"] = rate.mean
+        details["strain_more"] = float(np.mean(list(strain_more.values())))
+        details["strain_fewer"] = float(np.mean(list(strain_fewer.values())))
+        rate_text = (
+            f" Per 0.1 of strain (not judged): Δ = {rate.mean:.3g}"
+            + (f" ± {rate.se:.2g}" if rate.n > 1 else "")
+            + f", from ε = {details['strain_more']:.3g} against {details['strain_fewer']:.3g} "
+            "per run"
+        )
     details["one_seed_scatter"] = d.se * np.sqrt(d.n) if d.n > 1 else float("nan")
     details["one_seed_factor"] = null_factor("one_sided")
     verdicts = {v for *_, v, _ in per_f}
@@ -1866,11 +1894,7 @@ def claim_more_events(
         f"{what}: Δ = {d.mean:.3g}{se} events per run over {_seeds(d.n)} at {f:g}σ "
         f"({others or 'one threshold'}), needs > {tol:.3g} ({rule}), ≤ {0.0 - tol:.3g} "
         f"refutes; control ({control_what}): "
-        f"Δ = {c.mean:.3g} (needs |Δ| ≤ Δ/{factor:g}); {reason}. Per 100 outputs "
-        f"(not judged): Δ = {rate.mean:.3g}"
-        + (f" ± {rate.se:.2g}" if rate.n > 1 else "")
-        + f", from {details['outputs_more']:.0f} against {details['outputs_fewer']:.0f} "
-        "outputs per run"
+        f"Δ = {c.mean:.3g} (needs |Δ| ≤ Δ/{factor:g}); {reason}." + rate_text
     )
     return ClaimVerdict(
         verdict,

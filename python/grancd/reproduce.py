@@ -81,8 +81,9 @@ class _Measures:
     #: (ν, μ_f) → seed → (Φ, C_v) and → Φ_J + 0.01, where the decrease is tested from.
     cv_curves: BySeed
     cv_beyond: BySeed
-    #: (ν, μ_f) → seed → ⟨u_na⟩/vδt series.
+    #: (ν, μ_f) → seed → ⟨u_na⟩/vδt series, and the strain it covers.
     u_na: BySeed
+    u_na_strain: BySeed
     map_note: str
     #: The report's jamming threshold and how it was chosen.
     threshold: float
@@ -966,6 +967,7 @@ def _figures_and_report(
     cv_curves: BySeed = {}
     cv_beyond: BySeed = {}
     u_na: BySeed = {}
+    u_na_strain: BySeed = {}
     for (nu, mu), group in sorted(runs.items()):
         for run in group:
             s = run.series
@@ -989,6 +991,7 @@ def _figures_and_report(
             cvs = analysis.cv_series(run)
             na = analysis.non_affine_series(run)
             u_na.setdefault((nu, mu), {})[seed] = na["u_na"]
+            u_na_strain.setdefault((nu, mu), {})[seed] = float(na["strain"][-1] - s["strain"][0])
             rows5 += [
                 [nu, mu, seed, p, a, b]
                 for p, a, b in zip(cvs["phi"], cvs["cv_paper"], cvs["cv_std"], strict=True)
@@ -1062,6 +1065,7 @@ def _figures_and_report(
         cv_curves,
         cv_beyond,
         u_na,
+        u_na_strain,
         map_note,
         threshold,
         threshold_rule,
@@ -1356,6 +1360,8 @@ def claim_verdicts(
         v = _attempt(
             analysis.claim_more_events,
             *(m.u_na[k] for k in keys),
+            strain_more=m.u_na_strain[keys[0]],
+            strain_fewer=m.u_na_strain[keys[1]],
             what=f"ν = {min(sc.nu)} minus ν = {max(sc.nu)}",
             control_what=f"μ_f = {mu_lo}",
         )
