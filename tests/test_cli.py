@@ -93,3 +93,73 @@ def test_commands_on_missing_files_are_errors_without_traceback(tmp_path, capsys
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("grancd: error: invalid configuration file ") and len(err) == 3
     assert "holds no run" in err[2]
+
+
+def test_grancd_status_reads_progress_and_pace_from_the_log(tmp_path, capsys) -> None:
+    """The pace is that of the last hour of progress since the run last (re)started: a
+    resumed run is not credited with the progress of its earlier sessions."""
+    from grancd.simulation import progress_of
+
+    run = tmp_path / "sweep" / "points" / "abc123"
+    run.mkdir(parents=True)
+    (run / "point.json").write_text(
+        json.dumps({"values": {"material.nu": 0.05, "contact.friction": 0.8, "packing.seed": 1}})
+    )
+    (run / "status.json").write_text(json.dumps({"status": "running", "outputs": 905}))
+
+    def progress(stamp: str, output: int, done: float) -> str:
+        return (
+            f"2026-12-24 {stamp} progress: output {output}, {done:.1f}% of the way to the stop; "
+            f"eps=0.4100 phi=0.9500 syy/E*=1.90e-01 Z=4.96 newton=5 sweeps=22\n"
+        )
+
+    (run / "log.txt").write_text(
+        "2026-12-24 08:00:00 grancd 0.1.0: 400 particles, phi0 = 0.81\n"
+        + progress("08:10:00", 100, 10.0)
+        + progress("09:10:00", 400, 40.0)
+        + "2026-12-24 09:20:00 stopped by SIGINT at output 400\n"
+        + "2026-12-24 10:00:00 resumed at output 401 (step 12832) on 2 native threads\n"
+        + progress("10:00:00", 410, 41.0)  # more than an hour before the last line: left out
+        + progress("10:30:00", 600, 60.0)
+        + progress("11:30:00", 900, 90.0)
+    )
+    s = progress_of(run)
+    assert (s["status"], s["outputs"], s["output"]) == ("running", 905, 900)
+    assert (s["done"], s["phi"], s["eps"], s["Z"]) == (0.9, 0.95, 0.41, 4.96)
+    assert s["pace"] == pytest.approx(0.30)  # 60 % → 90 % in the last hour
+    assert s["hours_left"] == pytest.approx(0.1 / 0.30)
+    assert main(["status", str(tmp_path / "sweep")]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].split() == [
+        "run",
+        "status",
+        "outputs",
+        "Φ",
+        "ε",
+        "done",
+        "pace",
+        "%/h",
+        "hours",
+        "left",
+    ]
+    assert lines[1].split() == [
+        "nu0.05_mu0.8_seed1",
+        "running",
+        "905",
+        "0.9500",
+        "0.4100",
+        "90.0",
+        "30.00",
+        "0.3",
+    ]
+    # a single line since the restart: no pace; a finished run: all the way, no pace
+    with open(run / "log.txt", "a") as f:
+        f.write("2026-12-24 12:00:00 resumed at output 901 (step 28832) on 2 native threads\n")
+        f.write(progress("12:05:00", 905, 90.5))
+    assert progress_of(run)["pace"] is None and progress_of(run)["hours_left"] is None
+    (run / "status.json").write_text(json.dumps({"status": "finished", "outputs": 1000}))
+    done = progress_of(run)
+    assert done["done"] == 1.0 and done["pace"] is None
+    # not a run: a clear error, no traceback
+    assert main(["status", str(tmp_path)]) == 2
+    assert "is neither a run directory" in capsys.readouterr().err

@@ -1,7 +1,7 @@
-"""Command line: ``grancd run``, ``resume``, ``check``, ``plot``, ``sweep``, ``reproduce``,
-``demo``. Exit codes: 0 done, 2 an error (bad input or a failed run; the message on standard
-error, no traceback), 130 interrupted (resumable), 1 a sweep or reproduce with failed or
-interrupted points (the report of the others is still written)."""
+"""Command line: ``grancd run``, ``resume``, ``check``, ``status``, ``plot``, ``sweep``,
+``reproduce``, ``demo``. Exit codes: 0 done, 2 an error (bad input or a failed run; the message
+on standard error, no traceback), 130 interrupted (resumable), 1 a sweep or reproduce with failed
+or interrupted points (the report of the others is still written)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ import pathlib
 import shlex
 import sys
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -126,6 +126,12 @@ def main(argv: list[str] | None = None) -> int:
         "check", help="validate a configuration and print it resolved; runs nothing"
     )
     p_check.add_argument("config", type=pathlib.Path, help="configuration (TOML)")
+    p_status = sub.add_parser(
+        "status",
+        help="how far runs have gone and their pace, from their status and log (safe while "
+        "they run); a sweep or reproduce directory lists each of its points",
+    )
+    p_status.add_argument("dir", type=pathlib.Path, nargs="+")
     p_plot = sub.add_parser("plot", help="write the figures of a run into DIR/figures")
     p_plot.add_argument("dir", type=pathlib.Path)
     p_plot.add_argument(
@@ -233,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
                     print(f"wrote {f}")
         elif args.command == "check":
             print(check(Config.from_toml(args.config)), end="")
+        elif args.command == "status":
+            print(status_table(args.dir), end="")
         elif args.command == "plot":
             written = plot_run(
                 args.dir, network_phi=args.network_phi, note=lambda text: print(f"note: {text}")
@@ -291,6 +299,66 @@ def main(argv: list[str] | None = None) -> int:
         print(f"grancd: error: {err}", file=sys.stderr)
         return 2
     return 0
+
+
+def status_table(dirs: list[pathlib.Path]) -> str:
+    """The table ``grancd status`` prints: one row per run directory of ``dirs``, or per point
+    of a sweep or reproduce directory (``points/*/``, named by their values)."""
+    from .simulation import progress_of
+
+    runs: list[tuple[str, pathlib.Path]] = []
+    for d in dirs:
+        if (d / "status.json").exists():
+            runs.append((str(d), d))
+        elif (d / "points").is_dir():
+            prefix = f"{d}: " if len(dirs) > 1 else ""
+            for p in sorted((d / "points").glob("*/status.json")):
+                runs.append((prefix + _point_name(p.parent), p.parent))
+        else:
+            raise GrancdError(
+                f"invalid value for `dir`: {str(d)!r} is neither a run directory (status.json) "
+                "nor a sweep or reproduce directory (points/) (allowed: one of those)"
+            )
+    if not runs:
+        return "no runs\n"
+
+    def cell(value: Any, fmt: str) -> str:
+        return "—" if value is None else format(value, fmt)
+
+    rows = [["run", "status", "outputs", "Φ", "ε", "done", "pace %/h", "hours left"]]
+    for name, path in runs:
+        s = progress_of(path)
+        rows.append(
+            [
+                name,
+                str(s["status"]),
+                cell(s["outputs"], "d"),
+                cell(s.get("phi"), ".4f"),
+                cell(s.get("eps"), ".4f"),
+                cell(None if s["done"] is None else 100 * s["done"], ".1f"),
+                cell(None if s["pace"] is None else 100 * s["pace"], ".2f"),
+                cell(s["hours_left"], ".1f"),
+            ]
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    return "".join(
+        "  ".join(
+            c.ljust(w) if i == 0 else c.rjust(w)
+            for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ).rstrip()
+        + "\n"
+        for r in rows
+    )
+
+
+def _point_name(path: pathlib.Path) -> str:
+    """A point's label from its point.json (its directory name if it has none)."""
+    from .reproduce import point_label
+
+    try:
+        return point_label(json.loads((path / "point.json").read_text())["values"])
+    except (OSError, ValueError, KeyError):
+        return path.name
 
 
 def _say_checkpoints(args: argparse.Namespace) -> None:

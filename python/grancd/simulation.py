@@ -30,6 +30,7 @@ import gzip
 import json
 import os
 import pathlib
+import re
 import signal
 import sys
 import time
@@ -879,6 +880,74 @@ def _packing_from_arrays(a: dict[str, NDArray[Any]]) -> Packing:
         d_min=bound(a["d_min"]),
         d_max=bound(a["d_max"]),
     )
+
+
+#: A progress line of log.txt (:class:`_Progress`): time stamp, output, per cent of the way to
+#: the stop, and ``key=value`` fields.
+_PROGRESS_LINE = re.compile(
+    r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) progress: output (\d+), ([\d.]+)% of the way to "
+    r"the stop; (.*)$"
+)
+
+#: How far back :func:`progress_of` looks for the pace of a run (seconds of its log).
+PACE_WINDOW = 3600.0
+
+
+def progress_of(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """How far the run in ``path`` has gone, read from its ``status.json`` and the progress
+    lines of its ``log.txt`` (cheap, and safe while it runs): ``status``, ``outputs`` (written),
+    and from the last progress line ``output``, ``done`` (fraction of the way to the first stop
+    criterion) and its fields (``eps``, ``phi``, ...). ``pace`` is the fraction of the way per
+    hour over the last :data:`PACE_WINDOW` of logged progress since the run last started or
+    resumed, and ``hours_left`` the time to the stop at that pace (both ``None`` for a finished
+    run, or without two progress lines in that stretch; the pace of a slowing run
+    overestimates what is left)."""
+    path = pathlib.Path(path)
+    try:
+        record = json.loads((path / "status.json").read_text())
+    except (OSError, ValueError) as err:
+        raise ConfigError(
+            f"invalid value for `path`: {str(path)!r} has no readable status.json ({err}) "
+            "(allowed: a run directory)"
+        ) from err
+    out: dict[str, Any] = {
+        "status": record.get("status"),
+        "outputs": record.get("outputs"),
+        "output": None,
+        "done": None,
+        "pace": None,
+        "hours_left": None,
+    }
+    stretch: list[tuple[float, float]] = []  # (time, fraction) since the last (re)start
+    try:
+        lines = (path / "log.txt").read_text().splitlines()
+    except OSError:
+        lines = []
+    for line in lines:
+        if " resumed at output " in line or re.match(r"^\S+ \S+ grancd \S+: ", line):
+            stretch = []
+        m = _PROGRESS_LINE.match(line)
+        if m is None:
+            continue
+        stamp = time.mktime(time.strptime(m[1], "%Y-%m-%d %H:%M:%S"))
+        done = float(m[3]) / 100.0
+        stretch.append((stamp, done))
+        out["output"], out["done"] = int(m[2]), done
+        for field in m[4].split():
+            key, _, value = field.partition("=")
+            try:
+                out[key] = float(value)
+            except ValueError:
+                out[key] = value
+    if out["status"] == "finished":
+        out["done"] = 1.0
+    elif len(stretch) >= 2:
+        t_last, f_last = stretch[-1]
+        t_first, f_first = next((t, f) for t, f in stretch if t >= t_last - PACE_WINDOW)
+        if t_last > t_first and f_last > f_first:
+            out["pace"] = (f_last - f_first) / ((t_last - t_first) / 3600.0)
+            out["hours_left"] = (1.0 - f_last) / out["pace"]
+    return out
 
 
 class _Progress:
