@@ -336,6 +336,11 @@ def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:
         p.name for p in exported.iterdir()
     )
     assert json.loads((ckpts / "points" / label / "status.json").read_text()) == status
+    # a stopped point of another configuration (another hash, the same label) is left out
+    stale = tmp_path / "out" / "points" / "0123456789abcdef"
+    shutil.copytree(src, stale)
+    assert reproduce.export_checkpoints("smoke", tmp_path / "out", ckpts) == [label]
+    shutil.rmtree(stale)
     # refused, before anything is copied, over a directory that has the point further along
     # (here: where it has not started), or over an export of results
     before = {str(p): p.stat().st_mtime_ns for p in ckpts.rglob("*")}

@@ -503,18 +503,18 @@ def export_points(
     dest: str | os.PathLike[str],
     part_way: bool = False,
     finished: bool = True,
+    hashes: set[str] | None = None,
 ) -> list[str]:
-    """Copy every finished point of the reproduce directory ``out`` into
-    ``dest/points/<label>/`` (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine
-    map only for the point the report draws, the lowest finished seed of the grid's
-    :func:`map_group`, and none while that has no finished seed: a map is megabytes at 400
-    disks), writing a point's
-    digest first if it has none. With ``part_way``, a point stopped or still running with a
-    checkpoint is exported too, as of that checkpoint, with what it needs to go on
-    (:data:`PART_WAY_FILES`, its checkpoint, its digest so far; status ``interrupted``), so that
-    :func:`restore_points` continues it on another machine; ``finished=False`` exports only
-    those. Other points are left out; a point already exported is replaced. Safe to call while
-    the grid runs. Returns the labels exported."""
+    """Copy every finished point of the reproduce directory ``out`` into ``dest/points/<label>/``
+    (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine map only for the point the
+    report draws, the lowest finished seed of the grid's :func:`map_group`, and none while that has
+    no finished seed: a map is megabytes at 400 disks), writing a point's digest first if it has
+    none. With ``part_way``, a point stopped or still running with a checkpoint is exported too, as
+    of that checkpoint, with what it needs to go on (:data:`PART_WAY_FILES`, its checkpoint, its
+    digest so far; status ``interrupted``), so that :func:`restore_points` continues it on another
+    machine; ``finished=False`` exports only those, and ``hashes`` only the points of those
+    configuration hashes. Other points are left out; a point already exported is replaced. Safe to
+    call while the grid runs. Returns the labels exported."""
     import shutil
 
     from .simulation import CHECKPOINT
@@ -538,6 +538,8 @@ def export_points(
         done = status == "finished"
         stopped = status in ("running", "interrupted") and (src / CHECKPOINT).exists()
         if not (done and finished or stopped and part_way):
+            continue
+        if hashes is not None and src.name not in hashes:
             continue
         label = point_label(values)
         target = dest / "points" / label
@@ -567,19 +569,20 @@ def export_points(
 def export_checkpoints(
     scale: str, out: str | os.PathLike[str], dest: str | os.PathLike[str]
 ) -> list[str]:
-    """Copy the points of ``scale`` that the reproduce directory ``out`` holds stopped part-way
-    (or still running) into ``dest/points/<label>/``, as of their last checkpoints
-    (:func:`export_points` with ``part_way``, and no finished point), so that another machine
-    continues them (``--resume-from results/SCALE dest``). ``dest`` then holds exactly those: a
-    point it held that ``out`` has since finished leaves it (an export of the results keeps it),
-    and ``dest`` is removed when no point is left. Refused before anything is copied when that
-    would drop a point of ``dest`` of today's configuration that ``out`` has neither finished
-    nor taken as far (restore it first: ``--resume-from dest``). Returns the labels exported."""
+    """Copy the points of ``scale`` that the reproduce directory ``out`` holds stopped part-way (or
+    still running), with today's configuration, into ``dest/points/<label>/``, as of their last
+    checkpoints (:func:`export_points` with ``part_way``, and no finished point), so that another
+    machine continues them (``--resume-from results/SCALE dest``). ``dest`` then holds exactly
+    those: a point it held that ``out`` has since finished leaves it (an export of the results keeps
+    it), and ``dest`` is removed when no point is left. Refused before anything is copied when that
+    would drop a point of ``dest`` of today's configuration that ``out`` has neither finished nor
+    taken as far (restore it first: ``--resume-from dest``). Returns the labels exported."""
     import shutil
 
     out, dest = pathlib.Path(out), pathlib.Path(dest)
     check_checkpoints(scale, out, dest)
-    labels = export_points(out, dest, part_way=True, finished=False)
+    today = {p.hash for p in sweep_spec(scale, out).points()}
+    labels = export_points(out, dest, part_way=True, finished=False, hashes=today)
     for stale in (dest / "points").glob("*"):
         if stale.name not in labels and not stale.name.startswith("."):
             shutil.rmtree(stale)
