@@ -106,6 +106,8 @@ def test_grancd_status_reads_progress_and_pace_from_the_log(tmp_path, capsys) ->
         json.dumps({"values": {"material.nu": 0.05, "contact.friction": 0.8, "packing.seed": 1}})
     )
     (run / "status.json").write_text(json.dumps({"status": "running", "outputs": 905}))
+    assert progress_of(run)["cpu_hours"] is None  # no checkpoint yet: no timing record
+    (run / "timing.json").write_text(json.dumps({"wall_seconds": 9000.0, "cpu_seconds": 16200.0}))
 
     def progress(stamp: str, output: int, done: float) -> str:
         return (
@@ -130,28 +132,12 @@ def test_grancd_status_reads_progress_and_pace_from_the_log(tmp_path, capsys) ->
     assert s["hours_left"] == pytest.approx(0.1 / 0.30)
     assert main(["status", str(tmp_path / "sweep")]) == 0
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].split() == [
-        "run",
-        "status",
-        "outputs",
-        "Φ",
-        "ε",
-        "done",
-        "pace",
-        "%/h",
-        "hours",
-        "left",
-    ]
-    assert lines[1].split() == [
-        "nu0.05_mu0.8_seed1",
-        "running",
-        "905",
-        "0.9500",
-        "0.4100",
-        "90.0",
-        "30.00",
-        "0.3",
-    ]
+    header = "run status outputs Φ ε done CPU h pace %/h hours left"
+    assert lines[0].split() == header.split()
+    assert (
+        lines[1].split()
+        == "nu0.05_mu0.8_seed1 running 905 0.9500 0.4100 90.0 4.50 30.00 0.3".split()
+    )
     # a single line since the restart: no pace; a finished run: all the way, no pace
     with open(run / "log.txt", "a") as f:
         f.write("2026-12-24 12:00:00 resumed at output 901 (step 28832) on 2 native threads\n")

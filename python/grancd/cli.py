@@ -325,7 +325,7 @@ def status_table(dirs: list[pathlib.Path]) -> str:
     def cell(value: Any, fmt: str) -> str:
         return "—" if value is None else format(value, fmt)
 
-    rows = [["run", "status", "outputs", "Φ", "ε", "done", "pace %/h", "hours left"]]
+    rows = [["run", "status", "outputs", "Φ", "ε", "done", "CPU h", "pace %/h", "hours left"]]
     for name, path in runs:
         s = progress_of(path)
         rows.append(
@@ -336,6 +336,7 @@ def status_table(dirs: list[pathlib.Path]) -> str:
                 cell(s.get("phi"), ".4f"),
                 cell(s.get("eps"), ".4f"),
                 cell(None if s["done"] is None else 100 * s["done"], ".1f"),
+                cell(s["cpu_hours"], ".2f"),
                 cell(None if s["pace"] is None else 100 * s["pace"], ".2f"),
                 cell(s["hours_left"], ".1f"),
             ]

@@ -894,8 +894,10 @@ PACE_WINDOW = 3600.0
 
 
 def progress_of(path: str | os.PathLike[str]) -> dict[str, Any]:
-    """How far the run in ``path`` has gone, read from its ``status.json`` and the progress
-    lines of its ``log.txt`` (cheap, and safe while it runs): ``status``, ``outputs`` (written),
+    """How far the run in ``path`` has gone, read from its ``status.json``, ``timing.json`` and
+    the progress lines of its ``log.txt`` (cheap, and safe while it runs): ``status``,
+    ``outputs`` (written), ``cpu_hours`` (over every session, as of the last checkpoint; ``None``
+    without a timing record),
     and from the last progress line ``output``, ``done`` (fraction of the way to the first stop
     criterion) and its fields (``eps``, ``phi``, ...). ``pace`` is the fraction of the way per
     hour over the last :data:`PACE_WINDOW` of logged progress since the run last started or
@@ -913,11 +915,16 @@ def progress_of(path: str | os.PathLike[str]) -> dict[str, Any]:
     out: dict[str, Any] = {
         "status": record.get("status"),
         "outputs": record.get("outputs"),
+        "cpu_hours": None,
         "output": None,
         "done": None,
         "pace": None,
         "hours_left": None,
     }
+    try:
+        out["cpu_hours"] = float(json.loads((path / TIMING).read_text())["cpu_seconds"]) / 3600
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # a run that has not checkpointed yet, or one from before timing.json
     stretch: list[tuple[float, float]] = []  # (time, fraction) since the last (re)start
     try:
         lines = (path / "log.txt").read_text().splitlines()
