@@ -527,6 +527,7 @@ def synthetic_measures() -> reproduce._Measures:
         cv_curves={k: {s: (phi, 1.0 / phi + 0.01 * s) for s in (1, 2, 3)} for k in keys},
         cv_beyond={k: {s: 0.81 for s in (1, 2, 3)} for k in keys},
         u_na=u,
+        u_na_strain={k: dict.fromkeys((1, 2, 3), 0.4 if k[0] == 0.05 else 0.2) for k in keys},
         map_note="- Non-affine map: none (synthetic).",
         threshold=1e-5,
         threshold_rule="synthetic",
@@ -603,6 +604,8 @@ def test_report_claim_lines_on_synthetic_measures() -> None:
     assert verdict == analysis.HOLDS
     assert "Δ = 2 ± 0 (paired s.e.) events per run over 3 seeds at 5σ (3σ: 2, 8σ: 2)" in text
     assert "control (μ_f = 0.0): Δ = 0" in text
+    # 3 events over ε 0.4 against 1 over 0.2: 0.75 − 0.5 per 0.1 of strain
+    assert "Per 0.1 of strain (not judged): Δ = 0.25 ± 0, from ε = 0.4 against 0.2 per run" in text
 
 
 def test_report_says_why_a_claim_is_not_tested() -> None:
