@@ -897,13 +897,12 @@ def progress_of(path: str | os.PathLike[str]) -> dict[str, Any]:
     """How far the run in ``path`` has gone, read from its ``status.json``, ``timing.json`` and
     the progress lines of its ``log.txt`` (cheap, and safe while it runs): ``status``,
     ``outputs`` (written), ``cpu_hours`` (over every session, as of the last checkpoint; ``None``
-    without a timing record),
-    and from the last progress line ``output``, ``done`` (fraction of the way to the first stop
-    criterion) and its fields (``eps``, ``phi``, ...). ``pace`` is the fraction of the way per
-    hour over the last :data:`PACE_WINDOW` of logged progress since the run last started or
-    resumed, and ``hours_left`` the time to the stop at that pace (both ``None`` for a finished
-    run, or without two progress lines in that stretch; the pace of a slowing run
-    overestimates what is left)."""
+    without a timing record), and from the last progress line ``output``, ``done`` (fraction of
+    the way to the first stop criterion) and its fields (``eps``, ``phi``, ...). ``pace`` is the
+    fraction of the way per hour over the last :data:`PACE_WINDOW` of logged progress since the
+    run last started or resumed, and ``hours_left`` the time to the stop at that pace (both
+    ``None`` for a finished run, or without two progress lines in that stretch; for a run that
+    slows as it densifies, ``hours_left`` is a lower bound)."""
     path = pathlib.Path(path)
     try:
         record = json.loads((path / "status.json").read_text())
