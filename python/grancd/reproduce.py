@@ -328,13 +328,13 @@ def reproduce(
     )
     for source in sources:
         restore_points(scale, source, out)
-    if checkpoints is None:
-        return _run_and_report(scale, out, spec, scheduler, workers, progress, run, only)
-    check_checkpoints(scale, out, pathlib.Path(checkpoints))
+    if checkpoints is not None:
+        check_checkpoints(scale, out, pathlib.Path(checkpoints))
     try:
         return _run_and_report(scale, out, spec, scheduler, workers, progress, run, only)
     finally:
-        export_checkpoints(scale, out, checkpoints)
+        if checkpoints is not None:
+            export_checkpoints(scale, out, checkpoints)
 
 
 def _run_and_report(
@@ -580,8 +580,7 @@ def export_checkpoints(
     import shutil
 
     out, dest = pathlib.Path(out), pathlib.Path(dest)
-    check_checkpoints(scale, out, dest)
-    today = {p.hash for p in sweep_spec(scale, out).points()}
+    today = set(check_checkpoints(scale, out, dest).values())
     labels = export_points(out, dest, part_way=True, finished=False, hashes=today)
     for stale in (dest / "points").glob("*"):
         if stale.name not in labels and not stale.name.startswith("."):
@@ -593,10 +592,10 @@ def export_checkpoints(
     return labels
 
 
-def check_checkpoints(scale: str, out: pathlib.Path, dest: pathlib.Path) -> None:
+def check_checkpoints(scale: str, out: pathlib.Path, dest: pathlib.Path) -> dict[str, str]:
     """Refuse ``dest`` for :func:`export_checkpoints` from ``out``: a directory with a report or
     finished points (an export of results), or one holding a point of today's configuration
-    that ``out`` has neither finished nor taken as far."""
+    that ``out`` has neither finished nor taken as far. Returns the grid: label → hash."""
     held = {p.parent.name: p.parent for p in sorted((dest / "points").glob("*/status.json"))}
     if (dest / "report.md").exists() or any(_read_status(p) == "finished" for p in held.values()):
         raise ConfigError(
@@ -620,6 +619,7 @@ def check_checkpoints(scale: str, out: pathlib.Path, dest: pathlib.Path) -> None
             f"point of it at least as far along; first restore them, e.g. --resume-from "
             f"{str(dest)!r})"
         )
+    return grid
 
 
 def _progress(path: pathlib.Path) -> int:
