@@ -9,9 +9,13 @@
 //! real θ-stepper (h = 1e-4 s). The gaps are scaled to 1e-3 of the geometric overlap and the free
 //! velocities are those of a uniform compression at 1 /s, as in a packing just past jamming.
 //! Every figure is the median over `REPEATS` timed runs. Run with
-//! `cargo bench -p grancd-core --bench nlgs_solve`.
+//! `cargo bench -p grancd-core --bench nlgs_solve [-- --side N --spacing S]`: an N × N lattice
+//! (default 10) at centre spacing S · 2R (default 0.97; smaller packs the disks closer, so that
+//! more boundary nodes touch). It prints the compact compliances' total size against the L3
+//! cache, since a sweep streams one of them per pair body: the time per contact and sweep at
+//! N = 10 against N = 20 shows what the cache costs.
 
-use grancd_core::contact::{box_walls, Contact, DetectionParams, Detector};
+use grancd_core::contact::{box_walls, Antagonist, Contact, DetectionParams, Detector};
 use grancd_core::fem::{Body, BodyOptions, BodyStepper, Mesh, ThetaParams};
 use grancd_core::material::NeoHookean;
 use grancd_core::solver::{ContactProblem, NlgsParams, NlgsSolver, SplitMix64};
@@ -46,9 +50,53 @@ struct Packing {
     ufree: Vec<[f64; 2]>,
 }
 
-fn packing() -> Packing {
-    let (nx, ny, r0, n_b) = (10usize, 10usize, 0.006, 64usize);
-    let spacing = 2.0 * r0 * 0.97;
+/// Lattice side and spacing factor from `--side N --spacing S`.
+fn lattice_args() -> (usize, f64) {
+    let args: Vec<String> = std::env::args().collect();
+    let value = |name: &str| {
+        args.iter()
+            .position(|a| a == name)
+            .and_then(|i| args.get(i + 1))
+            .map(|v| {
+                v.parse::<f64>()
+                    .unwrap_or_else(|_| panic!("{name} {v}: expected a number"))
+            })
+    };
+    let side = value("--side").unwrap_or(10.0);
+    let spacing = value("--spacing").unwrap_or(0.97);
+    assert!(
+        side >= 2.0 && side.fract() == 0.0,
+        "--side {side}: expected an integer >= 2"
+    );
+    assert!(
+        (0.8..=1.0).contains(&spacing),
+        "--spacing {spacing}: expected 0.8 ..= 1.0"
+    );
+    (side as usize, spacing)
+}
+
+/// Boundary nodes some contact touches, per particle (the rows of its compact compliance).
+fn active_nodes(contacts: &[Contact], n_particles: usize) -> Vec<usize> {
+    let mut touched = vec![std::collections::BTreeSet::new(); n_particles];
+    for c in contacts {
+        touched[c.candidate].insert(c.node);
+        if let Antagonist::Particle {
+            particle,
+            seg_start,
+            seg_end,
+            ..
+        } = c.antagonist
+        {
+            touched[particle].insert(seg_start);
+            touched[particle].insert(seg_end);
+        }
+    }
+    touched.iter().map(|t| t.len()).collect()
+}
+
+fn packing(side: usize, spacing_factor: f64) -> Packing {
+    let (nx, ny, r0, n_b) = (side, side, 0.006, 64usize);
+    let spacing = 2.0 * r0 * spacing_factor;
     let mut rng = SplitMix64::new(7);
     let material = NeoHookean::new(0.45e6, 0.34).expect("material");
     let mut bodies = Vec::new();
@@ -121,9 +169,20 @@ fn packing() -> Packing {
 }
 
 fn main() {
-    let s = packing();
+    let (side, spacing) = lattice_args();
+    let s = packing(side, spacing);
     let h = 1e-4;
     let m = s.contacts.len();
+    let active = active_nodes(&s.contacts, s.g.len());
+    let compact_mb: f64 = active
+        .iter()
+        .map(|&n| (2 * n * 2 * n * 8) as f64 / 1e6)
+        .sum();
+    println!(
+        "lattice {side} x {side} at spacing {spacing} x 2R: active boundary nodes per disk \
+         {:.1} of 64 (mean); compact compliances {compact_mb:.1} MB in all",
+        active.iter().sum::<usize>() as f64 / active.len() as f64
+    );
     let params = NlgsParams::default();
     let problem = ContactProblem::new(&s.contacts, &s.g, &s.ufree, h);
     let mut solver = NlgsSolver::new(params.clone()).expect("solver");
@@ -240,5 +299,10 @@ fn main() {
         1e3 * t1,
         1e3 * t2,
         t2 / t1
+    );
+    println!(
+        "per contact and sweep: sequential {:.0} ns, coloured 1 thread {:.0} ns",
+        1e9 * seq / m as f64,
+        1e9 * t1 / m as f64
     );
 }
