@@ -21,7 +21,7 @@ from claims_data import (
     stress_family,
     u_na,
 )
-from grancd import digest
+from grancd import analysis, digest
 from grancd.analysis import (
     CONTROL_FACTOR,
     DOES_NOT_HOLD,
@@ -870,3 +870,26 @@ def test_range_quantile_against_closed_form_and_sampling() -> None:
     assert grancd.analysis.null_factor("one_sided") == pytest.approx(1.644854, rel=1e-6)
     with pytest.raises(grancd.ConfigError, match="`kind`: 'two'"):
         grancd.analysis.null_factor("two")
+
+
+def test_quasi_static_counts_only_the_outputs_from_phi_on() -> None:
+    """Kinetic/elastic energy and wall mismatch from Φ on: earlier outputs, and outputs without
+    elastic energy or top-wall stress, are left out; a missing column is a ConfigError."""
+    s = {
+        "phi": [0.80, 0.85, 0.86, 0.90, 0.95],
+        "kinetic_energy": [9.0, 1.0, 0.05, 0.2, 0.3],
+        "elastic_energy": [1.0, 0.0, 100.0, 100.0, 200.0],
+        "sigma_yy_top": [1.0, 5.0, 10.0, 20.0, 40.0],
+        "sigma_yy_bottom": [0.0, 5.0, 10.0, 19.0, 30.0],
+    }
+    q = analysis.quasi_static(s, 0.85)
+    # the output at Φ 0.85 has no elastic energy: three outputs remain
+    assert q.outputs == 3
+    assert q.kinetic_ratio_median == pytest.approx(1.5e-3, rel=1e-12)
+    assert (q.kinetic_ratio_max, q.phi_at_max) == (pytest.approx(2e-3, rel=1e-12), 0.90)
+    assert q.share_dynamic == pytest.approx(2 / 3, rel=1e-12)
+    assert q.wall_mismatch_median == pytest.approx(0.05, rel=1e-12)
+    assert q.wall_mismatch_max == pytest.approx(0.25, rel=1e-12)
+    assert analysis.quasi_static(s, 0.96) is None
+    with pytest.raises(ConfigError, match="kinetic_energy"):
+        analysis.quasi_static({k: v for k, v in s.items() if k != "kinetic_energy"}, 0.85)

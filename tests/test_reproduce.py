@@ -79,14 +79,40 @@ def phi_j_rows(out, wall: str) -> list[str]:
     return [f"| {nu} | " + " | ".join(c) + " |" for nu, c in cells.items()]
 
 
+def quasi_static_rows(out) -> list[str]:
+    """The rows the report's quasi-static table of the one-seed smoke grid must have: each
+    run's measures from Φ_J + 0.01 and from Φ_J + 0.05 on (Φ_J on the mobile wall)."""
+    with open(out / "summary.csv") as f:
+        points = sorted(
+            csv.DictReader(f), key=lambda r: (float(r["material.nu"]), float(r["contact.friction"]))
+        )
+    rows = []
+    for past in (0.01, 0.05):
+        for r in points:
+            run = grancd.load(out / "points" / r["hash"])
+            jp = series_jamming_point(run.series, run.config.material().E_star)
+            q = analysis.quasi_static(run.series, jp.phi + past)
+            if q is not None:
+                nu, mu = float(r["material.nu"]), float(r["contact.friction"])
+                rows.append(reproduce._quasi_static_row(nu, mu, past, [q]))
+    return rows
+
+
 def test_reproduce_smoke(tmp_path, capsys) -> None:
     out = tmp_path / "reproduce"
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
     report = check_outputs(out, 4)
     # every (ν, μ_f) of the smoke grid jammed and has its Φ_J in both tables: read on the
     # mobile wall first, then on min(top, bottom), then where the network keeps a backbone
+    # and how quasi-static each run was past jamming
     table = [line for line in report.splitlines() if line.startswith("| 0.")]
-    assert table == phi_j_rows(out, "mobile") + phi_j_rows(out, "min") + phi_j_rows(out, "backbone")
+    assert table == (
+        phi_j_rows(out, "mobile")
+        + phi_j_rows(out, "min")
+        + phi_j_rows(out, "backbone")
+        + quasi_static_rows(out)
+    )
+    assert len(quasi_static_rows(out)) >= 4, "every smoke point is past Φ_J + 0.01"
     claims = claim_lines(report)
     assert list(claims) == [
         "σ_yy/E* against Φ collapses over ν at μ_f = 0.0",

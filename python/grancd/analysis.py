@@ -23,7 +23,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .errors import ConfigError, check_int, check_range
-from .simulation import Run, csv_file, load, open_results
+from .simulation import (
+    QUASI_STATIC_KINETIC_RATIO,
+    Run,
+    csv_file,
+    load,
+    open_results,
+)
 
 
 @dataclass(frozen=True)
@@ -551,6 +557,58 @@ def series_jamming_point(
     _require_columns(series, ("strain", "phi"))
     load = jamming_load(series, wall) / e_star
     return jamming_point(series["strain"], series["phi"], load, threshold)
+
+
+@dataclass(frozen=True)
+class QuasiStatic:
+    """How far a run stayed quasi-static from some Φ on (:func:`quasi_static`)."""
+
+    #: Outputs at or past ``phi_from``.
+    outputs: int
+    #: Kinetic over elastic energy at those outputs: median, largest, and the Φ of the largest.
+    kinetic_ratio_median: float
+    kinetic_ratio_max: float
+    phi_at_max: float
+    #: Share of those outputs whose ratio exceeds ``QUASI_STATIC_KINETIC_RATIO``.
+    share_dynamic: float
+    #: Median and largest ``|σ_top − σ_bottom| / σ_top`` of the wall stresses there.
+    wall_mismatch_median: float
+    wall_mismatch_max: float
+
+
+def quasi_static(series: Mapping[str, ArrayLike], phi_from: float) -> QuasiStatic | None:
+    """Kinetic over elastic energy and top/bottom wall-stress mismatch of a series at the
+    outputs with Φ ≥ ``phi_from`` (None if there are none). Under θ = ½ the integrator damps
+    nothing, so the elastic energy a rearrangement releases stays in vibrations until the
+    contacts dissipate it: these numbers say which parts of a curve were read out of
+    equilibrium.
+
+    >>> s = {"phi": [0.80, 0.85, 0.90], "kinetic_energy": [5.0, 0.01, 1.0],
+    ...      "elastic_energy": [1.0, 100.0, 200.0], "sigma_yy_top": [1.0, 10.0, 20.0],
+    ...      "sigma_yy_bottom": [0.0, 9.0, 20.0]}
+    >>> q = quasi_static(s, 0.85)
+    >>> (q.outputs, q.kinetic_ratio_max, q.phi_at_max, q.share_dynamic, q.wall_mismatch_max)
+    (2, 0.005, 0.9, 0.5, 0.1)
+    """
+    need = ("phi", "kinetic_energy", "elastic_energy", "sigma_yy_top", "sigma_yy_bottom")
+    _require_columns(series, need)
+    c = {k: np.asarray(series[k], dtype=float) for k in need}
+    at = (c["phi"] >= phi_from) & (c["elastic_energy"] > 0) & (c["sigma_yy_top"] > 0)
+    if not at.any():
+        return None
+    ratio = c["kinetic_energy"][at] / c["elastic_energy"][at]
+    top, bottom = c["sigma_yy_top"][at], c["sigma_yy_bottom"][at]
+    mismatch = np.abs(top - bottom) / top
+    i = int(np.argmax(ratio))
+    return QuasiStatic(
+        outputs=int(at.sum()),
+        kinetic_ratio_median=float(np.median(ratio)),
+        kinetic_ratio_max=float(ratio[i]),
+        phi_at_max=float(c["phi"][at][i]),
+        share_dynamic=float(np.mean(ratio > QUASI_STATIC_KINETIC_RATIO)),
+        wall_mismatch_median=float(np.median(mismatch)),
+        wall_mismatch_max=float(np.max(mismatch)),
+    )
 
 
 def z_excess_from_series(

@@ -33,6 +33,7 @@ scale has its own targets; the report states the ones used.
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import os
 import pathlib
@@ -45,7 +46,7 @@ import numpy as np
 from . import analysis, digest
 from .config import Config
 from .errors import ConfigError, GrancdError
-from .simulation import Run, load
+from .simulation import QUASI_STATIC_KINETIC_RATIO, Run, load
 from .sweep import _read_record, _read_status
 
 #: (ν, μ_f) → seed → a value or a curve: the same seed is the same packing at every (ν, μ_f).
@@ -90,6 +91,9 @@ class _Measures:
     threshold_rule: str
     #: Runs an analysis could not use, and why (each a line of the report).
     left_out: list[str] = field(default_factory=list)
+    #: (ν, μ_f) → seed → Φ − Φ_J from which → how quasi-static the run was from there on
+    #: (analysis.quasi_static).
+    quasi_static: BySeed = field(default_factory=dict)
 
 
 #: Single-seed tolerances calibrated on a scale with several seeds: scale → claim → the
@@ -971,6 +975,7 @@ def _figures_and_report(
     cv_beyond: BySeed = {}
     u_na: BySeed = {}
     u_na_strain: BySeed = {}
+    quasi: BySeed = {}
     for (nu, mu), group in sorted(runs.items()):
         for run in group:
             s = run.series
@@ -1032,6 +1037,11 @@ def _figures_and_report(
             if z is not None and cvs["phi"].size:
                 cv_curves.setdefault((nu, mu), {})[seed] = (cvs["phi"], cvs["cv_paper"])
                 cv_beyond.setdefault((nu, mu), {})[seed] = z["phi_j"] + 0.01
+            if z is not None:
+                for past in QUASI_STATIC_FROM:
+                    q = analysis.quasi_static(s, z["phi_j"] + past)
+                    if q is not None:
+                        quasi.setdefault((nu, mu), {}).setdefault(seed, {})[past] = q
     ax5.set_xlabel("Φ")
     ax5.set_ylabel("C_v (variance/mean², paper's Eq. 4)")
     ax5.set_yscale("log")
@@ -1073,6 +1083,17 @@ def _figures_and_report(
         threshold,
         threshold_rule,
         left_out,
+        quasi,
+    )
+    _write_csv(
+        data / "quasi_static.csv",
+        ["nu", "friction", "seed", "phi_minus_phi_j_from", *QUASI_STATIC_COLUMNS],
+        [
+            [nu, mu, seed, past, *(getattr(q, k) for k in QUASI_STATIC_COLUMNS)]
+            for (nu, mu), by_seed in sorted(quasi.items())
+            for seed, by_past in sorted(by_seed.items())
+            for past, q in sorted(by_past.items())
+        ],
     )
     verdicts = claim_verdicts(sc, measures, mu_lo, mu_hi)
     _write_csv(data / "calibration.csv", list(CALIBRATION_COLUMNS), calibration_rows(verdicts))
@@ -1169,6 +1190,52 @@ def _map_panel(ax, runs, nu: float, mu: float, phi_map: float) -> str:
     ax.set_title(f"|u_na|/vδt at Φ={phi:.2f}, ν={nu}, μ_f={mu}", fontsize=9)
     ax.figure.colorbar(points, ax=ax, fraction=0.046, pad=0.02)
     return f"- Non-affine map (right panel of fig7): Φ = {phi:.3f}, ν = {nu}, μ_f = {mu}."
+
+
+QUASI_STATIC_COLUMNS = tuple(f.name for f in dataclasses.fields(analysis.QuasiStatic))
+#: The report says how quasi-static each run was from these Φ − Φ_J on: just past jamming,
+#: where the elastic energy is still small, and on the dense branch.
+QUASI_STATIC_FROM = (0.01, 0.05)
+
+
+def _quasi_static_table(quasi: BySeed) -> list[str]:
+    """Markdown table, per (ν, μ_f) and start in Φ − Φ_J, of how quasi-static its runs were
+    from there on: each column the least quasi-static seed's value."""
+    if not quasi:
+        return []
+    lines = [
+        "## How quasi-static the runs were",
+        "",
+        "From Φ_J + 0.01 and from Φ_J + 0.05 of each run on: its kinetic over elastic energy "
+        "(median, and the largest with its Φ), the share of outputs where that exceeds "
+        f"{QUASI_STATIC_KINETIC_RATIO:g} (where a run warns), and the median and largest "
+        "|σ_top − σ_bottom|/σ_top of its wall stresses. Each column gives the least "
+        "quasi-static seed's value. Under θ = ½ nothing is damped numerically, so the energy a "
+        "rearrangement releases stays in vibrations until the contacts dissipate it "
+        "(`data/quasi_static.csv`, per seed).",
+        "",
+        "| ν | μ_f | from | seeds | KE/EE median | KE/EE largest (at Φ) | outputs above "
+        f"{QUASI_STATIC_KINETIC_RATIO:g} | wall mismatch median | largest |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for past in QUASI_STATIC_FROM:
+        for (nu, mu), by_seed in sorted(quasi.items()):
+            qs = [by_past[past] for by_past in by_seed.values() if past in by_past]
+            if qs:
+                lines.append(_quasi_static_row(nu, mu, past, qs))
+    return lines + [""]
+
+
+def _quasi_static_row(nu: float, mu: float, past: float, qs: list[analysis.QuasiStatic]) -> str:
+    worst = max(qs, key=lambda q: q.kinetic_ratio_max)
+    return (
+        f"| {nu} | {mu} | Φ_J + {past:g} | {len(qs)} | "
+        f"{max(q.kinetic_ratio_median for q in qs):.1e} | "
+        f"{worst.kinetic_ratio_max:.1e} ({worst.phi_at_max:.3f}) | "
+        f"{max(q.share_dynamic for q in qs):.1%} | "
+        f"{max(q.wall_mismatch_median for q in qs):.1%} | "
+        f"{max(q.wall_mismatch_max for q in qs):.1%} |"
+    )
 
 
 def _phi_j_table(sc: Scale, phi_j: dict[tuple[float, float], list[float]]) -> list[str]:
@@ -1472,7 +1539,8 @@ def _report(
         "",
     ]
     lines += _phi_j_table(sc, m.phi_backbone)
-    lines += ["", "## The paper's claims", "", RULES, ""]
+    lines += ["", *_quasi_static_table(m.quasi_static)]
+    lines += ["## The paper's claims", "", RULES, ""]
     if verdicts is None:
         verdicts = claim_verdicts(sc, m, mu_lo, mu_hi)
     for claim, v in verdicts:

@@ -63,6 +63,13 @@ from .provenance import provenance
 #: (``wall_work`` … ``energy_residual``, J/m; see :data:`ENERGY_COLUMNS`).
 SERIES_FORMAT = 3
 
+#: Past jamming a run is taken as quasi-static while its kinetic energy stays below this
+#: fraction of its elastic energy, and while its top and bottom wall stresses agree within
+#: ``QUASI_STATIC_WALL_MISMATCH``: it warns when either is first exceeded, and the study's
+#: reports count the outputs beyond (:func:`grancd.analysis.quasi_static`).
+QUASI_STATIC_KINETIC_RATIO = 1e-3
+QUASI_STATIC_WALL_MISMATCH = 0.05
+
 #: Energy budget columns of series.csv: sums over the output interval (J per metre of
 #: thickness): wall_work + external_work = ΔE_kin + ΔE_el + the four dissipations + the
 #: residual (what Newton left unsolved), with ΔE the change of ``kinetic_energy`` and
@@ -548,7 +555,7 @@ class Simulation:
                 )
                 if jammed and not jammed_warned:
                     mismatch = abs(state.sigma_yy_top - state.sigma_yy_bottom) / state.sigma_yy_top
-                    if mismatch > 0.05:
+                    if mismatch > QUASI_STATIC_WALL_MISMATCH:
                         self._log(
                             f"warning: not quasi-static at output {output}: top and bottom wall "
                             f"stresses differ by {mismatch:.1%}"
@@ -556,7 +563,7 @@ class Simulation:
                         jammed_warned = True
                 if jammed and not kinetic_warned and state.elastic_energy > 0:
                     ratio = state.kinetic_energy / state.elastic_energy
-                    if ratio > 1e-3:
+                    if ratio > QUASI_STATIC_KINETIC_RATIO:
                         self._log(
                             f"warning: not quasi-static at output {output}: kinetic/elastic "
                             f"energy {ratio:.2e}"
@@ -1034,6 +1041,8 @@ def _is_terminal(stream: IO[str]) -> bool:
 
 
 __all__ = [
+    "QUASI_STATIC_KINETIC_RATIO",
+    "QUASI_STATIC_WALL_MISMATCH",
     "SERIES_COLUMNS",
     "Interrupted",
     "Run",
