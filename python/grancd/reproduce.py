@@ -1206,7 +1206,9 @@ def _quasi_static_table(quasi: BySeed) -> list[str]:
     lines = [
         "## How quasi-static the runs were",
         "",
-        "From Φ_J + 0.01 and from Φ_J + 0.05 of each run on: its kinetic over elastic energy "
+        "From "
+        + " and from ".join(f"Φ_J + {past:g}" for past in QUASI_STATIC_FROM)
+        + " of each run on: its kinetic over elastic energy "
         "(median, and the largest with its Φ), the share of outputs where that exceeds "
         f"{QUASI_STATIC_KINETIC_RATIO:g} (where a run warns), and the median and largest "
         "|σ_top − σ_bottom|/σ_top of its wall stresses. Each column gives the least "
