@@ -22,7 +22,8 @@ DOCS = ROOT / "docs"
 BLOCK = re.compile(r"```python\n(.*?)```", re.S)
 PRINT_NOTE = re.compile(r"print\(.*\)\s+#\s*(.+)")
 README_BLOCKS = BLOCK.findall((ROOT / "README.md").read_text())
-MODULES = ["grancd.material", "grancd.mesh", "grancd.errors"]
+#: The modules whose docstrings carry examples (each must have at least one).
+MODULES = ["grancd.material", "grancd.analysis"]
 
 #: Tutorial pages that need software the tests do not have; each says so on the page.
 NOT_RUN = ("paraview.md",)
@@ -48,6 +49,7 @@ def test_readme_example_runs(block: str, tmp_path, monkeypatch, capsys) -> None:
 def test_module_doctests(name: str) -> None:
     mod = importlib.import_module(name)
     result = doctest.testmod(mod, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0, f"{name} has no doctest left: drop it from MODULES"
     assert result.failed == 0
 
 
