@@ -175,7 +175,8 @@ def test_same_input_gives_same_numbers() -> None:
 
 def test_impact_is_cut_not_crashed() -> None:
     """A disk thrown at a wall at 30 m/s with a coarse step: the step is rejected and halved
-    (counted), never a crash; if it cannot be resolved the error names the step."""
+    (counted), never a crash. (Measured: 2 rejections, h/4 after 10 steps; the run is
+    deterministic, so the test takes the branch it did, not either.)"""
     r = 0.005
     mesh = grancd.disk_mesh(r, 16).translated((0.02, 0.02))
     system = ContactSystem(
@@ -184,13 +185,10 @@ def test_impact_is_cut_not_crashed() -> None:
     v = np.zeros((mesh.n_nodes, 2))
     v[:, 0] = 30.0
     system.set_state(0, mesh.nodes, v)
-    try:
-        system.advance(10)
-    except grancd.SolverError as err:
-        assert "at step" in str(err)
-    else:
-        assert system.totals()["rejections"] >= 1
-        assert system.dt < 5e-4
+    system.advance(10)
+    assert system.step == 10
+    assert system.totals()["rejections"] >= 1
+    assert system.dt < 5e-4
 
 
 def test_advance_to_refuses_a_time_it_would_never_reach() -> None:
@@ -273,7 +271,8 @@ def test_checkpoint_of_another_format_is_refused() -> None:
 
 def test_checkpoint_of_format_1_is_read_without_velocity_increments() -> None:
     """Format 1 (and an unversioned checkpoint, which has its arrays) lacks the velocity
-    increments of the adaptive predictor: it is read, and the next two steps start from v_n."""
+    increments of the adaptive predictor: it is read with none, and the next two steps rebuild
+    them."""
     system = two_disks(dt=1e-3)
     system.advance(3)
     state = system.get_state()
@@ -288,6 +287,12 @@ def test_checkpoint_of_format_1_is_read_without_velocity_increments() -> None:
         system.set_state_all(format_1)
         assert system.step == 3
         assert system.get_state()["increments"].size == 0
+        system.advance(2)
+        assert system.step == 5
+        again = system.get_state()
+        assert np.array_equal(np.diff(again["increment_offsets"]), 2 * dofs)
+        assert np.isfinite(again["increments"]).all()
+        system.set_state_all(state)
     with pytest.raises(ConfigError, match="inconsistent"):
         system.set_state_all(dict(old, format=np.array([2], dtype=np.int64)))
 

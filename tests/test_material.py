@@ -1,6 +1,7 @@
 """The neo-Hookean law through the Python façade: reference values
-(docs/verification.md#material-law), vectorisation, small-strain limit, consistency of the native
-tangent, and input errors."""
+(docs/verification.md#material-law), vectorisation, moduli, consistency of the native tangent,
+and input errors. The small-strain limit (Hooke) is tested in the core,
+`material.rs::small_strain_limit_is_hooke`."""
 
 from __future__ import annotations
 

@@ -190,7 +190,8 @@ def _outputs_written(out) -> int:
 
 def test_frames_are_compressed_and_read_back(states, tmp_path) -> None:
     """A frame reads back with positions exact and fields to single precision, and is smaller
-    than the double-precision frame main wrote (zlib too) by a third. Measured on final states:
+    than the double-precision frame main wrote (zlib too) by at least a quarter (about 40 % is
+    measured). Measured on final states:
     100 disks of the paper's resolution 1.94 MB against 3.25 MB (6.43 MB uncompressed); the
     quick preset 163 kB against 268 kB (522 kB)."""
     system = states.system

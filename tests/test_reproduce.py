@@ -112,7 +112,8 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         + phi_j_rows(out, "backbone")
         + quasi_static_rows(out)
     )
-    assert len(quasi_static_rows(out)) >= 4, "every smoke point is past Φ_J + 0.01"
+    rows = quasi_static_rows(out)
+    assert sum("Φ_J + 0.01" in r for r in rows) == 4, "every smoke point is past Φ_J + 0.01"
     claims = claim_lines(report)
     assert list(claims) == [
         "σ_yy/E* against Φ collapses over ν at μ_f = 0.0",

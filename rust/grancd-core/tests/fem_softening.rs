@@ -54,7 +54,8 @@ fn indefinite_iteration_matrix_is_shifted_and_the_step_converges() {
         "{:?}",
         report.residuals
     );
-    // released from the compressed state the block expands: volume grows
+    // released from the compressed state (J = 0.98) the block expands: its area grows
+    let start = stepper.body().deformed_area(&q).unwrap();
     let area = stepper.body().deformed_area(stepper.body().q()).unwrap();
-    assert!(area > 0.98 * 0.02 * 0.02);
+    assert!(area > start * (1.0 + 1e-3), "area {area:e} from {start:e}");
 }

@@ -428,14 +428,9 @@ fn backtracking_and_errors() {
     let mut v0 = vec![0.0; n];
     v0[400] = 40.0;
     s.set_state(&q0, &v0).unwrap();
-    match s.step_without_contact(&p) {
-        Ok(rep) => assert!(rep.halvings >= 1),
-        Err(GrancdError::ElementInverted { step, element, .. }) => {
-            assert_eq!(step, Some(0));
-            assert!(element.is_some());
-        }
-        Err(e) => panic!("unexpected {e}"),
-    }
+    // (deterministic: it is backed off and converges; an inversion error would fail here)
+    let rep = s.step_without_contact(&p).unwrap();
+    assert!(rep.halvings >= 1, "{rep:?}");
     // Newton that cannot converge in one iteration
     let mut s = disk(ElementKind::T3, MassKind::Lumped);
     let one = ThetaParams {

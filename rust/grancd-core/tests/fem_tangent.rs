@@ -43,7 +43,7 @@ fn element_size(b: &Body) -> f64 {
 fn tangent_matches_finite_differences_of_force() {
     for (name, mesh) in meshes() {
         for kind in KINDS {
-            for nu in [0.34, 0.495] {
+            for nu in [0.05, 0.34, 0.495] {
                 let b = make(&mesh, kind, nu);
                 let q = wavy_positions(&mesh, 0.06, 0.01, 3);
                 let n = q.len();
@@ -80,7 +80,7 @@ fn tangent_matches_finite_differences_of_force() {
 fn force_matches_finite_differences_of_energy() {
     for (name, mesh) in meshes() {
         for kind in KINDS {
-            for nu in [0.34, 0.495] {
+            for nu in [0.05, 0.34, 0.495] {
                 let b = make(&mesh, kind, nu);
                 let q = wavy_positions(&mesh, 0.06, 0.01, 4);
                 let n = q.len();
