@@ -175,8 +175,8 @@ def test_same_input_gives_same_numbers() -> None:
 
 def test_impact_is_cut_not_crashed() -> None:
     """A disk thrown at a wall at 30 m/s with a coarse step: the step is rejected and halved
-    (counted), never a crash. (Measured: 2 rejections, h/4 after 10 steps; the run is
-    deterministic, so the test takes the branch it did, not either.)"""
+    (counted), never a crash. The run is deterministic and is resolved: 2 rejections, h/4 after
+    10 steps. (A step that cannot be resolved names its step: tests/test_run.py.)"""
     r = 0.005
     mesh = grancd.disk_mesh(r, 16).translated((0.02, 0.02))
     system = ContactSystem(
