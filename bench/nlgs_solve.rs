@@ -15,7 +15,7 @@
 //! cache, since a sweep streams one of them per pair body: the time per contact and sweep at
 //! N = 10 against N = 20 shows what the cache costs.
 
-use grancd_core::contact::{box_walls, Antagonist, Contact, DetectionParams, Detector};
+use grancd_core::contact::{box_walls, Contact, DetectionParams, Detector};
 use grancd_core::fem::{Body, BodyOptions, BodyStepper, Mesh, ThetaParams};
 use grancd_core::material::NeoHookean;
 use grancd_core::solver::{ContactProblem, NlgsParams, NlgsSolver, SplitMix64};
@@ -73,25 +73,6 @@ fn lattice_args() -> (usize, f64) {
         "--spacing {spacing}: expected 0.8 ..= 1.0"
     );
     (side as usize, spacing)
-}
-
-/// Boundary nodes some contact touches, per particle (the rows of its compact compliance).
-fn active_nodes(contacts: &[Contact], n_particles: usize) -> Vec<usize> {
-    let mut touched = vec![std::collections::BTreeSet::new(); n_particles];
-    for c in contacts {
-        touched[c.candidate].insert(c.node);
-        if let Antagonist::Particle {
-            particle,
-            seg_start,
-            seg_end,
-            ..
-        } = c.antagonist
-        {
-            touched[particle].insert(seg_start);
-            touched[particle].insert(seg_end);
-        }
-    }
-    touched.iter().map(|t| t.len()).collect()
 }
 
 fn packing(side: usize, spacing_factor: f64) -> Packing {
@@ -173,7 +154,12 @@ fn main() {
     let s = packing(side, spacing);
     let h = 1e-4;
     let m = s.contacts.len();
-    let active = active_nodes(&s.contacts, s.g.len());
+    let params = NlgsParams::default();
+    let problem = ContactProblem::new(&s.contacts, &s.g, &s.ufree, h);
+    let mut solver = NlgsSolver::new(params.clone()).expect("solver");
+    let mut p0 = vec![[0.0, 0.0]; m];
+    let first = solver.solve(&problem, &mut p0).expect("solve");
+    let active = solver.active_boundary_nodes();
     let compact_mb: f64 = active
         .iter()
         .map(|&n| (2 * n * 2 * n * 8) as f64 / 1e6)
@@ -183,11 +169,6 @@ fn main() {
          {:.1} of 64 (mean); compact compliances {compact_mb:.1} MB in all",
         active.iter().sum::<usize>() as f64 / active.len() as f64
     );
-    let params = NlgsParams::default();
-    let problem = ContactProblem::new(&s.contacts, &s.g, &s.ufree, h);
-    let mut solver = NlgsSolver::new(params.clone()).expect("solver");
-    let mut p0 = vec![[0.0, 0.0]; m];
-    let first = solver.solve(&problem, &mut p0).expect("solve");
     println!(
         "packing: {} disks, {} contacts, {} pairs, {} colours; cold solve: {} sweeps, converged {}",
         s.g.len(),

@@ -106,14 +106,11 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     # mobile wall first, then on min(top, bottom), then where the network keeps a backbone
     # and how quasi-static each run was past jamming
     table = [line for line in report.splitlines() if line.startswith("| 0.")]
+    quasi = quasi_static_rows(out)
     assert table == (
-        phi_j_rows(out, "mobile")
-        + phi_j_rows(out, "min")
-        + phi_j_rows(out, "backbone")
-        + quasi_static_rows(out)
+        phi_j_rows(out, "mobile") + phi_j_rows(out, "min") + phi_j_rows(out, "backbone") + quasi
     )
-    rows = quasi_static_rows(out)
-    assert sum("Φ_J + 0.01" in r for r in rows) == 4, "every smoke point is past Φ_J + 0.01"
+    assert sum("Φ_J + 0.01" in r for r in quasi) == 4, "every smoke point is past Φ_J + 0.01"
     claims = claim_lines(report)
     assert list(claims) == [
         "σ_yy/E* against Φ collapses over ν at μ_f = 0.0",

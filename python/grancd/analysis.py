@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from .errors import ConfigError, check_int, check_range
 from .simulation import (
     QUASI_STATIC_KINETIC_RATIO,
+    QUASI_STATIC_WALL_MISMATCH,
     Run,
     csv_file,
     load,
@@ -571,9 +572,11 @@ class QuasiStatic:
     phi_at_max: float
     #: Share of those outputs whose ratio exceeds ``QUASI_STATIC_KINETIC_RATIO``.
     share_dynamic: float
-    #: Median and largest ``|σ_top − σ_bottom| / σ_top`` of the wall stresses there.
+    #: Median and largest ``|σ_top − σ_bottom| / σ_top`` of the wall stresses there, and the
+    #: share of those outputs where it exceeds ``QUASI_STATIC_WALL_MISMATCH``.
     wall_mismatch_median: float
     wall_mismatch_max: float
+    share_mismatched: float
 
 
 def quasi_static(series: Mapping[str, ArrayLike], phi_from: float) -> QuasiStatic | None:
@@ -589,6 +592,8 @@ def quasi_static(series: Mapping[str, ArrayLike], phi_from: float) -> QuasiStati
     >>> q = quasi_static(s, 0.85)
     >>> (q.outputs, q.kinetic_ratio_max, q.phi_at_max, q.share_dynamic, q.wall_mismatch_max)
     (2, 0.005, 0.9, 0.5, 0.1)
+    >>> q.share_mismatched  # 10 % and 0 % against the 5 % a run warns at
+    0.5
     """
     need = ("phi", "kinetic_energy", "elastic_energy", "sigma_yy_top", "sigma_yy_bottom")
     _require_columns(series, need)
@@ -608,6 +613,7 @@ def quasi_static(series: Mapping[str, ArrayLike], phi_from: float) -> QuasiStati
         share_dynamic=float(np.mean(ratio > QUASI_STATIC_KINETIC_RATIO)),
         wall_mismatch_median=float(np.median(mismatch)),
         wall_mismatch_max=float(np.max(mismatch)),
+        share_mismatched=float(np.mean(mismatch > QUASI_STATIC_WALL_MISMATCH)),
     )
 
 

@@ -46,13 +46,15 @@ import numpy as np
 from . import analysis, digest
 from .config import Config
 from .errors import ConfigError, GrancdError
-from .simulation import QUASI_STATIC_KINETIC_RATIO, Run, load
+from .simulation import QUASI_STATIC_KINETIC_RATIO, QUASI_STATIC_WALL_MISMATCH, Run, load
 from .sweep import _read_record, _read_status
 
 #: (ν, μ_f) → seed → a value or a curve: the same seed is the same packing at every (ν, μ_f).
 BySeed = dict[tuple[float, float], dict[int, Any]]
 #: ν → seed → curve (x, y), at μ_f = min.
 Family = dict[float, dict[int, tuple[np.ndarray, np.ndarray]]]
+#: (ν, μ_f, seed, Φ − Φ_J from which) → how quasi-static the run was from there on.
+QuasiStaticBy = dict[tuple[float, float, int, float], Any]
 
 #: Tolerances with a single seed, where there is no scatter to calibrate from (declared; such
 #: verdicts say "uncalibrated (1 seed)"): the spread of log10 ⟨σ_yy⟩/E*, the relative spread
@@ -91,9 +93,8 @@ class _Measures:
     threshold_rule: str
     #: Runs an analysis could not use, and why (each a line of the report).
     left_out: list[str] = field(default_factory=list)
-    #: (ν, μ_f) → seed → Φ − Φ_J from which → how quasi-static the run was from there on
-    #: (analysis.quasi_static).
-    quasi_static: BySeed = field(default_factory=dict)
+    #: How quasi-static each run was past jamming (analysis.quasi_static).
+    quasi_static: QuasiStaticBy = field(default_factory=dict)
 
 
 #: Single-seed tolerances calibrated on a scale with several seeds: scale → claim → the
@@ -975,7 +976,7 @@ def _figures_and_report(
     cv_beyond: BySeed = {}
     u_na: BySeed = {}
     u_na_strain: BySeed = {}
-    quasi: BySeed = {}
+    quasi: QuasiStaticBy = {}
     for (nu, mu), group in sorted(runs.items()):
         for run in group:
             s = run.series
@@ -1034,14 +1035,14 @@ def _figures_and_report(
                     z_curves.setdefault(nu, {})[seed] = (z["phi_minus_phi_j"][after], z["z"][after])
                     excess_strain = s["strain"][after] - z["strain_j"]
                     z_control.setdefault(nu, {})[seed] = (excess_strain, z["z"][after])
-            if z is not None and cvs["phi"].size:
-                cv_curves.setdefault((nu, mu), {})[seed] = (cvs["phi"], cvs["cv_paper"])
-                cv_beyond.setdefault((nu, mu), {})[seed] = z["phi_j"] + 0.01
             if z is not None:
+                if cvs["phi"].size:
+                    cv_curves.setdefault((nu, mu), {})[seed] = (cvs["phi"], cvs["cv_paper"])
+                    cv_beyond.setdefault((nu, mu), {})[seed] = z["phi_j"] + 0.01
                 for past in QUASI_STATIC_FROM:
                     q = analysis.quasi_static(s, z["phi_j"] + past)
                     if q is not None:
-                        quasi.setdefault((nu, mu), {}).setdefault(seed, {})[past] = q
+                        quasi[nu, mu, seed, past] = q
     ax5.set_xlabel("Φ")
     ax5.set_ylabel("C_v (variance/mean², paper's Eq. 4)")
     ax5.set_yscale("log")
@@ -1089,10 +1090,8 @@ def _figures_and_report(
         data / "quasi_static.csv",
         ["nu", "friction", "seed", "phi_minus_phi_j_from", *QUASI_STATIC_COLUMNS],
         [
-            [nu, mu, seed, past, *(getattr(q, k) for k in QUASI_STATIC_COLUMNS)]
-            for (nu, mu), by_seed in sorted(quasi.items())
-            for seed, by_past in sorted(by_seed.items())
-            for past, q in sorted(by_past.items())
+            [*key, *(getattr(q, k) for k in QUASI_STATIC_COLUMNS)]
+            for key, q in sorted(quasi.items())
         ],
     )
     verdicts = claim_verdicts(sc, measures, mu_lo, mu_hi)
@@ -1198,7 +1197,7 @@ QUASI_STATIC_COLUMNS = tuple(f.name for f in dataclasses.fields(analysis.QuasiSt
 QUASI_STATIC_FROM = (0.01, 0.05)
 
 
-def _quasi_static_table(quasi: BySeed) -> list[str]:
+def _quasi_static_table(quasi: QuasiStaticBy) -> list[str]:
     """Markdown table, per (ν, μ_f) and start in Φ − Φ_J, of how quasi-static its runs were
     from there on: each column the least quasi-static seed's value."""
     if not quasi:
@@ -1211,20 +1210,23 @@ def _quasi_static_table(quasi: BySeed) -> list[str]:
         + " of each run on: its kinetic over elastic energy "
         "(median, and the largest with its Φ), the share of outputs where that exceeds "
         f"{QUASI_STATIC_KINETIC_RATIO:g} (where a run warns), and the median and largest "
-        "|σ_top − σ_bottom|/σ_top of its wall stresses. Each column gives the least "
-        "quasi-static seed's value. Under θ = ½ nothing is damped numerically, so the energy a "
-        "rearrangement releases stays in vibrations until the contacts dissipate it "
+        "|σ_top − σ_bottom|/σ_top of its wall stresses with the share of outputs where that "
+        f"exceeds {QUASI_STATIC_WALL_MISMATCH:.0%} (where a run warns too). Each column gives "
+        "the least quasi-static seed's value. Under θ = ½ nothing is damped numerically, so "
+        "the energy a rearrangement releases stays in vibrations until the contacts dissipate it "
         "(`data/quasi_static.csv`, per seed).",
         "",
         "| ν | μ_f | from | seeds | KE/EE median | KE/EE largest (at Φ) | outputs above "
-        f"{QUASI_STATIC_KINETIC_RATIO:g} | wall mismatch median | largest |",
-        "|---|---|---|---|---|---|---|---|---|",
+        f"{QUASI_STATIC_KINETIC_RATIO:g} | wall mismatch median | largest | outputs above "
+        f"{QUASI_STATIC_WALL_MISMATCH:.0%} |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for past in QUASI_STATIC_FROM:
-        for (nu, mu), by_seed in sorted(quasi.items()):
-            qs = [by_past[past] for by_past in by_seed.values() if past in by_past]
-            if qs:
-                lines.append(_quasi_static_row(nu, mu, past, qs))
+        by_point: dict[tuple[float, float], list[analysis.QuasiStatic]] = {}
+        for (nu, mu, _, start), q in sorted(quasi.items()):
+            if start == past:
+                by_point.setdefault((nu, mu), []).append(q)
+        lines += [_quasi_static_row(nu, mu, past, qs) for (nu, mu), qs in by_point.items()]
     return lines + [""]
 
 
@@ -1236,7 +1238,8 @@ def _quasi_static_row(nu: float, mu: float, past: float, qs: list[analysis.Quasi
         f"{worst.kinetic_ratio_max:.1e} ({worst.phi_at_max:.3f}) | "
         f"{max(q.share_dynamic for q in qs):.1%} | "
         f"{max(q.wall_mismatch_median for q in qs):.1%} | "
-        f"{max(q.wall_mismatch_max for q in qs):.1%} |"
+        f"{max(q.wall_mismatch_max for q in qs):.1%} | "
+        f"{max(q.share_mismatched for q in qs):.1%} |"
     )
 
 

@@ -836,6 +836,12 @@ impl NlgsSolver {
             .collect()
     }
 
+    /// Per particle, how many boundary nodes some contact of the last prepared problem touches:
+    /// its compact compliance (the one a sweep reads) is `2n × 2n`.
+    pub fn active_boundary_nodes(&self) -> Vec<usize> {
+        self.prep.active.iter().map(Vec::len).collect()
+    }
+
     /// Set only the tolerance (inexact Newton, §4.8: `tol_k = max(tol, 0.1 · ratio)`).
     pub fn set_tolerance(&mut self, tol: f64) -> Result<()> {
         let check_every = self.params.check_every;
