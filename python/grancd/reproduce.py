@@ -54,7 +54,7 @@ BySeed = dict[tuple[float, float], dict[int, Any]]
 #: ν → seed → curve (x, y), at μ_f = min.
 Family = dict[float, dict[int, tuple[np.ndarray, np.ndarray]]]
 #: (ν, μ_f, seed, Φ − Φ_J from which) → how quasi-static the run was from there on.
-QuasiStaticBy = dict[tuple[float, float, int, float], Any]
+QuasiStaticBy = dict[tuple[float, float, int, float], analysis.QuasiStatic]
 
 #: Tolerances with a single seed, where there is no scatter to calibrate from (declared; such
 #: verdicts say "uncalibrated (1 seed)"): the spread of log10 ⟨σ_yy⟩/E*, the relative spread
