@@ -1221,13 +1221,15 @@ def _quasi_static_table(quasi: QuasiStaticBy) -> list[str]:
         f"{QUASI_STATIC_WALL_MISMATCH:.0%} |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for past in QUASI_STATIC_FROM:
-        by_point: dict[tuple[float, float], list[analysis.QuasiStatic]] = {}
-        for (nu, mu, _, start), q in sorted(quasi.items()):
-            if start == past:
-                by_point.setdefault((nu, mu), []).append(q)
-        lines += [_quasi_static_row(nu, mu, past, qs) for (nu, mu), qs in by_point.items()]
-    return lines + [""]
+    # Rows by start first (QUASI_STATIC_FROM is ascending), then by (ν, μ_f); seeds pooled.
+    by_row: dict[tuple[float, float, float], list[analysis.QuasiStatic]] = {}
+    for (nu, mu, _, start), q in sorted(quasi.items(), key=lambda kv: (kv[0][3], kv[0])):
+        by_row.setdefault((start, nu, mu), []).append(q)
+    return [
+        *lines,
+        *(_quasi_static_row(nu, mu, start, qs) for (start, nu, mu), qs in by_row.items()),
+        "",
+    ]
 
 
 def _quasi_static_row(nu: float, mu: float, past: float, qs: list[analysis.QuasiStatic]) -> str:
