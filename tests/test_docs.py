@@ -187,11 +187,12 @@ def test_verification_commands_name_existing_tests() -> None:
 def test_api_page_names_every_top_level_export() -> None:
     """The API page's opening paragraph lists what ``import grancd`` gives, each with the module
     whose section documents it; a name added to ``grancd.__all__`` must be added there too."""
-    intro = (DOCS / "api.md").read_text().split(":::", 1)[0]
+    page = (DOCS / "api.md").read_text()
+    intro = page.split(":::", 1)[0]
     exported = [name for name in grancd.__all__ if name != "__version__"]
     assert len(exported) == 17
     missing = [name for name in exported if f"`{name}`" not in intro]
     assert missing == []
     for name in exported:
         module = getattr(grancd, name).__module__
-        assert f"::: {module}" in (DOCS / "api.md").read_text(), (name, module)
+        assert f"::: {module}" in page, (name, module)
