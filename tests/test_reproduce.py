@@ -98,6 +98,33 @@ def quasi_static_rows(out) -> list[str]:
     return rows
 
 
+def check_jamming_csv(out) -> None:
+    """data/jamming.csv holds, per run, the readings the report's tables give (to the last
+    bit: the CSV writes each float's repr) and the smoke scale's threshold, which is the
+    runs' own analysis.jamming_threshold."""
+    with open(out / "summary.csv") as f:
+        points = {
+            (float(r["material.nu"]), float(r["contact.friction"]), int(r["packing.seed"])): r
+            for r in csv.DictReader(f)
+        }
+    with open(out / "data" / reproduce.JAMMING_CSV) as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == list(reproduce.JAMMING_COLUMNS)
+    assert len(rows) == len(points) == 4
+    for r in rows:
+        point = points[float(r["nu"]), float(r["friction"]), int(r["seed"])]
+        run = grancd.load(out / "points" / point["hash"])
+        e_star = run.config.material().E_star
+        assert float(r["threshold"]) == run.config.analysis.jamming_threshold
+        assert float(r["phi_j"]) == series_jamming_point(run.series, e_star).phi
+        assert float(r["phi_j"]) == float(point["phi_J"])
+        assert float(r["strain_j"]) == float(point["eps_J"])
+        assert (
+            float(r["phi_j_min_wall"]) == series_jamming_point(run.series, e_star, wall="min").phi
+        )
+        assert float(r["phi_backbone"]) == backbone_point(run.series, run.config.packing.n).phi
+
+
 def test_reproduce_smoke(tmp_path, capsys) -> None:
     out = tmp_path / "reproduce"
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
@@ -111,6 +138,7 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         phi_j_rows(out, "mobile") + phi_j_rows(out, "min") + phi_j_rows(out, "backbone") + quasi
     )
     assert sum("Φ_J + 0.01" in r for r in quasi) == 4, "every smoke point is past Φ_J + 0.01"
+    check_jamming_csv(out)
     claims = claim_lines(report)
     assert list(claims) == [
         "σ_yy/E* against Φ collapses over ν at μ_f = 0.0",
@@ -172,7 +200,7 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         timing = json.loads((exported / "timing.json").read_text())
         assert timing["sessions"] == 1 and timing["cpu_seconds"] > 0
         assert timing["wall_seconds"] >= 0.5 * timing["cpu_seconds"] / os.cpu_count()
-        assert f"| {exported.name} | finished | {row['phi_J']} |" in provenance
+        assert f"| {exported.name} | finished | {float(row['phi_J']):.4f} |" in provenance
     assert not list(dest.rglob("*.h5")) and not list(dest.rglob("checkpoint"))
     # a new machine continues from the export alone: nothing is run again, and the analyses
     # read from the digests give the same report

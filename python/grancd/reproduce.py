@@ -696,6 +696,15 @@ def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.Pa
     return restored
 
 
+def _jamming_by_point(path: pathlib.Path) -> dict[tuple[float, float, int], float]:
+    """(ν, μ_f, seed) → the report's Φ_J, from its ``data/jamming.csv``."""
+    with open(path, newline="", encoding="utf-8") as f:
+        return {
+            (float(r["nu"]), float(r["friction"]), int(r["seed"])): float(r["phi_j"])
+            for r in csv.DictReader(f)
+        }
+
+
 def _finished_points_an_export_would_drop(out: pathlib.Path, dest: pathlib.Path) -> list[str]:
     """Labels of the finished points of the export ``dest`` that are points of the grid in
     ``out`` with the same configuration (not stale) but not finished in ``out``."""
@@ -740,7 +749,9 @@ def export_results(
     from .provenance import provenance
 
     out, dest = pathlib.Path(out), pathlib.Path(dest)
-    if not (out / "report.md").exists() or not (out / "summary.csv").exists():
+    if not all(
+        (out / name).exists() for name in ("report.md", "summary.csv", f"data/{JAMMING_CSV}")
+    ):
         raise ConfigError(
             f"invalid value for `out`: {str(out)!r} holds no report (allowed: a directory "
             "written by grancd reproduce)"
@@ -762,6 +773,7 @@ def export_results(
     export_points(out, dest)
     with open(out / "summary.csv") as f:
         rows = list(csv.DictReader(f))
+    jamming = _jamming_by_point(out / "data" / JAMMING_CSV)
     table, totals = [], {"wall": 0.0, "cpu": 0.0}
     versions, commits = set(), set()
     for row in rows:
@@ -784,8 +796,11 @@ def export_results(
             wall, cpu, sessions = float("nan"), float("nan"), "?"
         totals["wall"] += wall if np.isfinite(wall) else 0.0
         totals["cpu"] += cpu if np.isfinite(cpu) else 0.0
+        key = (float(row["material.nu"]), float(row["contact.friction"]), int(row["packing.seed"]))
+        phi_j = jamming.get(key, float("nan"))
         table.append(
-            f"| {label} | {status.get('status', row['status'])} | {row['phi_J']} | "
+            f"| {label} | {status.get('status', row['status'])} | "
+            f"{'' if np.isnan(phi_j) else f'{phi_j:.4f}'} | "
             f"{row['phi_final']} | "
             f"{status.get('outputs', '?')} | {status.get('steps', '?')} | {wall:.0f} | "
             f"{cpu:.0f} | {sessions} | {meta.get('threads', '?')} | {meta.get('host', '?')} | "
@@ -800,7 +815,8 @@ def export_results(
         f"Exported on {datetime.date.today().isoformat()} by grancd {now['grancd_version']} at "
         f"{now['source_commit']}.",
         "",
-        "Per point: its status (`status.json`) and the Φ_J of the sweep's summary; wall and "
+        "Per point: its status (`status.json`) and the report's Φ_J (at its threshold s_J, "
+        f"`data/{JAMMING_CSV}`); wall and "
         "CPU seconds summed over the sessions that ran it (`timing.json`; a point without one "
         "gives the wall time of the call that finished it, and no CPU time); the native "
         "threads, host and commit from its `config.toml`.",
@@ -962,7 +978,7 @@ def _figures_and_report(
         figsize=(4.4 * len(curve_mus) + 4.2, 4),
         width_ratios=(*([1] * len(curve_mus)), 0.9),
     )
-    rows5, rows6, rows7 = [], [], []
+    rows5, rows6, rows7, rows_jam = [], [], [], []
     phi_j: dict[tuple[float, float], list[float]] = {}
     phi_j_min: dict[tuple[float, float], list[float]] = {}
     phi_backbone: dict[tuple[float, float], list[float]] = {}
@@ -997,6 +1013,18 @@ def _figures_and_report(
             rigid = analysis.backbone_point(s, run.config.packing.n)
             if rigid is not None:
                 phi_backbone.setdefault((nu, mu), []).append(rigid.phi)
+            rows_jam.append(
+                [
+                    nu,
+                    mu,
+                    seed,
+                    z["phi_j"] if z is not None else np.nan,
+                    z["strain_j"] if z is not None else np.nan,
+                    jp_min.phi if jp_min is not None else np.nan,
+                    rigid.phi if rigid is not None else np.nan,
+                    threshold,
+                ]
+            )
             cvs = analysis.cv_series(run)
             na = analysis.non_affine_series(run)
             u_na.setdefault((nu, mu), {})[seed] = na["u_na"]
@@ -1065,6 +1093,7 @@ def _figures_and_report(
     _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
     _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
     _write_csv(data / "fig7_nonaffine.csv", ["nu", "friction", "seed", "phi", "u_na"], rows7)
+    _write_csv(data / JAMMING_CSV, list(JAMMING_COLUMNS), rows_jam)
 
     measures = _Measures(
         phi_j,
@@ -1191,6 +1220,21 @@ def _map_panel(ax, runs, nu: float, mu: float, phi_map: float) -> str:
     return f"- Non-affine map (right panel of fig7): Φ = {phi:.3f}, ν = {nu}, μ_f = {mu}."
 
 
+#: The report's jamming reading of every run (``data/jamming.csv``): Φ_J and ε_J at the
+#: threshold s_J on the mobile wall, Φ_J on min(top, bottom), the Φ from which a rigid
+#: backbone stays (nan where a run never reaches it), and s_J itself. The sweep's
+#: ``summary.csv`` reads Φ_J at each run's own ``analysis.jamming_threshold`` instead.
+JAMMING_CSV = "jamming.csv"
+JAMMING_COLUMNS = (
+    "nu",
+    "friction",
+    "seed",
+    "phi_j",
+    "strain_j",
+    "phi_j_min_wall",
+    "phi_backbone",
+    "threshold",
+)
 QUASI_STATIC_COLUMNS = tuple(f.name for f in dataclasses.fields(analysis.QuasiStatic))
 #: The report says how quasi-static each run was from these Φ − Φ_J on: just past jamming,
 #: where the elastic energy is still small, and on the dense branch.
