@@ -225,6 +225,7 @@ def test_run_from_touching_particles_logs_the_cleaning_and_both_phis(tmp_path) -
     )
     run = grancd.Simulation(cfg, tmp_path / "run").run()
     assert run.status == "finished" and len(run) >= 3
+    assert not (tmp_path / "run" / "frames").exists(), "frames off: no frames directory"
     log = (tmp_path / "run" / "log.txt").read_text()
     packing = cfg.make_packing()
     assert packing.cleaning is not None

@@ -350,7 +350,8 @@ class Simulation:
             )
         self.out.mkdir(parents=True, exist_ok=True)
         self._clock = _RunClock(self.out, resumed=False)
-        (self.out / "frames").mkdir(exist_ok=True)
+        if self.cfg.output.frames:
+            (self.out / "frames").mkdir(exist_ok=True)
         (self.out / "checkpoint").mkdir(exist_ok=True)
         with self._end_recorded():
             threads = self._init_threads()
