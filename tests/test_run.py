@@ -684,7 +684,9 @@ def test_resume_sizes_the_thread_pool_from_output_threads(kill_reference, tmp_pa
     _resume(out, env)
     log = (out / "log.txt").read_text()
     assert "warning: output.threads" not in log
-    assert re.search(r"resumed at output \d+ \(step \d+\) on 3 native threads", log), log
+    # the resumed session names the code that continued the run
+    code = re.escape(f"grancd {grancd.__version__} at {source_commit()}")
+    assert re.search(rf"resumed at output \d+ \(step \d+\) on 3 native threads, {code}", log), log
     assert (out / "series.csv").read_bytes() == (reference / "series.csv").read_bytes()
 
 

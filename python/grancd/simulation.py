@@ -408,9 +408,13 @@ class Simulation:
             system.set_state_all(arrays)
             _truncate_csv(self.out / "series.csv", progress_state["rows"])
             self._truncate_results(outputs)
+            # a point may go on with another build than the one that started it (config.toml
+            # records only that one), so each session names the code that continued it
+            now = provenance()
             self._log(
                 f"resumed at output {progress_state['output']} (step {system.step}) on "
-                f"{threads} native threads"
+                f"{threads} native threads, grancd {now['grancd_version']} at "
+                f"{now['source_commit']}"
             )
             return self._loop(system, packing, progress_state, previous, progress)
 
