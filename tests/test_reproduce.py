@@ -797,3 +797,16 @@ def test_every_names_the_least_favourable_case() -> None:
     mixed = {**holds, "ν = 0.05, μ_f = 0.8": verdict(analysis.INCONCLUSIVE, -0.99, -0.5, 0.3)}
     worst = reproduce._every(mixed, "(ν, μ_f)")
     assert worst.verdict == analysis.INCONCLUSIVE and worst.statistic == -0.99
+
+
+def test_export_needs_a_whole_report(tmp_path) -> None:
+    """An export copies a report with its jamming readings; a directory without them (not a
+    reproduce directory, or one whose report predates data/jamming.csv) is refused before
+    anything is copied, naming the directory."""
+    out, dest = tmp_path / "out", tmp_path / "dest"
+    (out / "data").mkdir(parents=True)
+    (out / "report.md").write_text("# grancd reproduce\n")
+    (out / "summary.csv").write_text("index,hash,status\n")
+    with pytest.raises(grancd.ConfigError, match=r"invalid value for `out`: .*holds no report"):
+        reproduce.export_results(out, dest, command="test")
+    assert not dest.exists()
