@@ -415,6 +415,15 @@ def _config_header(path: pathlib.Path) -> dict[str, str]:
     return meta
 
 
+def _point_key(values: dict[str, Any]) -> tuple[float, float, int]:
+    """(ν, μ_f, seed) of a point's grid values (or of its summary row)."""
+    return (
+        float(values["material.nu"]),
+        float(values["contact.friction"]),
+        int(values["packing.seed"]),
+    )
+
+
 def point_label(values: dict[str, Any]) -> str:
     """The directory name of a point in an export: ``nu0.34_mu0.2_seed1``."""
     nu, mu = float(values["material.nu"]), float(values["contact.friction"])
@@ -529,11 +538,7 @@ def export_points(
     status_of = {src: _read_status(src) for src, _ in found}
     # the map fig7 draws: that of the lowest finished seed of the grid's map_group (ν, μ_f);
     # none if that point has not finished
-    finished_points = {
-        (float(v["material.nu"]), float(v["contact.friction"]), int(v["packing.seed"]))
-        for src, v in found
-        if status_of[src] == "finished"
-    }
+    finished_points = {_point_key(v) for src, v in found if status_of[src] == "finished"}
     nus, frictions = _grid_of(out, [v for _, v in found])
     group = map_group(nus, frictions) if nus else None
     drawn = min((k for k in finished_points if k[:2] == group), default=None)
@@ -796,8 +801,7 @@ def export_results(
             wall, cpu, sessions = float("nan"), float("nan"), "?"
         totals["wall"] += wall if np.isfinite(wall) else 0.0
         totals["cpu"] += cpu if np.isfinite(cpu) else 0.0
-        key = (float(row["material.nu"]), float(row["contact.friction"]), int(row["packing.seed"]))
-        phi_j = jamming.get(key, float("nan"))
+        phi_j = jamming.get(_point_key(row), float("nan"))
         table.append(
             f"| {label} | {status.get('status', row['status'])} | "
             f"{'' if np.isnan(phi_j) else f'{phi_j:.4f}'} | "
