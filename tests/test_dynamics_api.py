@@ -191,6 +191,27 @@ def test_impact_is_cut_not_crashed() -> None:
     assert system.dt < 5e-4
 
 
+def test_a_smallest_step_that_inverts_an_element_is_rescued_and_counted() -> None:
+    """One boundary node of a free disk moving inward at 6 m/s: q_n + h v_n pushes it through
+    its element. With no cut allowed (``dt_min_factor = 1``) that step used to end the run; it
+    is now solved on a last try started behind v_n, and every counter says so."""
+    r, centre = 0.005, np.array([0.02, 0.02])
+    mesh = grancd.disk_mesh(r, 24).translated(tuple(centre))
+    params = SolverParams(dt=2e-4, theta=0.5, dt_min_factor=1.0)
+    system = ContactSystem([mesh], MAT, 1180.0, box_walls(0.04, 0.04), params=params)
+    node = int(mesh.boundary[0])
+    v = np.zeros((mesh.n_nodes, 2))
+    v[node] = -6.0 * (mesh.nodes[node] - centre) / r
+    system.set_state(0, mesh.nodes, v)
+    system.advance(1)
+    report = system.last_report()
+    assert (report["rescued"], report["rejections"], report["reversed_starts"]) == (True, 1, 1)
+    assert report["dt"] == 2e-4
+    totals = system.totals()
+    assert (totals["rescued"], totals["rejected_element_inverted"]) == (1.0, 1.0)
+    assert system.take_interval()["rescued"] == 1
+
+
 def test_advance_to_refuses_a_time_it_would_never_reach() -> None:
     """The native loop holds no interpreter to check Ctrl-C: an infinite or NaN target would
     never return, so it is refused before any step."""
@@ -337,6 +358,8 @@ def _conforms(value: object, hint: object) -> bool:
         return type(value) is float
     if hint is int:
         return type(value) is int
+    if hint is bool:
+        return type(value) is bool
     if hint is str:
         return type(value) is str
     if origin in (typing.Union, types.UnionType):

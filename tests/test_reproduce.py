@@ -318,6 +318,62 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
     assert not (tmp_path / "bad").exists()
 
 
+def test_a_point_that_failed_while_stepping_is_exported_with_its_failure(
+    tmp_path, monkeypatch
+) -> None:
+    """A smoke point that fails at output 15 (an I/O error injected into results.h5's writer)
+    is exported by the end-of-sitting export as of its checkpoint at output 11, saying that it
+    failed and why (status, reason, error.txt), and is not dropped by the next export. Restored
+    elsewhere, the sweep resumes it from that checkpoint, not from the start, and it ends with
+    the series of a run that never failed."""
+    from grancd import simulation
+    from grancd.sweep import run_point
+
+    point = reproduce.sweep_spec("smoke", tmp_path / "out").points()[0]
+    info = {"index": point.index, "hash": point.hash, "values": point.values}
+    text = point.config.dumps()
+    reference = run_point(text, str(tmp_path / "reference"), info)
+    assert reference["status"] == "finished"
+    append = simulation.Simulation._append_results
+
+    def flaky(self, output, *args, **kwargs):
+        if output == 15:
+            raise OSError("injected: the disk hiccuped")
+        return append(self, output, *args, **kwargs)
+
+    monkeypatch.setattr(simulation.Simulation, "_append_results", flaky)
+    src = tmp_path / "out" / "points" / point.hash
+    assert run_point(text, str(src), info)["status"] == "failed"
+    monkeypatch.undo()
+    label = reproduce.point_label(point.values)
+    ckpts = tmp_path / "checkpoints"
+    for _ in range(2):  # the second export keeps it as well
+        assert reproduce.export_checkpoints("smoke", tmp_path / "out", ckpts) == [label]
+    exported = ckpts / "points" / label
+    status = json.loads((exported / "status.json").read_text())
+    steps = status.pop("steps")
+    assert steps > 0
+    assert status == {
+        "status": "failed",
+        "reason": "injected: the disk hiccuped",
+        "error": "OSError",
+        "checkpoint_outputs": 11,
+        "outputs": 11,
+    }
+    assert "attempt 1: OSError: injected: the disk hiccuped" in (exported / "error.txt").read_text()
+    with gzip.open(exported / f"{digest.OBSERVABLES}.gz", "rt") as z:
+        assert len(z.read().splitlines()) == 1 + 11  # cut back to the checkpoint
+    again = tmp_path / "again"
+    assert reproduce.restore_points("smoke", ckpts, again) == 1
+    path = again / "points" / point.hash
+    resumed = run_point(text, str(path), info)
+    assert (resumed["status"], resumed["attempts"]) == ("finished", 1)
+    assert resumed["note"] == "resumed from its checkpoint at output 11"
+    assert (path / "series.csv").read_bytes() == (
+        tmp_path / "reference" / "series.csv"
+    ).read_bytes()
+
+
 def test_a_point_exported_part_way_goes_on_elsewhere(tmp_path) -> None:
     """A smoke point stopped after its first checkpoints is exported part-way (checkpoint,
     packing, series and digest so far, nothing else), restored into a new directory and

@@ -83,8 +83,10 @@ class StepReport(StageTimes):
     unguarded: int
     #: 1 if the step was re-solved on a contact set re-detected on its end geometry
     relinearisations: int
-    #: particles whose Newton loop started behind v_n (``solver.reversed_start``)
+    #: particles whose Newton loop started behind v_n (``solver.reversed_start``, or ``rescued``)
     reversed_starts: int
+    #: the smallest step inverted an element and was solved on a last try from behind v_n
+    rescued: bool
     energy: EnergyBalance
 
 
@@ -102,6 +104,8 @@ class Interval(TypedDict):
     max_penetration: float
     new_penetration: float
     unguarded: int
+    #: steps solved on a last try from behind v_n (see :class:`StepReport`)
+    rescued: int
     energy: EnergyBalance
     wall_impulse: NDArray[np.float64]
     wall_normal_impulse: NDArray[np.float64]
@@ -126,6 +130,8 @@ class Totals(StageTimes):
     relinearisations: float
     #: particle steps whose Newton loop started behind v_n (``solver.reversed_start``)
     reversed_starts: float
+    #: steps solved on a last try from behind v_n after the smallest step inverted an element
+    rescued: float
     #: rejected steps by the failure that cut them (together: ``rejections``)
     rejected_element_inverted: float
     rejected_factorisation_failed: float

@@ -47,7 +47,7 @@ from . import analysis, digest
 from .config import Config
 from .errors import ConfigError, GrancdError
 from .simulation import QUASI_STATIC_KINETIC_RATIO, QUASI_STATIC_WALL_MISMATCH, Run, load
-from .sweep import _read_record, _read_status
+from .sweep import _failed_while_stepping, _read_record, _read_status
 
 #: (ν, μ_f) → seed → a value or a curve: the same seed is the same packing at every (ν, μ_f).
 BySeed = dict[tuple[float, float], dict[int, Any]]
@@ -484,7 +484,9 @@ def _export_part_way(src: pathlib.Path, target: pathlib.Path) -> int:
     """Export the point ``src`` as of its last checkpoint; returns that checkpoint's output.
     The checkpoint is read first: the files a running point writes after it only run ahead,
     and are cut back to it here (a checkpoint older than the digest's state is completed from
-    results.h5)."""
+    results.h5). A point that failed keeps its status, its reason and its error.txt, so that
+    the export says why it stopped and a resume starts from the checkpoint before the failure
+    (where the same code fails again within minutes, and a mended one goes on)."""
     import shutil
 
     from .simulation import CHECKPOINT, _truncate_csv
@@ -493,7 +495,10 @@ def _export_part_way(src: pathlib.Path, target: pathlib.Path) -> int:
         arrays = {k: f[k] for k in f.files}
     progress = json.loads(bytes(arrays["progress"]).decode())
     outputs = int(progress["output"])
-    for name in (*POINT_FILES, *PART_WAY_FILES, digest.OBSERVABLES, digest.NON_AFFINE_MAP):
+    record = _read_record(src)
+    failed = record.get("status") == "failed"
+    names = (*POINT_FILES, *PART_WAY_FILES, digest.OBSERVABLES, digest.NON_AFFINE_MAP)
+    for name in (*names, "error.txt") if failed else names:
         if (src / name).exists():
             shutil.copy2(src / name, target / name)
     _truncate_csv(target / "series.csv", progress["rows"])
@@ -503,7 +508,16 @@ def _export_part_way(src: pathlib.Path, target: pathlib.Path) -> int:
     else:
         arrays.update(digest.Recorder.replay(src / "results.h5", target, outputs).state())
     np.savez_compressed(target / PART_WAY_CHECKPOINT, **arrays)
-    status = {"status": "interrupted", "reason": "exported part-way", "outputs": outputs}
+    status: dict[str, Any] = {"status": "interrupted", "reason": "exported part-way"}
+    if failed:
+        status = {
+            "status": "failed",
+            "reason": record.get("reason", ""),
+            "error": record.get("error", ""),
+            "steps": int(arrays["counters"][0]),
+            "checkpoint_outputs": outputs,
+        }
+    status["outputs"] = outputs
     (target / "status.json").write_text(json.dumps(status, indent=2))
     (target / "metrics.json").unlink(missing_ok=True)
     for name in GZIPPED:
@@ -523,10 +537,11 @@ def export_points(
     (:data:`POINT_FILES`, the digest, tables gzipped; the non-affine map only for the point the
     report draws, the lowest finished seed of the grid's :func:`map_group`, and none while that has
     no finished seed: a map is megabytes at 400 disks), writing a point's digest first if it has
-    none. With ``part_way``, a point stopped or still running with a checkpoint is exported too, as
-    of that checkpoint, with what it needs to go on (:data:`PART_WAY_FILES`, its checkpoint, its
-    digest so far; status ``interrupted``), so that :func:`restore_points` continues it on another
-    machine; ``finished=False`` exports only those, and ``hashes`` only the points of those
+    none. With ``part_way``, a point stopped, still running or failed while stepping with a
+    checkpoint is exported too, as of that checkpoint, with what it needs to go on
+    (:data:`PART_WAY_FILES`, its checkpoint, its digest so far; status ``interrupted``, or
+    ``failed`` with its reason and error.txt), so that :func:`restore_points` continues it on
+    another machine; ``finished=False`` exports only those, and ``hashes`` only the points of those
     configuration hashes. Other points are left out; a point already exported is replaced. Safe to
     call while the grid runs. Returns the labels exported."""
     import shutil
@@ -546,7 +561,9 @@ def export_points(
     for src, values in found:
         status = status_of[src]
         done = status == "finished"
-        stopped = status in ("running", "interrupted") and (src / CHECKPOINT).exists()
+        stopped = (src / CHECKPOINT).exists() and (
+            status in ("running", "interrupted") or _failed_while_stepping(_read_record(src))
+        )
         if not (done and finished or stopped and part_way):
             continue
         if hashes is not None and src.name not in hashes:
@@ -580,11 +597,12 @@ def export_checkpoints(
     scale: str, out: str | os.PathLike[str], dest: str | os.PathLike[str]
 ) -> list[str]:
     """Copy the points of ``scale`` that the reproduce directory ``out`` holds stopped part-way (or
-    still running), with today's configuration, into ``dest/points/<label>/``, as of their last
-    checkpoints (:func:`export_points` with ``part_way``, and no finished point), so that another
-    machine continues them (``--resume-from results/SCALE dest``). ``dest`` then holds exactly
-    those: a point it held that ``out`` has since finished leaves it (an export of the results keeps
-    it), and ``dest`` is removed when no point is left. Refused before anything is copied when that
+    still running, or failed while stepping), with today's configuration, into
+    ``dest/points/<label>/``, as of their last checkpoints (:func:`export_points` with
+    ``part_way``, and no finished point), so that another machine continues them
+    (``--resume-from results/SCALE dest``). ``dest`` then holds exactly those: a point it held
+    that ``out`` has since finished leaves it (an export of the results keeps it), and ``dest``
+    is removed when no point is left. Refused before anything is copied when that
     would drop a point of ``dest`` of today's configuration that ``out`` has neither finished nor
     taken as far (restore it first: ``--resume-from dest``). Returns the labels exported."""
     import shutil
@@ -679,7 +697,7 @@ def restore_points(scale: str, results: str | os.PathLike[str], out: str | os.Pa
         src = results / "points" / point_label(point.values)
         target = out / "points" / point.hash
         status = _read_status(src)
-        part_way = status == "interrupted" and (src / PART_WAY_CHECKPOINT).exists()
+        part_way = status in ("interrupted", "failed") and (src / PART_WAY_CHECKPOINT).exists()
         if status != "finished" and not part_way:
             continue
         if _read_status(target) == "finished":

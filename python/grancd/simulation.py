@@ -665,6 +665,12 @@ class Simulation:
                 f"step size still pushed a node {interval['new_penetration']:.3e} m deeper "
                 "than solver.penetration_guard allows"
             )
+        if interval and interval["rescued"]:
+            self._log(
+                f"warning: at output {output}, {interval['rescued']} step(s) at the smallest "
+                "step size inverted an element and were solved from behind v_n "
+                "(a mesh-scale mode ringing; see solver.reversed_start)"
+            )
         with open(self.out / "series.csv", "a") as f:
             f.write(_format_row(row))
         self._outputs = output + 1

@@ -594,20 +594,26 @@ def _read_status(path: pathlib.Path) -> str | None:
     return None if status is None else str(status)
 
 
-def _resumable(path: pathlib.Path, record: Mapping[str, Any], attempt: int) -> bool:
+def _resumable(path: pathlib.Path, record: Mapping[str, Any]) -> bool:
     """Whether the run in ``path`` (its status record ``record``) resumes from its checkpoint:
-    on a first attempt if it was running or interrupted; on a retry if it failed after it
-    started stepping (not during its set-up or while reading its checkpoint: ``steps`` is then
-    unknown, and the retry starts from a clean directory)."""
+    if it was running or interrupted, or if it failed after it started stepping (not during its
+    set-up or while reading its checkpoint: ``steps`` is then unknown, and the retry starts from
+    a clean directory). A run that failed while stepping is resumed in a later sweep too, not
+    started again: the code is deterministic, so from the start it would only fail at the same
+    step hours later, while a mended code goes on from the checkpoint (its log names the code
+    each part was run with)."""
     from .simulation import CHECKPOINT
 
     if not ((path / "series.csv").exists() and (path / CHECKPOINT).exists()):
         return False
-    status = record.get("status")
-    if attempt == 1:
-        return status in ("running", "interrupted")
+    return record.get("status") in ("running", "interrupted") or _failed_while_stepping(record)
+
+
+def _failed_while_stepping(record: Mapping[str, Any]) -> bool:
+    """Whether a point's status record says it failed after it started stepping, with a
+    checkpoint written before the failure."""
     return (
-        status == "failed"
+        record.get("status") == "failed"
         and record.get("steps") is not None
         and int(record.get("checkpoint_outputs", 1)) > 0
     )
@@ -696,7 +702,7 @@ def run_point(
             }
         _write_if_changed(path / "point.json", point_json)
         return {**result, **finished, "wall_time": time.perf_counter() - t0}
-    resumable = _resumable(path, record, attempt)
+    resumable = _resumable(path, record)
     previous_error = ""
     if not resumable and path.exists():
         if attempt > 1 and (path / "error.txt").exists():

@@ -4,7 +4,8 @@
 //! penetration it creates, which the penetration guard bounds.
 
 use grancd_core::contact::box_walls;
-use grancd_core::integrator::{ContactSystem, EnergyBalance, SolverParams};
+use grancd_core::integrator::{ContactSystem, EnergyBalance, RejectionCause, SolverParams};
+use grancd_core::GrancdError;
 
 mod common;
 use common::disk_body;
@@ -195,14 +196,20 @@ fn a_refused_wall_move_changes_no_wall() {
 /// One free disk (no contact) whose boundary node 0 moves inward at `speed` while the rest is at
 /// rest: a mesh-scale motion that the step of 2·10⁻⁴ s does not resolve.
 fn ringing_node(speed: f64, reversed_start: bool) -> ContactSystem {
+    ringing_node_with(
+        speed,
+        SolverParams {
+            dt: 2e-4,
+            theta: 0.5,
+            reversed_start,
+            ..Default::default()
+        },
+    )
+}
+
+fn ringing_node_with(speed: f64, params: SolverParams) -> ContactSystem {
     let (r, centre) = (0.005, [0.02, 0.02]);
     let walls = box_walls(0.04, 0.04, [0.0, 0.0]).unwrap();
-    let params = SolverParams {
-        dt: 2e-4,
-        theta: 0.5,
-        reversed_start,
-        ..Default::default()
-    };
     let mut sim =
         ContactSystem::new(vec![disk_body(r, 24, centre, 0.34)], walls, 0.0, params).unwrap();
     let body = sim.body(0).unwrap();
@@ -247,4 +254,50 @@ fn a_step_whose_start_inverts_an_element_is_solved_from_behind_v_n() {
     // the mode turned back within the step, as θ = ½ makes a mode with ω h ≫ 1 do
     assert!(k1 > 0.2 * k0, "kinetic {k0:.3e} -> {k1:.3e}");
     assert_eq!(sim.totals().reversed_starts, 1);
+}
+
+#[test]
+fn the_smallest_step_whose_start_inverts_an_element_gets_a_last_try_from_behind_v_n() {
+    // no cut allowed (the smallest step is dt): the inverted start used to end the run here
+    let params = SolverParams {
+        dt: 2e-4,
+        theta: 0.5,
+        dt_min_factor: 1.0,
+        ..Default::default()
+    };
+    let mut sim = ringing_node_with(6.0, params.clone());
+    let report = sim.step_once(None).unwrap().clone();
+    assert_eq!(report.rejections, 1, "{report:?}");
+    assert!(report.rescued);
+    assert_eq!(report.reversed_starts, 1);
+    assert!(report
+        .last_rejection
+        .as_deref()
+        .is_some_and(|r| r.starts_with("element inverted")));
+    assert_eq!(report.dt, 2e-4);
+    let totals = sim.totals();
+    assert_eq!((totals.rescued, totals.rejections), (1, 1));
+    assert_eq!(
+        totals.rejections_by_cause[RejectionCause::ElementInverted as usize],
+        1
+    );
+    // the last try is the step that `reversed_start` solves directly, to the bit
+    let mut direct = ringing_node_with(
+        6.0,
+        SolverParams {
+            reversed_start: true,
+            ..params.clone()
+        },
+    );
+    let direct_report = direct.step_once(None).unwrap().clone();
+    assert!(!direct_report.rescued && direct_report.rejections == 0);
+    assert_eq!(sim.body(0).unwrap().q(), direct.body(0).unwrap().q());
+    assert_eq!(sim.body(0).unwrap().v(), direct.body(0).unwrap().v());
+    // a node so fast that even 1/32 of h v_n inverts its element: the run ends, naming it
+    let mut hopeless = ringing_node_with(6.0 * 64.0, params);
+    match hopeless.step_once(None) {
+        Err(GrancdError::ElementInverted { particle, .. }) => assert_eq!(particle, Some(0)),
+        other => panic!("expected an inverted element, got {other:?}"),
+    }
+    assert_eq!(hopeless.totals().rescued, 0);
 }

@@ -125,6 +125,7 @@ fn report_dict<'py>(py: Python<'py>, r: &StepReport) -> PyResult<Bound<'py, PyDi
     d.set_item("unguarded", r.unguarded)?;
     d.set_item("relinearisations", r.relinearisations)?;
     d.set_item("reversed_starts", r.reversed_starts)?;
+    d.set_item("rescued", r.rescued)?;
     d.set_item("energy", energy_dict(py, &r.energy)?)?;
     d.set_item("time_detection", r.time_detection)?;
     d.set_item("time_bulk", r.time_bulk)?;
@@ -541,6 +542,7 @@ impl ContactSystem {
         d.set_item("max_penetration", t.max_penetration)?;
         d.set_item("new_penetration", t.new_penetration)?;
         d.set_item("unguarded", t.unguarded)?;
+        d.set_item("rescued", t.rescued)?;
         d.set_item("energy", energy_dict(py, &t.energy)?)?;
         let nw = self.inner.walls().len();
         let mut impulse = vec![0.0; 2 * nw];
@@ -581,6 +583,7 @@ impl ContactSystem {
             ("unguarded", t.unguarded as f64),
             ("relinearisations", t.relinearisations as f64),
             ("reversed_starts", t.reversed_starts as f64),
+            ("rescued", t.rescued as f64),
             ("time_detection", t.time_detection),
             ("time_bulk", t.time_bulk),
             ("time_factorisation", t.time_factorisation),

@@ -321,6 +321,8 @@ impl ContactSystem {
         let mut rejections = 0u32;
         let mut last_reason = None;
         let h_min = self.params.dt * self.params.dt_min_factor;
+        // true once the smallest step inverted an element: its last try starts behind v_n
+        let mut rescue = false;
         loop {
             let mut h = self.h;
             if let Some(t_end) = land_on {
@@ -329,10 +331,11 @@ impl ContactSystem {
                     h = remaining;
                 }
             }
-            match self.try_step(h) {
+            match self.try_step(h, self.params.reversed_start || rescue) {
                 Ok(mut report) => {
                     report.rejections = rejections;
                     report.last_rejection = last_reason;
+                    report.rescued = rescue;
                     self.good_steps_since_cut += 1;
                     if self.params.dt_regrow_after == 0 {
                         // the step that follows a cut one tries dt again
@@ -349,19 +352,38 @@ impl ContactSystem {
                     return Ok(&self.last_report);
                 }
                 // Halve, and try the smallest step itself before giving up.
+                // Halve; at the smallest step, an inverted element gets one more try from
+                // behind v_n (a ringing node's v_n overshoots even there, while the step's
+                // solution turns back): where the run would end, not where it would go on.
                 Err(e) => match RejectionCause::of(&e) {
                     Some(cause) if self.h > h_min * (1.0 + 1e-12) => {
-                        rejections += 1;
-                        self.totals.rejections += 1;
-                        self.totals.rejections_by_cause[cause as usize] += 1;
-                        last_reason = Some(e.to_string());
+                        self.count_rejection(cause, &e, &mut rejections, &mut last_reason);
                         self.h = (self.h * 0.5).max(h_min);
                         self.good_steps_since_cut = 0;
+                    }
+                    Some(cause @ RejectionCause::ElementInverted)
+                        if !self.params.reversed_start && !rescue =>
+                    {
+                        self.count_rejection(cause, &e, &mut rejections, &mut last_reason);
+                        rescue = true;
                     }
                     _ => return Err(e.at_step(self.step)),
                 },
             }
         }
+    }
+
+    fn count_rejection(
+        &mut self,
+        cause: RejectionCause,
+        e: &GrancdError,
+        rejections: &mut u32,
+        last_reason: &mut Option<String>,
+    ) {
+        *rejections += 1;
+        self.totals.rejections += 1;
+        self.totals.rejections_by_cause[cause as usize] += 1;
+        *last_reason = Some(e.to_string());
     }
 
     fn theta_params(&self, h: f64) -> ThetaParams {

@@ -39,8 +39,12 @@ pub struct StepReport {
     pub newton_velocity_change: f64,
     pub newton_residual: f64,
     pub halvings: u32,
-    /// Particles whose Newton loop started behind v_n (`SolverParams::reversed_start`).
+    /// Particles whose Newton loop started behind v_n (`SolverParams::reversed_start`, or
+    /// `rescued`).
     pub reversed_starts: u32,
+    /// The step was tried at the smallest step size, an element inverted, and it was solved
+    /// on a last try started behind v_n (with `reversed_start` off; without it the run ends).
+    pub rescued: bool,
     /// Every Newton iteration of the step, in order.
     pub newton_trace: Vec<NewtonIteration>,
     /// Numeric factorisations of iteration matrices and boundary-compliance computations.
@@ -152,6 +156,8 @@ pub struct RunCounters {
     /// Accepted steps re-solved on a contact set re-detected on their end geometry.
     pub relinearisations: u64,
     pub reversed_starts: u64,
+    /// Steps solved on a last try from behind v_n (see [`StepReport::rescued`]).
+    pub rescued: u64,
     pub time_detection: f64,
     pub time_bulk: f64,
     pub time_factorisation: f64,
@@ -178,6 +184,7 @@ impl RunCounters {
         self.unguarded += r.unguarded as u64;
         self.relinearisations += r.relinearisations as u64;
         self.reversed_starts += r.reversed_starts as u64;
+        self.rescued += r.rescued as u64;
         self.time_detection += r.time_detection;
         self.time_bulk += r.time_bulk;
         self.time_factorisation += r.time_factorisation;
@@ -205,6 +212,7 @@ pub struct IntervalCounters {
     pub max_penetration: f64,
     pub new_penetration: f64,
     pub unguarded: u64,
+    pub rescued: u64,
     pub energy: EnergyBalance,
     /// Impulse of the particles on each wall (N·s per metre of thickness): vector and normal.
     pub wall_impulse: Vec<[f64; 2]>,
@@ -222,6 +230,7 @@ impl IntervalCounters {
         self.max_penetration = crate::numeric::nan_max(self.max_penetration, r.max_penetration);
         self.new_penetration = crate::numeric::nan_max(self.new_penetration, r.new_penetration);
         self.unguarded += r.unguarded as u64;
+        self.rescued += r.rescued as u64;
         self.energy.add(&r.energy);
         let n = r.wall_forces.len();
         self.wall_impulse.resize(n, [0.0; 2]);

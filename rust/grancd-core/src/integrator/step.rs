@@ -169,8 +169,10 @@ fn two_mut(particles: &mut [Particle], a: usize, b: usize) -> (&mut Particle, &m
 }
 
 impl ContactSystem {
-    /// One step of size `h` from the accepted state; on error the state at t_n is untouched.
-    pub(super) fn try_step(&mut self, h: f64) -> Result<StepReport> {
+    /// One step of size `h` from the accepted state, each particle's Newton loop started behind
+    /// v_n where v_n inverts an element if `reversed_start`; on error the state at t_n is
+    /// untouched.
+    pub(super) fn try_step(&mut self, h: f64, reversed_start: bool) -> Result<StepReport> {
         let t_start = Instant::now();
         let tp = self.theta_params(h);
         let mut report = StepReport {
@@ -181,7 +183,7 @@ impl ContactSystem {
         };
         let fastest = self.fastest_nodal_speed();
         self.detect(&tp, fastest, &mut report)?;
-        self.predict(&tp, &mut report)?;
+        self.predict(&tp, reversed_start, &mut report)?;
         // far above both the driving speed and the speeds the particles already have
         let speed_limit = self.params.max_velocity_ratio * tp.v_ref.max(fastest).max(1e-3);
         let mut converged = self
@@ -325,10 +327,10 @@ impl ContactSystem {
     }
 
     /// Newton predictor v⁰ (`params.predictor`) and its residual.
-    fn predict(&mut self, tp: &ThetaParams, report: &mut StepReport) -> Result<()> {
+    fn predict(&mut self, tp: &ThetaParams, reversed: bool, report: &mut StepReport) -> Result<()> {
         let t0 = Instant::now();
         let step = self.step + 1;
-        let (predictor, reversed) = (self.params.predictor, self.params.reversed_start);
+        let predictor = self.params.predictor;
         for_each_particle(
             &mut self.particles,
             &mut self.compliances,
