@@ -574,6 +574,16 @@ def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:
     for p in twins:
         same = t3[p.values["contact.friction"]].replace("material.element", "averaged_nodal_j")
         assert same.hash() == p.config.hash()
+    # the damped twins: the frictionless points but for θ = 0.55
+    damped = sweep_spec("paper-claims-damped", tmp_path).points()
+    frictionless = {
+        p.values["material.nu"]: p.config for p in claims if p.values["contact.friction"] == 0.0
+    }
+    assert sorted(p.values["material.nu"] for p in damped) == sorted(frictionless)
+    for p in damped:
+        assert p.values["contact.friction"] == 0.0
+        same = frictionless[p.values["material.nu"]].replace("solver.theta", 0.55)
+        assert same.hash() == p.config.hash()
     # and at the medium scale: its ν = 0.495, μ_f = 0 points but for the element
     medium = {
         p.values["packing.seed"]: p.config

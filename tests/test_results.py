@@ -63,10 +63,14 @@ def check_exported_scale(scale: str, root: pathlib.Path = RESULTS) -> None:
         assert {"config.toml", "status.json", "timing.json"} <= names, path.name
         assert {f"{n}.gz" for n in reproduce.GZIPPED} <= names, path.name
         assert not {"results.h5", "checkpoint", "frames"} & names, path.name
-        if run.status == "interrupted":  # exported part-way: it goes on from its checkpoint
+        if run.status in ("interrupted", "failed"):  # exported part-way: it goes on from
+            # its checkpoint (one that failed, with the failure's record, for a mended code)
             assert reproduce.PART_WAY_CHECKPOINT in names, path.name
             status = json.loads((path / "status.json").read_text())
             assert status["outputs"] == len(run), path.name
+            if run.status == "failed":
+                assert "error.txt" in names and status["reason"], path.name
+                assert status["checkpoint_outputs"] == status["outputs"], path.name
         else:
             assert run.status == "finished", path.name
         # read without results.h5: the digest covers the run from its first output to its last
@@ -77,7 +81,8 @@ def check_exported_scale(scale: str, root: pathlib.Path = RESULTS) -> None:
 
 def test_checkpoints_are_points_still_running() -> None:
     """checkpoints/<scale>/ holds part-way exports only (each goes on from its checkpoint,
-    with the scale's configuration of today), none finished in results/, within its budget."""
+    with the scale's configuration of today; one that failed says why), none finished in
+    results/, within its budget."""
     if not CHECKPOINTS.exists():
         pytest.skip("no point is in progress")
     scales = sorted(p.name for p in CHECKPOINTS.iterdir() if p.is_dir())
@@ -85,7 +90,7 @@ def test_checkpoints_are_points_still_running() -> None:
     for scale in scales:
         check_exported_scale(scale, CHECKPOINTS)
         for path in exported_points(scale, CHECKPOINTS):
-            assert grancd.load(path).status == "interrupted", path.name
+            assert grancd.load(path).status in ("interrupted", "failed"), path.name
             done = RESULTS / scale / "points" / path.name
             assert not done.exists() or grancd.load(done).status != "finished", path.name
     size = sum(f.stat().st_size for f in CHECKPOINTS.rglob("*") if f.is_file())

@@ -24,7 +24,8 @@ Scales (``--scale``):
   Φ = 0.97 (hours per point; use ``--scheduler`` on a cluster).
 - ``paper-claims``: the six paper-size points the claims compare (ν ∈ {0.05, 0.34, 0.495} ×
   μ_f ∈ {0, 0.8}, seed 1); measured: ν 0.34, μ_f 0.8 took 2.8 core-hours. ``paper-claims-anj``:
-  the averaged-nodal-J twins of its ν = 0.495 points.
+  the averaged-nodal-J twins of its ν = 0.495 points. ``paper-claims-damped``: its three
+  frictionless points with θ = 0.55, which damps the mesh-scale vibrations θ = ½ leaves ringing.
 
 The smaller scales cannot reach the paper's Φ targets (pdf at Φ = 0.86, map at Φ = 0.91), so each
 scale has its own targets; the report states the ones used.
@@ -208,6 +209,20 @@ SCALES: dict[str, Scale] = {
         {"output.frames": False, "material.element": "averaged_nodal_j"},
         (0.495,),
         (0.0, 0.8),
+        (1,),
+        0.86,
+        0.91,
+        jamming_threshold="noise",
+        borrow="medium",
+    ),
+    # The frictionless points with the slightly dissipative θ = 0.55: under θ = ½ their
+    # vibrations ring undamped past jamming (docs/method.md#ringing); θ = 0.55 damps the
+    # mesh-scale modes among them, what that does to the observables is what these measure.
+    "paper-claims-damped": Scale(
+        "paper",
+        {"output.frames": False, "solver.theta": 0.55},
+        NU,
+        (0.0,),
         (1,),
         0.86,
         0.91,
