@@ -53,7 +53,8 @@ def _extra_counters(totals: dict[str, float]) -> list[str]:
     return [
         k
         for k in totals
-        if k.startswith("rejected_") or k in ("time_nlgs_sweeps", "relinearisations", "unguarded")
+        if k.startswith("rejected_")
+        or k in ("time_nlgs_sweeps", "relinearisations", "unguarded", "rescued")
     ]
 
 

@@ -351,10 +351,10 @@ impl ContactSystem {
                     self.last_report = report;
                     return Ok(&self.last_report);
                 }
-                // Halve, and try the smallest step itself before giving up.
-                // Halve; at the smallest step, an inverted element gets one more try from
-                // behind v_n (a ringing node's v_n overshoots even there, while the step's
-                // solution turns back): where the run would end, not where it would go on.
+                // Halve, and try the smallest step itself before giving up. There an inverted
+                // element gets one more try from behind v_n (a ringing node's v_n overshoots
+                // even at the smallest step, while the step's solution turns back): only where
+                // the run would otherwise end, so no run that went on changes.
                 Err(e) => match RejectionCause::of(&e) {
                     Some(cause) if self.h > h_min * (1.0 + 1e-12) => {
                         self.count_rejection(cause, &e, &mut rejections, &mut last_reason);
