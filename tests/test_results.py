@@ -1,6 +1,7 @@
-"""The committed results (results/medium, results/medium-anj, results/paper-claims): they
-are their scales' points, small enough to keep, readable without results.h5, and still what the
-code makes (a slow test regenerates the first outputs of one point: runs are deterministic)."""
+"""The committed results (results/medium, results/medium-anj, results/paper-claims,
+results/paper-claims-damped): they are their scales' points, small enough to keep, readable
+without results.h5, and still what the code makes (a slow test regenerates the first outputs of
+one point: runs are deterministic)."""
 
 from __future__ import annotations
 
@@ -25,7 +26,7 @@ MAX_BYTES = 20 * 2**20
 
 
 #: The scales results/ holds, each in results/<scale>/.
-EXPORTED_SCALES = ("medium", "medium-anj", "paper-claims")
+EXPORTED_SCALES = ("medium", "medium-anj", "paper-claims", "paper-claims-damped")
 
 
 #: Points still running, exported part-way with their checkpoints (checkpoints/<scale>/), so
@@ -130,7 +131,7 @@ def test_one_seed_scales_borrow_the_medium_calibration() -> None:
     assert set(borrowed) == set(table) - events
     for claim, value in borrowed.items():
         assert value == pytest.approx(table[claim], rel=5e-4), claim
-    for name in ("paper-claims", "paper-claims-anj"):
+    for name in ("paper-claims", "paper-claims-anj", "paper-claims-damped"):
         assert reproduce.SCALES[name].borrow == "medium"
     assert "150 disks" in reproduce.BORROWED_SOURCES["medium"]
 
