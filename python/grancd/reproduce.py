@@ -1278,11 +1278,23 @@ QUASI_STATIC_COLUMNS = tuple(f.name for f in dataclasses.fields(analysis.QuasiSt
 QUASI_STATIC_FROM = (0.01, 0.05)
 
 
-def _quasi_static_table(quasi: QuasiStaticBy) -> list[str]:
+def _quasi_static_table(quasi: QuasiStaticBy, thetas: set[float]) -> list[str]:
     """Markdown table, per (ν, μ_f) and start in Φ − Φ_J, of how quasi-static its runs were
-    from there on: each column the least quasi-static seed's value."""
+    from there on: each column the least quasi-static seed's value. ``thetas``: the θ of the
+    runs, which says what the scheme damps."""
     if not quasi:
         return []
+    if thetas == {0.5}:
+        damping = (
+            "Under θ = ½ nothing is damped numerically, so the energy a rearrangement releases "
+            "stays in vibrations until the contacts dissipate it"
+        )
+    else:
+        damping = (
+            f"Under θ = {', '.join(f'{t:g}' for t in sorted(thetas))} the scheme damps the "
+            "particles' fastest (mesh-scale) vibrations and barely their slow ones, so part of the "
+            "energy a rearrangement releases stays in motion until the contacts dissipate it"
+        )
     lines = [
         "## How quasi-static the runs were",
         "",
@@ -1293,9 +1305,7 @@ def _quasi_static_table(quasi: QuasiStaticBy) -> list[str]:
         f"{QUASI_STATIC_KINETIC_RATIO:g} (where a run warns), and the median and largest "
         "|σ_top − σ_bottom|/σ_top of its wall stresses with the share of outputs where that "
         f"exceeds {QUASI_STATIC_WALL_MISMATCH:.0%} (where a run warns too). Each column gives "
-        "the least quasi-static seed's value. Under θ = ½ nothing is damped numerically, so "
-        "the energy a rearrangement releases stays in vibrations until the contacts dissipate it "
-        "(`data/quasi_static.csv`, per seed).",
+        f"the least quasi-static seed's value. {damping} (`data/quasi_static.csv`, per seed).",
         "",
         "| ν | μ_f | from | seeds | KE/EE median | KE/EE largest (at Φ) | outputs above "
         f"{QUASI_STATIC_KINETIC_RATIO:g} | wall mismatch median | largest | outputs above "
@@ -1627,7 +1637,8 @@ def _report(
         "",
     ]
     lines += _phi_j_table(sc, m.phi_backbone)
-    lines += ["", *_quasi_static_table(m.quasi_static)]
+    thetas = {float(r.config.solver.theta) for group in runs.values() for r in group}
+    lines += ["", *_quasi_static_table(m.quasi_static, thetas)]
     lines += ["## The paper's claims", "", RULES, ""]
     if verdicts is None:
         verdicts = claim_verdicts(sc, m, mu_lo, mu_hi)
