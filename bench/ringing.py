@@ -27,17 +27,6 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from contact_step import from_checkpoint, parse_override  # noqa: E402
 
 
-def element_jacobian(nodes: np.ndarray, positions: np.ndarray, triangle: np.ndarray) -> float:
-    """Deformed over reference area of one linear triangle (its det F)."""
-    a, b, c = triangle
-
-    def doubled_area(x: np.ndarray) -> float:
-        (x1, y1), (x2, y2) = x[b] - x[a], x[c] - x[a]
-        return float(x1 * y2 - y1 * x2)
-
-    return doubled_area(positions) / doubled_area(nodes)
-
-
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=pathlib.Path)
@@ -49,9 +38,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--json", type=pathlib.Path, help="also write every printed row here")
     args = ap.parse_args(argv)
     overrides = dict(parse_override(s) for s in args.set)
-    system, meshes, cfg = from_checkpoint(args.run, overrides)
-    mesh = meshes[args.particle]
-    triangle = mesh.triangles[args.element]
+    system, _, cfg = from_checkpoint(args.run, overrides)
     n = system.n_particles
     rows = []
     numerical = 0.0
@@ -70,9 +57,7 @@ def main(argv: list[str] | None = None) -> None:
                 float(np.linalg.norm(system.velocities(p).reshape(-1, 2), axis=1).max())
                 for p in range(n)
             )
-            jac = element_jacobian(
-                mesh.nodes, system.positions(args.particle).reshape(-1, 2), triangle
-            )
+            jac = float(system.element_fields(args.particle)["J"][args.element])
             row = {
                 "step": system.step,
                 "dt": report["dt"],

@@ -495,11 +495,12 @@ def _export_finished(src: pathlib.Path, target: pathlib.Path, with_map: bool) ->
         shutil.copy2(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
 
 
-def _export_part_way(src: pathlib.Path, target: pathlib.Path) -> int:
+def _export_part_way(src: pathlib.Path, target: pathlib.Path, record: dict[str, Any]) -> int:
     """Export the point ``src`` as of its last checkpoint; returns that checkpoint's output.
     The checkpoint is read first: the files a running point writes after it only run ahead,
     and are cut back to it here (a checkpoint older than the digest's state is completed from
-    results.h5). A point that failed keeps its status, its reason and its error.txt, so that
+    results.h5). ``record`` is the point's status.json. A point that failed keeps its status,
+    its reason and its error.txt, so that
     the export says why it stopped and a resume starts from the checkpoint before the failure
     (where the same code fails again within minutes, and a mended one goes on)."""
     import shutil
@@ -510,7 +511,6 @@ def _export_part_way(src: pathlib.Path, target: pathlib.Path) -> int:
         arrays = {k: f[k] for k in f.files}
     progress = json.loads(bytes(arrays["progress"]).decode())
     outputs = int(progress["output"])
-    record = _read_record(src)
     failed = record.get("status") == "failed"
     names = (*POINT_FILES, *PART_WAY_FILES, digest.OBSERVABLES, digest.NON_AFFINE_MAP)
     for name in (*names, "error.txt") if failed else names:
@@ -565,7 +565,8 @@ def export_points(
 
     out, dest = pathlib.Path(out), pathlib.Path(dest)
     found = _points_of(out)
-    status_of = {src: _read_status(src) for src, _ in found}
+    record_of = {src: _read_record(src) for src, _ in found}
+    status_of = {src: record_of[src].get("status") for src, _ in found}
     # the map fig7 draws: that of the lowest finished seed of the grid's map_group (ν, μ_f);
     # none if that point has not finished
     finished_points = {_point_key(v) for src, v in found if status_of[src] == "finished"}
@@ -577,7 +578,7 @@ def export_points(
         status = status_of[src]
         done = status == "finished"
         stopped = (src / CHECKPOINT).exists() and (
-            status in ("running", "interrupted") or _failed_while_stepping(_read_record(src))
+            status in ("running", "interrupted") or _failed_while_stepping(record_of[src])
         )
         if not (done and finished or stopped and part_way):
             continue
@@ -591,14 +592,9 @@ def export_points(
         staging.mkdir(parents=True)
         try:
             if done:
-                key = (
-                    float(values["material.nu"]),
-                    float(values["contact.friction"]),
-                    int(values["packing.seed"]),
-                )
-                _export_finished(src, staging, key == drawn)
+                _export_finished(src, staging, _point_key(values) == drawn)
             else:
-                _export_part_way(src, staging)
+                _export_part_way(src, staging, record_of[src])
         except BaseException:
             shutil.rmtree(staging, ignore_errors=True)
             raise
