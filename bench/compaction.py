@@ -40,6 +40,7 @@ import time
 from typing import Any
 
 import numpy as np
+import vector_width
 
 import grancd
 from grancd.analysis import jamming_point
@@ -493,6 +494,7 @@ def main() -> None:
     )
     ap.add_argument("--stop-phi", type=float, help="stop at this packing fraction")
     ap.add_argument("--threads", type=int, help="output.threads (default: the config's)")
+    vector_width.add_argument(ap)
     ap.add_argument("--out", help="run directory (default: a new one under the system tmp)")
     ap.add_argument("--save-state-at", type=float, nargs="+", default=[], metavar="PHI")
     ap.add_argument(
@@ -513,6 +515,7 @@ def main() -> None:
     ap.add_argument("--per-output", action="store_true", help="keep per-output rows in the JSON")
     ap.add_argument("--json", help="also write the figures here")
     args = ap.parse_args()
+    width = vector_width.apply(args)
 
     cfg, info = build_config(args)
     if args.out:
@@ -529,6 +532,7 @@ def main() -> None:
     figures = {
         "grancd_version": grancd.__version__,
         "config_hash": cfg.hash(),
+        "vector_width": width,
         "n_particles": cfg.packing.n or len(cfg.packing.particles or ()),
         **info,
         "wall_s_median": statistics.median(walls),

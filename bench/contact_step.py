@@ -31,6 +31,7 @@ import time
 from typing import Any
 
 import numpy as np
+import vector_width
 
 import grancd
 from grancd.packing import PAPER_BOX
@@ -169,6 +170,7 @@ def phi_now(system: grancd.ContactSystem) -> float:
 
 def main_state(args: argparse.Namespace) -> None:
     threads = grancd._core.init_threads(args.threads)
+    width = vector_width.apply(args)
     t0 = time.perf_counter()
     overrides = dict(parse_override(item) for item in args.set)
     system, meta, cfg = build_from_state(args.state, overrides)
@@ -179,6 +181,7 @@ def main_state(args: argparse.Namespace) -> None:
         "state": args.state,
         "grancd_version": grancd.__version__,
         "threads": threads,
+        "vector_width": width,
         "n_particles": system.n_particles,
         "n_boundary": cfg.mesh.n_boundary,
         "n_triangles": cfg.mesh.resolved_n_triangles,
@@ -224,6 +227,7 @@ def main() -> None:
         help="time steps from this state (npz of bench/compaction.py, or a run directory)",
     )
     ap.add_argument("--threads", type=int, default=2, help="native threads (default 2)")
+    vector_width.add_argument(ap)
     ap.add_argument(
         "--set",
         action="append",
@@ -239,7 +243,8 @@ def main() -> None:
             ap.error(f"{' '.join(given)} build a packing; --state times a saved one (use --set)")
         main_state(args)
         return
-    grancd._core.init_threads(args.threads)
+    threads = grancd._core.init_threads(args.threads)
+    vector = vector_width.apply(args)
 
     t0 = time.perf_counter()
     system, width, e_star = build(args)
@@ -264,6 +269,8 @@ def main() -> None:
     walls = system.walls()
     phi = system.particle_areas().sum() / (width * (walls[1, 0, 1] - walls[0, 0, 1]))
     figures = {
+        "threads": threads,
+        "vector_width": vector,
         "n_particles": system.n_particles,
         "n_boundary": args.n_boundary,
         "dofs": int(sum(2 * m.n_nodes for m in system.meshes)),

@@ -173,6 +173,29 @@ def test_same_input_gives_same_numbers() -> None:
     assert np.array_equal(a.contacts()["impulse_n"], b.contacts()["impulse_n"])
 
 
+def test_every_vector_width_gives_the_same_numbers() -> None:
+    """The native kernels run their widest copy by default; the narrower ones give the same bits
+    (docs/method.md#vector-width). A width that does not exist is a ConfigError naming it."""
+    widest = grancd._core.vector_width()
+    runs = []
+    try:
+        for width in ["baseline", "avx2", "avx512"]:
+            grancd._core.set_vector_width(width)
+            system = two_disks(dt=1e-3, theta=0.5)
+            system.advance(20)
+            runs.append(system)
+        assert runs[0].contacts()["impulse_n"].max() > 0  # the disks are pressed together
+        for other in runs[1:]:
+            for p in range(2):
+                assert np.array_equal(runs[0].positions(p), other.positions(p))
+                assert np.array_equal(runs[0].velocities(p), other.velocities(p))
+            assert np.array_equal(runs[0].contacts()["impulse_n"], other.contacts()["impulse_n"])
+        with pytest.raises(grancd.ConfigError, match=r"vector_width.*sse9.*baseline, avx2 or"):
+            grancd._core.set_vector_width("sse9")
+    finally:
+        assert grancd._core.set_vector_width(widest) == widest
+
+
 def test_impact_is_cut_not_crashed() -> None:
     """A disk thrown at a wall at 30 m/s with a coarse step: the step is rejected and halved
     (counted), never a crash. The run is deterministic and is resolved: 2 rejections, h/4 after

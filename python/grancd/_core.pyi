@@ -17,7 +17,9 @@ __all__ = [
     "check_solver_params",
     "contact_param_schema",
     "init_threads",
+    "set_vector_width",
     "solver_param_schema",
+    "vector_width",
 ]
 
 __version__: str
@@ -91,6 +93,10 @@ class ContactSystem:
     def set_state_all(self, state: Checkpoint) -> None: ...
 
 def init_threads(n: int) -> int: ...
+def vector_width() -> Literal["baseline", "avx2", "avx512"]: ...
+def set_vector_width(
+    limit: Literal["baseline", "avx2", "avx512"],
+) -> Literal["baseline", "avx2", "avx512"]: ...
 def _panic_inside_guard(message: str) -> None: ...
 
 class _ParamSpec(TypedDict):

@@ -10,6 +10,7 @@ pub mod fem;
 pub mod integrator;
 pub mod material;
 pub mod numeric;
+pub mod simd;
 pub mod solver;
 
 pub use error::{GrancdError, Result};

@@ -108,6 +108,7 @@ impl NeoHookean {
     }
 
     /// First Piola–Kirchhoff stress P = μ F + (λ ln J − μ) F⁻ᵀ (in-plane block).
+    #[inline]
     pub fn piola(&self, f: &Matrix2<f64>) -> Result<Matrix2<f64>> {
         let j = jacobian(f)?;
         let f_inv_t = inverse_2x2(f, j).transpose();
@@ -116,6 +117,7 @@ impl NeoHookean {
 
     /// First Piola–Kirchhoff stress and its consistent tangent A = ∂P/∂F, stored as a 4×4
     /// matrix over the ordering (11, 12, 21, 22): `A[(voigt(i,J), voigt(k,L))] = A_iJkL`.
+    #[inline]
     pub fn piola_and_tangent(&self, f: &Matrix2<f64>) -> Result<(Matrix2<f64>, Matrix4<f64>)> {
         let j = jacobian(f)?;
         let ln_j = j.ln();

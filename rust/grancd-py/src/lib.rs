@@ -21,6 +21,23 @@ fn init_threads(n: usize) -> usize {
     rayon::current_num_threads()
 }
 
+/// The vector instructions the native kernels use: "baseline", "avx2" or "avx512" (the widest the
+/// CPU has, unless lowered by [`set_vector_width`]).
+#[pyfunction]
+fn vector_width() -> &'static str {
+    grancd_core::simd::vector_width().name()
+}
+
+/// Use at most `limit` ("baseline", "avx2", "avx512") from now on; returns the width in use. The
+/// results are bit-identical for every width; this exists to measure what the width buys.
+#[pyfunction]
+fn set_vector_width(py: Python<'_>, limit: &str) -> PyResult<&'static str> {
+    errors::guarded(py, || {
+        let limit = grancd_core::simd::VectorWidth::from_name(limit)?;
+        Ok(grancd_core::simd::set_vector_width(limit).name())
+    })
+}
+
 /// Panic with `message` inside the guard every binding calls the core through: a test that a
 /// panic (a bug; the core does not panic on input) reaches Python as `grancd.SolverError`.
 #[pyfunction]
@@ -34,6 +51,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<material::NeoHookean>()?;
     m.add_class::<system::ContactSystem>()?;
     m.add_function(wrap_pyfunction!(init_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(vector_width, m)?)?;
+    m.add_function(wrap_pyfunction!(set_vector_width, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_inside_guard, m)?)?;
     m.add_function(wrap_pyfunction!(system::solver_param_schema, m)?)?;
     m.add_function(wrap_pyfunction!(system::check_solver_params, m)?)?;

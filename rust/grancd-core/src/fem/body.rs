@@ -31,6 +31,7 @@ use super::element::{self, ReferenceTriangle};
 use super::mesh::{polygon_area, Mesh};
 use crate::error::{GrancdError, Result};
 use crate::material::{CauchyStress, NeoHookean};
+use crate::simd::wide_dispatch;
 use nalgebra::{Matrix2, Matrix4};
 use std::sync::Arc;
 
@@ -684,7 +685,18 @@ impl Body {
         }
     }
 
-    fn assemble_t3(
+    wide_dispatch! {
+        fn assemble_t3(
+            &self,
+            q: &[f64],
+            j_min: f64,
+            f: &mut [f64],
+            k: Option<&mut [f64]>,
+        ) -> Result<()> => assemble_t3_impl, assemble_t3_avx2, assemble_t3_avx512
+    }
+
+    #[inline(always)]
+    fn assemble_t3_impl(
         &self,
         q: &[f64],
         j_min: f64,
@@ -728,7 +740,18 @@ impl Body {
         Ok(())
     }
 
-    fn assemble_averaged(
+    wide_dispatch! {
+        fn assemble_averaged(
+            &self,
+            q: &[f64],
+            j_min: f64,
+            f: &mut [f64],
+            k: Option<&mut [f64]>,
+        ) -> Result<()> => assemble_averaged_impl, assemble_averaged_avx2, assemble_averaged_avx512
+    }
+
+    #[inline(always)]
+    fn assemble_averaged_impl(
         &self,
         q: &[f64],
         j_min: f64,

@@ -70,6 +70,7 @@ pub fn internal_force(tri: &ReferenceTriangle, piola: &Matrix2<f64>) -> [f64; 6]
 
 /// Element tangent K_(a i),(b k) = A0 Σ_JL g_a,J A_iJkL g_b,L (material and geometric parts
 /// together, because A = ∂P/∂F). Symmetric when `tangent` has major symmetry.
+#[inline]
 pub fn stiffness(tri: &ReferenceTriangle, tangent: &Matrix4<f64>) -> Matrix6 {
     let mut k = Matrix6::zeros();
     let g = &tri.grads;

@@ -21,6 +21,7 @@ use super::prepared::{
 use super::problem::{compliance_times, describe_contact, ContactProblem};
 use crate::contact::Contact;
 use crate::error::{GrancdError, Result};
+use crate::simd::wide_dispatch;
 
 /// Convergence test (LMGC90 `checktype`, §4.8).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -304,10 +305,25 @@ pub(crate) struct PairScratch {
 }
 
 impl Kernel<'_> {
-    /// Update the contacts of one pair. `p`, `status` are the pair's slices; `c` holds the
-    /// boundary corrections of the pair's bodies (slot order), `g` their compliances.
+    wide_dispatch! {
+        /// Update the contacts of one pair. `p`, `status` are the pair's slices; `c` holds the
+        /// boundary corrections of the pair's bodies (slot order), `g` their compliances.
+        pub fn pair(
+            &self,
+            pair: &Pair,
+            p: &mut [[f64; 2]],
+            status: &mut [LocalStatus],
+            c: &mut [Vec<f64>; 2],
+            g: [&DMatrix<f64>; 2],
+            reverse: bool,
+            check: bool,
+            scratch: &mut PairScratch,
+        ) -> PairOutcome => pair_impl, pair_avx2, pair_avx512
+    }
+
     #[allow(clippy::too_many_arguments)]
-    pub fn pair(
+    #[inline(always)]
+    fn pair_impl(
         &self,
         pair: &Pair,
         p: &mut [[f64; 2]],
@@ -327,6 +343,7 @@ impl Kernel<'_> {
     }
 
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn pair_plain(
         &self,
         pair: &Pair,
@@ -369,6 +386,7 @@ impl Kernel<'_> {
     }
 
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     fn pair_block(
         &self,
         pair: &Pair,

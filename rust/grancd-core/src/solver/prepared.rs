@@ -102,7 +102,7 @@ impl ContactData {
 }
 
 /// `c += a · G[:, j] + b · G[:, j + 1]` (column-major `G`).
-#[inline]
+#[inline(always)]
 pub(crate) fn add_columns(g: &DMatrix<f64>, j: usize, a: f64, b: f64, c: &mut [f64]) {
     let n = g.nrows();
     let data = g.as_slice();

@@ -6,6 +6,7 @@ use rayon::prelude::*;
 
 use crate::contact::{Antagonist, Contact};
 use crate::error::{GrancdError, Result};
+use crate::simd::wide_dispatch;
 
 /// Velocity-level interaction law (docs/method.md#contact-law): how the gap enters the formal
 /// normal velocity `Ũ_n = U_n + e`.
@@ -274,8 +275,14 @@ pub fn boundary_velocity_corrections(
         .collect())
 }
 
-/// `out = G r` for a column-major dense `G`, skipping zero entries of `r`.
-pub(crate) fn compliance_times(g: &DMatrix<f64>, r: &[f64], out: &mut [f64]) {
+wide_dispatch! {
+    /// `out = G r` for a column-major dense `G`, skipping zero entries of `r`.
+    pub(crate) fn compliance_times(g: &DMatrix<f64>, r: &[f64], out: &mut [f64]) -> ()
+        => compliance_times_impl, compliance_times_avx2, compliance_times_avx512
+}
+
+#[inline(always)]
+fn compliance_times_impl(g: &DMatrix<f64>, r: &[f64], out: &mut [f64]) {
     let n = g.nrows();
     out.iter_mut().for_each(|x| *x = 0.0);
     let data = g.as_slice();
