@@ -86,64 +86,72 @@ pub fn set_vector_width(limit: VectorWidth) -> VectorWidth {
     w
 }
 
-/// Define a function or method `$name` that runs `$imp` (an `#[inline(always)]` function with the
-/// same signature) in the copy compiled for [`vector_width`]; `$avx2`, `$avx512` name the
-/// copies.
+/// Define a function or method `$name` with the body given, run in the copy compiled for
+/// [`vector_width`]. `$imp` names the body (an `#[inline(always)]` function with the same
+/// signature) and `$avx2`, `$avx512` its wide copies.
 macro_rules! wide_dispatch {
     (
         $(#[$meta:meta])*
-        $vis:vis fn $name:ident (&self $(, $arg:ident : $ty:ty)* $(,)?) -> $ret:ty
-            => $imp:ident, $avx2:ident, $avx512:ident
+        $vis:vis fn $name:ident (&$this:tt $(, $arg:ident : $ty:ty)* $(,)?) -> $ret:ty
+            => ($imp:ident, $avx2:ident, $avx512:ident) $body:block
     ) => {
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn $imp(&$this $(, $arg: $ty)*) -> $ret $body
+
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2")]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $avx2(&self $(, $arg: $ty)*) -> $ret {
-            self.$imp($($arg),*)
+        unsafe fn $avx2(&$this $(, $arg: $ty)*) -> $ret {
+            $this.$imp($($arg),*)
         }
 
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx512f")]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $avx512(&self $(, $arg: $ty)*) -> $ret {
-            self.$imp($($arg),*)
+        unsafe fn $avx512(&$this $(, $arg: $ty)*) -> $ret {
+            $this.$imp($($arg),*)
         }
 
         $(#[$meta])*
         #[allow(clippy::too_many_arguments)]
-        $vis fn $name(&self $(, $arg: $ty)*) -> $ret {
+        $vis fn $name(&$this $(, $arg: $ty)*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             match $crate::simd::vector_width() {
                 // SAFETY: `vector_width` never exceeds what the CPU has.
-                $crate::simd::VectorWidth::Avx512 => return unsafe { self.$avx512($($arg),*) },
-                $crate::simd::VectorWidth::Avx2 => return unsafe { self.$avx2($($arg),*) },
+                $crate::simd::VectorWidth::Avx512 => return unsafe { $this.$avx512($($arg),*) },
+                $crate::simd::VectorWidth::Avx2 => return unsafe { $this.$avx2($($arg),*) },
                 $crate::simd::VectorWidth::Baseline => {}
             }
-            self.$imp($($arg),*)
+            $this.$imp($($arg),*)
         }
     };
     (
         $(#[$meta:meta])*
-        $vis:vis fn $name:ident ($($arg:ident : $ty:ty),* $(,)?) -> $ret:ty
-            => $imp:ident, $avx2:ident, $avx512:ident
+        $vis:vis fn $name:ident ($($arg:ident : $ty:ty),* $(,)?)
+            => ($imp:ident, $avx2:ident, $avx512:ident) $body:block
     ) => {
+        #[inline(always)]
+        #[allow(clippy::too_many_arguments)]
+        fn $imp($($arg: $ty),*) $body
+
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx2")]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $avx2($($arg: $ty),*) -> $ret {
+        unsafe fn $avx2($($arg: $ty),*) {
             $imp($($arg),*)
         }
 
         #[cfg(target_arch = "x86_64")]
         #[target_feature(enable = "avx512f")]
         #[allow(clippy::too_many_arguments)]
-        unsafe fn $avx512($($arg: $ty),*) -> $ret {
+        unsafe fn $avx512($($arg: $ty),*) {
             $imp($($arg),*)
         }
 
         $(#[$meta])*
         #[allow(clippy::too_many_arguments)]
-        $vis fn $name($($arg: $ty),*) -> $ret {
+        $vis fn $name($($arg: $ty),*) {
             #[cfg(target_arch = "x86_64")]
             match $crate::simd::vector_width() {
                 // SAFETY: `vector_width` never exceeds what the CPU has.

@@ -667,36 +667,34 @@ impl Body {
         self.assemble(q, j_min, f, Some(k))
     }
 
-    fn assemble(&self, q: &[f64], j_min: f64, f: &mut [f64], k: Option<&mut [f64]>) -> Result<()> {
-        self.check_len("positions", q)?;
-        self.check_len("force", f)?;
-        if let Some(k) = &k {
-            if k.len() != self.symbolic().nnz() {
-                return Err(GrancdError::InvalidInput(format!(
-                    "stiffness buffer has {} entries, pattern has {}",
-                    k.len(),
-                    self.symbolic().nnz()
-                )));
-            }
-        }
-        match self.topology.kind {
-            ElementKind::T3 => self.assemble_t3(q, j_min, f, k),
-            ElementKind::AveragedNodalJ => self.assemble_averaged(q, j_min, f, k),
-        }
-    }
-
     wide_dispatch! {
-        fn assemble_t3(
+        fn assemble(
             &self,
             q: &[f64],
             j_min: f64,
             f: &mut [f64],
             k: Option<&mut [f64]>,
-        ) -> Result<()> => assemble_t3_impl, assemble_t3_avx2, assemble_t3_avx512
+        ) -> Result<()> => (assemble_impl, assemble_avx2, assemble_avx512) {
+            self.check_len("positions", q)?;
+            self.check_len("force", f)?;
+            if let Some(k) = &k {
+                if k.len() != self.symbolic().nnz() {
+                    return Err(GrancdError::InvalidInput(format!(
+                        "stiffness buffer has {} entries, pattern has {}",
+                        k.len(),
+                        self.symbolic().nnz()
+                    )));
+                }
+            }
+            match self.topology.kind {
+                ElementKind::T3 => self.assemble_t3(q, j_min, f, k),
+                ElementKind::AveragedNodalJ => self.assemble_averaged(q, j_min, f, k),
+            }
+        }
     }
 
     #[inline(always)]
-    fn assemble_t3_impl(
+    fn assemble_t3(
         &self,
         q: &[f64],
         j_min: f64,
@@ -740,18 +738,8 @@ impl Body {
         Ok(())
     }
 
-    wide_dispatch! {
-        fn assemble_averaged(
-            &self,
-            q: &[f64],
-            j_min: f64,
-            f: &mut [f64],
-            k: Option<&mut [f64]>,
-        ) -> Result<()> => assemble_averaged_impl, assemble_averaged_avx2, assemble_averaged_avx512
-    }
-
     #[inline(always)]
-    fn assemble_averaged_impl(
+    fn assemble_averaged(
         &self,
         q: &[f64],
         j_min: f64,

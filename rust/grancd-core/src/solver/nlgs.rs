@@ -318,27 +318,13 @@ impl Kernel<'_> {
             reverse: bool,
             check: bool,
             scratch: &mut PairScratch,
-        ) -> PairOutcome => pair_impl, pair_avx2, pair_avx512
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    fn pair_impl(
-        &self,
-        pair: &Pair,
-        p: &mut [[f64; 2]],
-        status: &mut [LocalStatus],
-        c: &mut [Vec<f64>; 2],
-        g: [&DMatrix<f64>; 2],
-        reverse: bool,
-        check: bool,
-        scratch: &mut PairScratch,
-    ) -> PairOutcome {
-        match self.variant {
-            NlgsVariant::PairBlock if pair.len() > 1 => {
-                self.pair_block(pair, p, status, c, g, (reverse, check), self.inner, scratch)
+        ) -> PairOutcome => (pair_impl, pair_avx2, pair_avx512) {
+            match self.variant {
+                NlgsVariant::PairBlock if pair.len() > 1 => {
+                    self.pair_block(pair, p, status, c, g, (reverse, check), self.inner, scratch)
+                }
+                _ => self.pair_plain(pair, p, status, c, g, reverse, check),
             }
-            _ => self.pair_plain(pair, p, status, c, g, reverse, check),
         }
     }
 

@@ -277,20 +277,17 @@ pub fn boundary_velocity_corrections(
 
 wide_dispatch! {
     /// `out = G r` for a column-major dense `G`, skipping zero entries of `r`.
-    pub(crate) fn compliance_times(g: &DMatrix<f64>, r: &[f64], out: &mut [f64]) -> ()
-        => compliance_times_impl, compliance_times_avx2, compliance_times_avx512
-}
-
-#[inline(always)]
-fn compliance_times_impl(g: &DMatrix<f64>, r: &[f64], out: &mut [f64]) {
-    let n = g.nrows();
-    out.iter_mut().for_each(|x| *x = 0.0);
-    let data = g.as_slice();
-    for (j, &rj) in r.iter().enumerate() {
-        if rj != 0.0 {
-            let col = &data[j * n..(j + 1) * n];
-            for (o, gij) in out.iter_mut().zip(col) {
-                *o += gij * rj;
+    pub(crate) fn compliance_times(g: &DMatrix<f64>, r: &[f64], out: &mut [f64])
+        => (compliance_times_impl, compliance_times_avx2, compliance_times_avx512) {
+        let n = g.nrows();
+        out.iter_mut().for_each(|x| *x = 0.0);
+        let data = g.as_slice();
+        for (j, &rj) in r.iter().enumerate() {
+            if rj != 0.0 {
+                let col = &data[j * n..(j + 1) * n];
+                for (o, gij) in out.iter_mut().zip(col) {
+                    *o += gij * rj;
+                }
             }
         }
     }
