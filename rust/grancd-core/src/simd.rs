@@ -2,10 +2,10 @@
 //!
 //! The portable build targets baseline x86-64 (SSE2), which leaves most of a modern core idle in
 //! the contact sweeps and the element loops. The few kernels that dominate a step are compiled
-//! three times, for AVX-512, for AVX2 and as built, and the widest copy the CPU can run is used. The arithmetic does not
-//! change with the width: Rust never fuses a multiply and an add, nor reorders floating-point
-//! operations, so both copies perform the same IEEE operations in the same order and give the
-//! same bits (checked by `tests/simd_kernels.rs`).
+//! three times (as built, for AVX2 and for AVX-512), and the widest copy the CPU can run is used.
+//! The arithmetic does not change with the width: Rust never fuses a multiply and an add, nor
+//! reorders floating-point operations, so every copy performs the same IEEE operations in the
+//! same order and gives the same bits (checked by `tests/simd_kernels.rs`).
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
