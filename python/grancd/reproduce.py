@@ -500,9 +500,9 @@ def _export_part_way(src: pathlib.Path, target: pathlib.Path, record: dict[str, 
     The checkpoint is read first: the files a running point writes after it only run ahead,
     and are cut back to it here (a checkpoint older than the digest's state is completed from
     results.h5). ``record`` is the point's status.json. A point that failed keeps its status,
-    its reason and its error.txt, so that
-    the export says why it stopped and a resume starts from the checkpoint before the failure
-    (where the same code fails again within minutes, and a mended one goes on)."""
+    its reason and its error.txt, so that the export says why it stopped and a resume starts
+    from the checkpoint before the failure (where the same code fails again within minutes, and
+    a mended one goes on)."""
     import shutil
 
     from .simulation import CHECKPOINT, _truncate_csv

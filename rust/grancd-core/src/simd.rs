@@ -66,14 +66,13 @@ pub fn widest_supported() -> VectorWidth {
 #[inline]
 pub fn vector_width() -> VectorWidth {
     match STATE.load(Ordering::Relaxed) {
-        3 => VectorWidth::Avx512,
-        2 => VectorWidth::Avx2,
-        1 => VectorWidth::Baseline,
-        _ => {
+        0 => {
             let w = widest_supported();
             STATE.store(w as u8, Ordering::Relaxed);
             w
         }
+        // the discriminants are 1, 2, 3 in the order of `ALL`
+        s => VectorWidth::ALL[usize::from(s) - 1],
     }
 }
 
