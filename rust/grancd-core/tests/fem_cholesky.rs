@@ -90,6 +90,17 @@ fn node_block_solves_match_the_dense_solve() {
             err_plain <= 1e-10 * scale,
             "{kind:?}/{mass:?}: {err_plain:e} of {scale:e}"
         );
+        // a refactorisation replaces the solves' copy of the blocks: (2A)⁻¹ b = x / 2
+        let doubled: Vec<f64> = a.iter().map(|v| 2.0 * v).collect();
+        paired.refactor(&doubled).unwrap();
+        let mut half = rhs.clone();
+        paired.solve_in_place(&mut half).unwrap();
+        for (h, full) in half.iter().zip(&x) {
+            assert!(
+                (h - 0.5 * full).abs() <= 1e-12 * scale,
+                "{kind:?}: {h} vs {full}/2"
+            );
+        }
         // the same factor fill as the scalar AMD ordering, within a tenth
         let (np, na) = (b.symbolic().factor_nnz(), reference.symbolic().factor_nnz());
         assert!(

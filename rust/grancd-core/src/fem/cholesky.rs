@@ -59,8 +59,55 @@ pub struct SymbolicFactor {
     symbolic: SymbolicCholesky<usize>,
     /// DOFs eliminated last, in this order (empty: plain AMD ordering of everything).
     trailing: Vec<usize>,
-    /// Simplicial factor of 2 × 2 node blocks ([`FactorVariant::NodePaired`]).
-    node_paired: bool,
+    /// Simplicial factor of 2 × 2 node blocks ([`FactorVariant::NodePaired`]): the layout of
+    /// its solves.
+    node_blocks: Option<NodeBlockPattern>,
+}
+
+/// The pattern of a node-paired factor as its solves read it: per node column, its 2 × 2
+/// off-diagonal blocks stored contiguously, one 32-bit row index per block. The simplicial
+/// factor keeps two row indices (machine words) per four entries and the two columns of a node
+/// in separate runs; the solves stream every factor twice per Newton iteration, so this layout
+/// moves about a third fewer bytes for the same operations in the same order.
+#[derive(Debug)]
+struct NodeBlockPattern {
+    /// Node column `i` owns blocks `first[i]..first[i + 1]`.
+    first: Vec<u32>,
+    /// First row (`2 ×` the row node) of every block.
+    rows: Vec<u32>,
+    /// Elimination order, new → old (`None`: the identity).
+    perm: Option<Vec<u32>>,
+}
+
+impl NodeBlockPattern {
+    fn new(
+        col_ptr: &[usize],
+        row_idx: &[usize],
+        perm: Option<&[usize]>,
+    ) -> Result<NodeBlockPattern> {
+        let n = col_ptr.len() - 1;
+        let narrow = |x: usize| {
+            u32::try_from(x).map_err(|_| {
+                GrancdError::InvalidInput(format!(
+                    "a node-paired factor of {n} DOFs with {} entries is too large for 32-bit                      indices",
+                    row_idx.len()
+                ))
+            })
+        };
+        let mut first = vec![0];
+        let mut rows = Vec::with_capacity(row_idx.len() / 4);
+        for j in (0..n).step_by(2) {
+            let (b, c) = (col_ptr[j + 1], col_ptr[j + 2]);
+            for r in row_idx[b + 1..c].chunks_exact(2) {
+                rows.push(narrow(r[0])?);
+            }
+            first.push(narrow(rows.len())?);
+        }
+        let perm = perm
+            .map(|p| p.iter().map(|&x| narrow(x)).collect::<Result<Vec<u32>>>())
+            .transpose()?;
+        Ok(NodeBlockPattern { first, rows, perm })
+    }
 }
 
 fn factorisation_failed(detail: String) -> GrancdError {
@@ -342,6 +389,14 @@ impl SymbolicFactor {
             }
             SymbolicCholeskyRaw::Supernodal(_) => false,
         };
+        let node_blocks = match (node_paired, symbolic.raw()) {
+            (true, SymbolicCholeskyRaw::Simplicial(l)) => Some(NodeBlockPattern::new(
+                l.col_ptr(),
+                l.row_idx(),
+                symbolic.perm().map(|p| p.arrays().0),
+            )?),
+            _ => None,
+        };
         if variant == FactorVariant::NodePaired && !node_paired {
             return Err(factorisation_failed(
                 "the pattern's factor is not made of 2 × 2 node blocks (DOFs 2i, 2i + 1 of a \
@@ -354,7 +409,7 @@ impl SymbolicFactor {
             diagonal_slots,
             symbolic,
             trailing: trailing.to_vec(),
-            node_paired,
+            node_blocks,
         })
     }
 
@@ -368,7 +423,7 @@ impl SymbolicFactor {
     }
     /// Whether solves run over 2 × 2 node blocks ([`FactorVariant::NodePaired`]).
     pub fn is_node_paired(&self) -> bool {
-        self.node_paired
+        self.node_blocks.is_some()
     }
 
     /// Whether the numeric factorisation is supernodal (otherwise simplicial).
@@ -451,8 +506,11 @@ impl SymbolicFactor {
 pub struct CholeskyFactor {
     symbolic: Arc<SymbolicFactor>,
     l_values: Vec<f64>,
-    /// 1 / L_jj of a node-paired factor (solves multiply instead of dividing).
-    inverse_diagonal: Vec<f64>,
+    /// Node-paired factor: per node column `j = 2i`, `[1 / L_jj, 1 / L_j+1,j+1, L_j+1,j]` (solves
+    /// multiply instead of dividing), and its off-diagonal blocks `[L_rj, L_r+1,j, L_r,j+1,
+    /// L_r+1,j+1]` in the order of [`NodeBlockPattern`].
+    node_diagonal: Vec<[f64; 3]>,
+    node_values: Vec<[f64; 4]>,
     factored: bool,
     refactorisations: usize,
     factor_scratch: MemBuffer,
@@ -474,7 +532,8 @@ impl Clone for CholeskyFactor {
         CholeskyFactor {
             symbolic: Arc::clone(&self.symbolic),
             l_values: self.l_values.clone(),
-            inverse_diagonal: self.inverse_diagonal.clone(),
+            node_diagonal: self.node_diagonal.clone(),
+            node_values: self.node_values.clone(),
             factored: self.factored,
             refactorisations: self.refactorisations,
             factor_scratch: MemBuffer::new(Self::factor_scratch_req(&self.symbolic)),
@@ -501,7 +560,8 @@ impl CholeskyFactor {
         let factor_scratch = MemBuffer::new(Self::factor_scratch_req(&symbolic));
         CholeskyFactor {
             l_values: vec![0.0; symbolic.factor_nnz()],
-            inverse_diagonal: Vec::new(),
+            node_diagonal: Vec::new(),
+            node_values: Vec::new(),
             symbolic,
             factored: false,
             refactorisations: 0,
@@ -556,11 +616,21 @@ impl CholeskyFactor {
             .map_err(|e| {
                 factorisation_failed(format!("matrix is not positive definite ({e:?})"))
             })?;
-        if let (true, SymbolicCholeskyRaw::Simplicial(l)) = (sym.node_paired, sym.symbolic.raw()) {
-            let cp = l.col_ptr();
-            self.inverse_diagonal.clear();
-            self.inverse_diagonal
-                .extend((0..sym.n()).map(|j| 1.0 / self.l_values[cp[j]]));
+        if let (true, SymbolicCholeskyRaw::Simplicial(l)) =
+            (sym.is_node_paired(), sym.symbolic.raw())
+        {
+            let (cp, lv) = (l.col_ptr(), &self.l_values);
+            self.node_diagonal.clear();
+            self.node_values.clear();
+            for j in (0..sym.n()).step_by(2) {
+                let (a, b, c) = (cp[j], cp[j + 1], cp[j + 2]);
+                self.node_diagonal
+                    .push([1.0 / lv[a], 1.0 / lv[b], lv[a + 1]]);
+                let col0 = lv[a + 2..b].chunks_exact(2);
+                let col1 = lv[b + 1..c].chunks_exact(2);
+                self.node_values
+                    .extend(col0.zip(col1).map(|(l0, l1)| [l0[0], l0[1], l1[0], l1[1]]));
+            }
         }
         self.factored = true;
         self.refactorisations += 1;
@@ -593,9 +663,9 @@ impl CholeskyFactor {
                 rhs.len()
             )));
         }
-        if self.symbolic.node_paired {
+        if let Some(blocks) = &self.symbolic.node_blocks {
             let (mut x, _) = stack.make_with::<f64>(n, |_| 0.0);
-            self.node_block_solve(rhs, &mut x);
+            self.node_block_solve(blocks, rhs, &mut x);
             return Ok(());
         }
         let llt = LltRef::new(&self.symbolic.symbolic, &self.l_values);
@@ -611,53 +681,51 @@ impl CholeskyFactor {
     /// rhs ← A⁻¹ rhs for a node-paired simplicial factor P A Pᵀ = L Lᵀ, with `x` (length n) as
     /// the permuted work vector. Columns 2i, 2i + 1 of L share their rows below the 2 × 2
     /// diagonal block, so each off-diagonal block is four multiply-adds for one row index.
-    fn node_block_solve(&self, rhs: &mut [f64], x: &mut [f64]) {
-        let SymbolicCholeskyRaw::Simplicial(sym) = self.symbolic.symbolic.raw() else {
-            unreachable!("node-paired factors are simplicial");
-        };
-        let (cp, ri, l) = (sym.col_ptr(), sym.row_idx(), &self.l_values[..]);
-        // no stored permutation is the identity ordering
-        let fwd = self.symbolic.symbolic.perm().map(|p| p.arrays().0);
-        let n = x.len();
-        let d = &self.inverse_diagonal[..n];
-        match fwd {
-            Some(fwd) => x.iter_mut().zip(fwd).for_each(|(xi, &old)| *xi = rhs[old]),
+    fn node_block_solve(&self, blocks: &NodeBlockPattern, rhs: &mut [f64], x: &mut [f64]) {
+        let NodeBlockPattern { first, rows, perm } = blocks;
+        let (diagonal, values) = (&self.node_diagonal[..], &self.node_values[..]);
+        match perm {
+            Some(fwd) => x
+                .iter_mut()
+                .zip(fwd)
+                .for_each(|(xi, &old)| *xi = rhs[old as usize]),
             None => x.copy_from_slice(rhs),
         }
+        let node_blocks = |i: usize| {
+            let range = first[i] as usize..first[i + 1] as usize;
+            rows[range.clone()].iter().zip(&values[range])
+        };
         // L y = P rhs, by node columns
-        for j in (0..n).step_by(2) {
-            let (a, b, c) = (cp[j], cp[j + 1], cp[j + 2]);
-            let y0 = x[j] * d[j];
-            let y1 = (x[j + 1] - l[a + 1] * y0) * d[j + 1];
+        for (i, &[d0, d1, l10]) in diagonal.iter().enumerate() {
+            let j = 2 * i;
+            let y0 = x[j] * d0;
+            let y1 = (x[j + 1] - l10 * y0) * d1;
             x[j] = y0;
             x[j + 1] = y1;
-            let rows = ri[b + 1..c].chunks_exact(2);
-            let col0 = l[a + 2..b].chunks_exact(2);
-            let col1 = l[b + 1..c].chunks_exact(2);
-            for ((r, l0), l1) in rows.zip(col0).zip(col1) {
-                let pair = &mut x[r[0]..r[0] + 2];
-                pair[0] -= l0[0] * y0 + l1[0] * y1;
-                pair[1] -= l0[1] * y0 + l1[1] * y1;
+            for (&r, l) in node_blocks(i) {
+                let pair = &mut x[r as usize..r as usize + 2];
+                pair[0] -= l[0] * y0 + l[2] * y1;
+                pair[1] -= l[1] * y0 + l[3] * y1;
             }
         }
         // Lᵀ z = y, by node rows from the last
-        for j in (0..n).step_by(2).rev() {
-            let (a, b, c) = (cp[j], cp[j + 1], cp[j + 2]);
+        for (i, &[d0, d1, l10]) in diagonal.iter().enumerate().rev() {
+            let j = 2 * i;
             let (mut s0, mut s1) = (x[j], x[j + 1]);
-            let rows = ri[b + 1..c].chunks_exact(2);
-            let col0 = l[a + 2..b].chunks_exact(2);
-            let col1 = l[b + 1..c].chunks_exact(2);
-            for ((r, l0), l1) in rows.zip(col0).zip(col1) {
-                let pair = &x[r[0]..r[0] + 2];
-                s0 -= l0[0] * pair[0] + l0[1] * pair[1];
-                s1 -= l1[0] * pair[0] + l1[1] * pair[1];
+            for (&r, l) in node_blocks(i) {
+                let pair = &x[r as usize..r as usize + 2];
+                s0 -= l[0] * pair[0] + l[1] * pair[1];
+                s1 -= l[2] * pair[0] + l[3] * pair[1];
             }
-            let z1 = s1 * d[j + 1];
+            let z1 = s1 * d1;
             x[j + 1] = z1;
-            x[j] = (s0 - l[a + 1] * z1) * d[j];
+            x[j] = (s0 - l10 * z1) * d0;
         }
-        match fwd {
-            Some(fwd) => x.iter().zip(fwd).for_each(|(&xi, &old)| rhs[old] = xi),
+        match perm {
+            Some(fwd) => x
+                .iter()
+                .zip(fwd)
+                .for_each(|(&xi, &old)| rhs[old as usize] = xi),
             None => rhs.copy_from_slice(x),
         }
     }
