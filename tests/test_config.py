@@ -303,15 +303,17 @@ def test_a_key_added_later_keeps_the_hashes_of_earlier_runs() -> None:
     """A key of HASH_OMITS_AT at its listed value is left out of the hashed text, so the runs
     made before it existed keep their hashes (their point and checkpoint names); any other
     value changes the hash."""
-    from grancd.config import HASH_OMITS_AT
+    from grancd.config import HASH_OMITS_AT, _toml_value
 
+    other_value = {"solver.reversed_start": True, "solver.dt_regrow": "backoff"}
+    assert set(other_value) == set(HASH_OMITS_AT)
     cfg = Config.preset("paper")
     text = cfg.resolved().dumps()
     for key, value in HASH_OMITS_AT.items():
-        line = f"{key.partition('.')[2]} = {str(value).lower()}"
+        line = f"{key.partition('.')[2]} = {_toml_value(value)}"
         assert line in text.splitlines(), key
         text = "".join(f"{t}\n" for t in text.splitlines() if t != line)
-        assert cfg.replace(key, not value).hash() != cfg.hash()
+        assert cfg.replace(key, other_value[key]).hash() != cfg.hash()
     assert cfg.hash() == hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 

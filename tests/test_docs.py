@@ -176,6 +176,12 @@ def test_verification_commands_name_existing_tests() -> None:
             assert name in _test_functions(ROOT / file, r"^def (test_\w+)\("), cmd
         else:
             assert cmd[:5] == ["cargo", "test", "-p", "grancd-core", "--release"], cmd
+            if cmd[5] == "--lib":
+                # a module's unit tests: the filter is its module path
+                module = ROOT / "rust" / "grancd-core" / "src" / cmd[6].replace("::", "/")
+                assert module.with_suffix(".rs").is_file(), cmd
+                assert "#[test]" in module.with_suffix(".rs").read_text(), cmd
+                continue
             assert cmd[5] == "--test", cmd
             path = ROOT / "rust" / "grancd-core" / "tests" / f"{cmd[6]}.rs"
             assert path.is_file(), cmd

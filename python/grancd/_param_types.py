@@ -54,6 +54,8 @@ class SolverParams:
     dt_regrow_after: int = 20
     #: growth factor of a cut step
     dt_regrow_factor: float = 1.5
+    #: regrowth: steps (dt_regrow_after good steps), or backoff (whole intervals, learnt wait)
+    dt_regrow: Literal["steps", "backoff"] = "steps"
     #: free-velocity blow-up limit, relative to the speeds
     max_velocity_ratio: float = 10000.0
     #: largest penetration a step may add / shortest segment
@@ -122,6 +124,7 @@ class SolverParamsDict(TypedDict, total=False):
     dt_min_factor: float
     dt_regrow_after: int
     dt_regrow_factor: float
+    dt_regrow: Literal["steps", "backoff"]
     max_velocity_ratio: float
     penetration_guard: float
     gravity: tuple[float, float]

@@ -1,7 +1,7 @@
 //! Contact dynamics of meshed disks between rigid walls.
 
 use grancd_core::contact::{box_walls, Wall};
-use grancd_core::integrator::{ContactSystem, SolverParams};
+use grancd_core::integrator::{ContactSystem, RegrowPolicy, SolverParams};
 
 mod common;
 use common::disk_body;
@@ -259,6 +259,55 @@ fn cut_step_is_completed_within_its_interval() {
     assert_eq!(by_cause.iter().sum::<u64>(), rejections, "{by_cause:?}");
     let reason = sim.last_report().last_rejection.clone();
     println!("rejections by cause {by_cause:?}; a reason: {reason:?}");
+}
+
+/// The backoff policy covers whole intervals like `dt_regrow_after = 0`, starts the interval
+/// after a cut one at the size it needed while the full step keeps failing, and a run restored
+/// from a checkpoint taken in between goes on exactly as the uninterrupted one (the learnt wait
+/// is part of the state).
+#[test]
+fn backoff_covers_whole_intervals_and_resumes_exactly() {
+    let params = SolverParams {
+        dt: 5e-4,
+        theta: 1.0,
+        dt_regrow: RegrowPolicy::Backoff,
+        ..Default::default()
+    };
+    let dt = params.dt;
+    let mut sim = impact(params.clone());
+    let (n, half) = (200u64, 20u64);
+    let mut started_below_dt = 0;
+    let mut saved = None;
+    for k in 1..=n {
+        started_below_dt += (sim.current_dt() < dt) as u32;
+        sim.advance(1).unwrap();
+        let grid = k as f64 * dt;
+        assert!(
+            (sim.time() - grid).abs() <= 1e-12 * grid,
+            "interval {k} ends at {} instead of {grid}",
+            sim.time()
+        );
+        assert!(sim.current_dt() <= dt && sim.current_dt() >= dt / 16.0);
+        if k == half {
+            saved = Some(sim.state());
+        }
+    }
+    let rejections = sim.totals().rejections;
+    assert!(rejections >= 1, "the impact must be cut");
+    assert!(sim.step_count() > n, "the cut intervals took sub-steps");
+    assert!(
+        started_below_dt >= 1,
+        "a cut that followed a regrowth must keep the next interval's start cut"
+    );
+    println!(
+        "backoff: {} steps for {n} intervals, {rejections} rejections, \
+         {started_below_dt} intervals started below dt",
+        sim.step_count()
+    );
+    let mut resumed = impact(params);
+    resumed.restore(&saved.expect("saved")).unwrap();
+    resumed.advance(n - half).unwrap();
+    assert_eq!(resumed.state(), sim.state());
 }
 
 /// A node resting on a disk that spins fast slides over segments that turn by ω h per step: the

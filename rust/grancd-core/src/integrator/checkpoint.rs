@@ -3,7 +3,7 @@
 //! arrays change meaning, so that a checkpoint written by another grancd is refused with a
 //! message instead of being resumed wrongly.
 
-use super::{ParticleState, RefreshState, SystemState};
+use super::{Backoff, ParticleState, RefreshState, SystemState};
 use crate::contact::{ContactKey, Wall};
 use crate::error::{GrancdError, Result};
 
@@ -47,7 +47,8 @@ pub struct Checkpoint {
     pub warm_impulses: Vec<f64>,
     /// `WALL_COLUMNS` per wall.
     pub walls: Vec<f64>,
-    /// `[time, dt]` and `[step, good steps since the last cut]`.
+    /// `[time, dt]` and `[step, good steps since the last cut, backoff wait, backoff growing]`
+    /// (checkpoints written before the backoff policy hold the first two).
     pub clock: Vec<f64>,
     pub counters: Vec<i64>,
 }
@@ -88,7 +89,12 @@ impl SystemState {
             refresh_step: vec![0; n],
             refresh_valid: vec![0; n],
             clock: vec![self.time, self.dt],
-            counters: vec![self.step as i64, self.good_steps_since_cut as i64],
+            counters: vec![
+                self.step as i64,
+                self.good_steps_since_cut as i64,
+                self.backoff.wait as i64,
+                self.backoff.growing as i64,
+            ],
             ..Default::default()
         };
         for (p, ps) in self.particles.iter().enumerate() {
@@ -159,7 +165,7 @@ impl SystemState {
             && f.warm_impulses.len() * WARM_KEY_COLUMNS == 2 * f.warm_keys.len()
             && f.walls.len() % WALL_COLUMNS == 0
             && f.clock.len() == 2
-            && f.counters.len() == 2
+            && (f.counters.len() == 2 || f.counters.len() == 4)
             && increments_consistent;
         if !consistent {
             return Err(corrupt("its arrays have inconsistent sizes"));
@@ -238,6 +244,13 @@ impl SystemState {
             step: non_negative(f.counters[0], "step")?,
             dt: f.clock[1],
             good_steps_since_cut: non_negative(f.counters[1], "good steps since the last cut")?,
+            backoff: match f.counters.get(2..4) {
+                Some(&[wait, growing]) => Backoff {
+                    wait: non_negative(wait, "backoff wait")?,
+                    growing: growing != 0,
+                },
+                _ => Backoff::default(),
+            },
         })
     }
 }
@@ -295,7 +308,26 @@ mod tests {
             step: 12,
             dt: 1e-4,
             good_steps_since_cut: 3,
+            backoff: Backoff {
+                wait: 4,
+                growing: true,
+            },
         }
+    }
+
+    #[test]
+    fn a_checkpoint_without_the_backoff_state_reads_its_default() {
+        let mut f = state().to_flat();
+        assert_eq!(f.counters, vec![12, 3, 4, 1]);
+        f.counters.truncate(2);
+        let expected = SystemState {
+            backoff: Backoff::default(),
+            ..state()
+        };
+        assert_eq!(SystemState::from_flat(&f).unwrap(), expected);
+        f.counters.push(1);
+        let e = SystemState::from_flat(&f).unwrap_err().to_string();
+        assert!(e.contains("inconsistent sizes"), "{e}");
     }
 
     #[test]

@@ -15,14 +15,16 @@
 mod checkpoint;
 mod params;
 mod particle;
+mod regrow;
 mod report;
 pub mod schema;
 mod step;
 mod table;
 
 pub use checkpoint::{Checkpoint, CHECKPOINT_FORMAT, WALL_COLUMNS, WARM_KEY_COLUMNS};
-pub use params::{ContactParams, Predictor, SolverParams};
+pub use params::{ContactParams, Predictor, RegrowPolicy, SolverParams};
 pub use particle::{fitted_increment_factor, RefreshState, VelocityIncrements};
+pub use regrow::Backoff;
 pub use report::{
     EnergyBalance, IntervalCounters, NewtonIteration, RunCounters, StepReport, WallForce,
 };
@@ -69,6 +71,10 @@ pub struct ContactSystem {
     step: u64,
     h: f64,
     good_steps_since_cut: u64,
+    /// Interval modes: the size the current interval was first tried at, and the backoff
+    /// policy's learnt state.
+    interval_start: f64,
+    backoff: Backoff,
     last_report: StepReport,
     totals: RunCounters,
     interval: IntervalCounters,
@@ -147,6 +153,8 @@ impl ContactSystem {
             time: 0.0,
             step: 0,
             good_steps_since_cut: 0,
+            interval_start: 0.0,
+            backoff: Backoff::default(),
             last_report: StepReport::default(),
             totals: RunCounters::default(),
             interval: IntervalCounters::default(),
@@ -264,15 +272,15 @@ impl ContactSystem {
         Ok(())
     }
 
-    /// Advance `n` steps: `n` intervals of `dt` when `dt_regrow_after = 0` (each one step, or
-    /// halved sub-steps after a rejection), else `n` accepted steps of the current size.
+    /// Advance `n` steps: `n` intervals of `dt` when `dt_regrow_after = 0` or under the backoff
+    /// policy (each one step, or sub-steps), else `n` accepted steps of the current size.
     pub fn advance(&mut self, n: u64) -> Result<()> {
         // Run the steps on a worker of the thread pool: the parallel stages then split work
         // inside the pool instead of each waking it from outside (which costs a cross-thread
         // hand-off per stage and, now and then, a job-queue allocation).
         rayon::scope(|_| {
             for _ in 0..n {
-                if self.params.dt_regrow_after == 0 {
+                if self.whole_intervals() {
                     self.advance_interval()?;
                 } else {
                     self.step_once(None)?;
@@ -282,12 +290,25 @@ impl ContactSystem {
         })
     }
 
-    /// One interval of `dt`: after a rejection the remaining part is covered by the largest step
-    /// that fits it (halved again when rejected). The sizes are dyadic fractions of dt, so the
-    /// covered sum is exact and the interval ends on the dt grid.
+    /// `advance` covers whole intervals of dt.
+    fn whole_intervals(&self) -> bool {
+        self.params.dt_regrow_after == 0 || self.params.dt_regrow == RegrowPolicy::Backoff
+    }
+
+    /// One interval of `dt`, first tried at dt (or, under the backoff policy, at the start size
+    /// the state carries in `h`): after a rejection the remaining part is covered by the largest
+    /// step that fits it (halved again when rejected). The sizes are dyadic fractions of dt, so
+    /// the covered sum is exact and the interval ends on the dt grid.
     fn advance_interval(&mut self) -> Result<()> {
         let dt = self.params.dt;
-        self.h = dt;
+        let backoff = self.params.dt_regrow == RegrowPolicy::Backoff;
+        if !(backoff && self.h > 0.0 && self.h <= dt) {
+            self.h = dt;
+        }
+        if backoff {
+            self.interval_start = self.h;
+        }
+        let rejections_before = self.totals.rejections;
         let mut covered = 0.0;
         let result = loop {
             let remaining = dt - covered;
@@ -300,7 +321,22 @@ impl ContactSystem {
                 Err(e) => break Err(e),
             }
         };
-        self.h = dt;
+        self.h = if backoff {
+            let cut = self.totals.rejections > rejections_before;
+            let h_min = dt * self.params.dt_min_factor;
+            let limits = (dt, h_min, self.params.dt_regrow_after);
+            let start = std::mem::take(&mut self.interval_start);
+            match result {
+                Ok(()) => {
+                    self.backoff
+                        .next_start(cut, start, &mut self.good_steps_since_cut, limits)
+                }
+                // the state stays the interval's start (a failed interval is not resumed)
+                Err(_) => start,
+            }
+        } else {
+            dt
+        };
         result
     }
 
@@ -336,16 +372,7 @@ impl ContactSystem {
                     report.rejections = rejections;
                     report.last_rejection = last_reason;
                     report.rescued = rescue;
-                    self.good_steps_since_cut += 1;
-                    if self.params.dt_regrow_after == 0 {
-                        // the step that follows a cut one tries dt again
-                        self.h = self.params.dt;
-                    } else if self.h < self.params.dt
-                        && self.good_steps_since_cut >= self.params.dt_regrow_after
-                    {
-                        self.h = (self.h * self.params.dt_regrow_factor).min(self.params.dt);
-                        self.good_steps_since_cut = 0;
-                    }
+                    self.regrow_after_good_step();
                     self.totals.add(&report);
                     self.interval.add(&report);
                     self.last_report = report;
@@ -370,6 +397,26 @@ impl ContactSystem {
                     _ => return Err(e.at_step(self.step)),
                 },
             }
+        }
+    }
+
+    /// The size of the step after an accepted one.
+    fn regrow_after_good_step(&mut self) {
+        if self.interval_start > 0.0 {
+            // inside a backoff interval: the next sub-step tries the interval's start size
+            // again (`good_steps_since_cut` counts clean intervals there)
+            self.h = self.interval_start;
+            return;
+        }
+        self.good_steps_since_cut += 1;
+        if self.params.dt_regrow_after == 0 {
+            // the step that follows a cut one tries dt again
+            self.h = self.params.dt;
+        } else if self.h < self.params.dt
+            && self.good_steps_since_cut >= self.params.dt_regrow_after
+        {
+            self.h = (self.h * self.params.dt_regrow_factor).min(self.params.dt);
+            self.good_steps_since_cut = 0;
         }
     }
 
@@ -425,6 +472,7 @@ impl ContactSystem {
             step: self.step,
             dt: self.h,
             good_steps_since_cut: self.good_steps_since_cut,
+            backoff: self.backoff,
         }
     }
 
@@ -486,6 +534,8 @@ impl ContactSystem {
         self.step = state.step;
         self.h = state.dt;
         self.good_steps_since_cut = state.good_steps_since_cut;
+        self.backoff = state.backoff;
+        self.interval_start = 0.0;
         self.interval = IntervalCounters::default();
         self.contacts.clear();
         self.impulses.clear();
@@ -561,6 +611,8 @@ pub struct SystemState {
     pub step: u64,
     pub dt: f64,
     pub good_steps_since_cut: u64,
+    /// The backoff policy's learnt wait (default for checkpoints written before it existed).
+    pub backoff: Backoff,
 }
 
 /// The failures that cut a step (the others end the run), as they are counted in

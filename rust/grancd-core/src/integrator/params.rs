@@ -24,6 +24,19 @@ pub enum Predictor {
     Adaptive,
 }
 
+/// How a cut step grows back (`SolverParams::dt_regrow`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RegrowPolicy {
+    /// After `dt_regrow_after` good steps the step grows by `dt_regrow_factor`; with
+    /// `dt_regrow_after = 0` every interval of dt is first tried at dt.
+    #[default]
+    Steps,
+    /// Whole intervals of dt, each first tried at a start size that halves after a cut
+    /// interval and doubles back after a learnt number of clean ones, at most
+    /// `dt_regrow_after` (see `integrator/regrow.rs`).
+    Backoff,
+}
+
 /// Parameters of the Moreau–Jean integrator, the Newton loop, detection and the contact solver.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolverParams {
@@ -100,6 +113,10 @@ pub struct SolverParams {
     pub dt_min_factor: f64,
     pub dt_regrow_after: u64,
     pub dt_regrow_factor: f64,
+    /// [`RegrowPolicy::Backoff`] covers whole intervals like `dt_regrow_after = 0`, but starts
+    /// an interval at the size the last ones could take; `dt_regrow_after` is then the longest
+    /// wait, in intervals, before it tries the doubled size.
+    pub dt_regrow: RegrowPolicy,
     /// A step whose free velocity exceeds this many times the larger of the reference velocity
     /// and the fastest nodal speed at the start of the step is rejected and cut
     /// (docs/method.md#step-control, impacts).
@@ -138,6 +155,7 @@ impl Default for SolverParams {
             dt_min_factor: 1.0 / 16.0,
             dt_regrow_after: 20,
             dt_regrow_factor: 1.5,
+            dt_regrow: RegrowPolicy::Steps,
             max_velocity_ratio: 1e4,
             gravity: [0.0, 0.0],
         }

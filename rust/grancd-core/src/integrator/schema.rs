@@ -7,7 +7,7 @@
 //! the documentation's configuration reference is generated from them: adding a knob is one
 //! entry here plus its use.
 
-use super::{ContactParams, Predictor, SolverParams};
+use super::{ContactParams, Predictor, RegrowPolicy, SolverParams};
 use crate::error::{GrancdError, Result};
 use crate::solver::{ContactLaw, ConvergenceNorm, NlgsVariant, SweepDirection};
 
@@ -281,6 +281,22 @@ impl Named for SweepDirection {
     }
 }
 
+impl Named for RegrowPolicy {
+    const NAMES: &'static [&'static str] = &["steps", "backoff"];
+    fn name(self) -> &'static str {
+        match self {
+            RegrowPolicy::Steps => "steps",
+            RegrowPolicy::Backoff => "backoff",
+        }
+    }
+    fn from_name(name: &str) -> Self {
+        match name {
+            "backoff" => RegrowPolicy::Backoff,
+            _ => RegrowPolicy::Steps,
+        }
+    }
+}
+
 impl Named for NlgsVariant {
     const NAMES: &'static [&'static str] = &["pair_block", "plain"];
     fn name(self) -> &'static str {
@@ -491,6 +507,12 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         "—",
         "growth factor of a cut step",
         dt_regrow_factor
+    ),
+    choice!(
+        "dt_regrow",
+        "regrowth: steps (dt_regrow_after good steps), or backoff (whole intervals, learnt wait)",
+        RegrowPolicy,
+        dt_regrow
     ),
     float!(
         "max_velocity_ratio",
