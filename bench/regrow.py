@@ -2,8 +2,9 @@
 from a run's last checkpoint, advance the same wall travel (``--outputs`` output intervals) once
 per policy and print, for each, the CPU seconds, the steps taken, the rejected and re-solved
 steps, and the state reached (top-plate σ_yy/E* of the last step, Φ). A policy is a value of
-``solver.dt_regrow_after`` (``solver.dt_regrow = "steps"``), or ``backoff`` (``solver.dt_regrow
-= "backoff"`` with the configuration's ``dt_regrow_after`` as its longest wait).
+``solver.dt_regrow_after`` (``solver.dt_regrow = "steps"``), or ``backoff:N``
+(``solver.dt_regrow = "backoff"`` with the longest wait ``dt_regrow_after = N``; ``backoff`` is
+``backoff:20``).
 
     python bench/regrow.py runs/medium/points/HASH --outputs 10 --values 20 5 2 0 backoff
     python bench/regrow.py runs/medium/points/HASH --values 20 --set solver.penetration_guard=0.02
@@ -45,8 +46,10 @@ def main() -> None:
         "sweeps/step  max pen. m  sigma_yy/E*  phi"
     )
     for value in args.values:
-        if value == "backoff":
-            overrides = {**extra, "solver.dt_regrow": "backoff"}
+        backoff = value.startswith("backoff")
+        if backoff:
+            cap = int(value.partition(":")[2] or 20)
+            overrides = {**extra, "solver.dt_regrow": "backoff", "solver.dt_regrow_after": cap}
         else:
             overrides = {**extra, "solver.dt_regrow": "steps", "solver.dt_regrow_after": int(value)}
         system, _, cfg = from_checkpoint(args.run, overrides)
@@ -55,7 +58,7 @@ def main() -> None:
         start_step = system.step
         system.take_interval()  # the counters from here on
         c0 = time.process_time()
-        if value == "backoff" or value == "0":
+        if backoff or value == "0":
             system.advance(intervals)  # whole intervals, as a run advances
         else:
             system.advance_to(t_end)
