@@ -47,6 +47,14 @@ fn deformed_positions(mesh: &Mesh) -> Vec<f64> {
 }
 
 fn main() {
+    // `--vector-width NAME`: run the dispatched kernels at most that wide (the default: the widest)
+    let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--vector-width") {
+        let name = args.get(i + 1).map_or("", String::as_str);
+        let width = grancd_core::simd::VectorWidth::from_name(name).expect("--vector-width");
+        grancd_core::simd::set_vector_width(width);
+    }
+    println!("vector width: {}", grancd_core::simd::vector_width().name());
     let mesh = Mesh::polar_disk(0.012, 64).expect("disk mesh");
     let material = NeoHookean::new(0.45e6, 0.34).expect("material");
     let q = deformed_positions(&mesh);
