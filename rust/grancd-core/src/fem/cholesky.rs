@@ -67,8 +67,9 @@ pub struct SymbolicFactor {
 /// The pattern of a node-paired factor as its solves read it: per node column, its 2 × 2
 /// off-diagonal blocks stored contiguously, one 32-bit row index per block. The simplicial
 /// factor keeps two row indices (machine words) per four entries and the two columns of a node
-/// in separate runs; the solves stream every factor twice per Newton iteration, so this layout
-/// moves about a third fewer bytes for the same operations in the same order.
+/// in separate runs. The solves stream every factor twice per Newton iteration, so this layout,
+/// 4 bytes of index per 32 of values instead of 16, runs the same operations in the same order
+/// on fewer bytes.
 #[derive(Debug)]
 struct NodeBlockPattern {
     /// Node column `i` owns blocks `first[i]..first[i + 1]`.
@@ -89,7 +90,8 @@ impl NodeBlockPattern {
         let narrow = |x: usize| {
             u32::try_from(x).map_err(|_| {
                 GrancdError::InvalidInput(format!(
-                    "a node-paired factor of {n} DOFs with {} entries is too large for 32-bit                      indices",
+                    "a node-paired factor of {n} DOFs with {} entries is too large for 32-bit \
+                     indices",
                     row_idx.len()
                 ))
             })
