@@ -71,8 +71,8 @@ pub struct ContactSystem {
     step: u64,
     h: f64,
     good_steps_since_cut: u64,
-    /// Interval modes: the size the current interval was first tried at, and the backoff
-    /// policy's learnt state.
+    /// Inside an interval of the backoff policy: the size it was first tried at (0 outside
+    /// one); and the policy's learnt state.
     interval_start: f64,
     backoff: Backoff,
     last_report: StepReport,
