@@ -75,6 +75,13 @@ def main() -> None:
             f"{interval['max_penetration']:10.3e}  "
             f"{state.sigma_yy_top / cfg.material().E_star:11.5e}  {state.phi:.5f}"
         )
+        causes = {
+            k.removeprefix("rejected_"): int(v)
+            for k, v in totals.items()
+            if k.startswith("rejected_") and v
+        }
+        if causes:
+            print(f"{'':>15}  rejected by cause: {causes}")
 
 
 if __name__ == "__main__":
