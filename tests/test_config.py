@@ -23,6 +23,7 @@ from grancd.config import (
     _SECTION_TYPES,
     COUNTS,
     MAX_NODES,
+    PAPER_FAST_SOLVER,
     PRESETS,
     SECTIONS,
     Config,
@@ -50,7 +51,7 @@ def explicit_config() -> Config:
 
 
 def test_presets_load_and_validate() -> None:
-    assert Config.presets() == ("quick", "paper", "smoke") == tuple(PRESETS)
+    assert Config.presets() == ("quick", "paper", "paper-fast", "smoke") == tuple(PRESETS)
     for name in Config.presets():
         cfg = Config.preset(name)
         assert cfg.validate() is cfg
@@ -59,10 +60,25 @@ def test_presets_load_and_validate() -> None:
 
 
 def test_unknown_preset_lists_the_presets() -> None:
-    with pytest.raises(ConfigError, match="'large'.*quick, paper, smoke"):
+    with pytest.raises(ConfigError, match="'large'.*quick, paper, paper-fast, smoke"):
         Config.preset("large")
-    with pytest.raises(ConfigError, match="quick, paper, smoke"):
+    with pytest.raises(ConfigError, match="quick, paper, paper-fast, smoke"):
         Config.loads('preset = "large"\n')
+
+
+def test_paper_fast_preset_differs_from_the_paper_preset_only_in_its_solver_changes() -> None:
+    paper, fast = Config.preset("paper"), Config.preset("paper-fast")
+    assert fast == paper.with_overrides(PAPER_FAST_SOLVER)
+    assert (fast.solver.theta, fast.solver.dt) == (0.55, 2 * paper.solver.dt)
+    # every other solver knob is the paper preset's
+    assert dataclasses.replace(fast.solver, theta=0.5, dt=paper.solver.dt) == paper.solver
+    # the same outputs at the same wall travel, of half as many steps
+    assert fast.output == paper.output
+    assert 2 * fast.steps_per_output() == paper.steps_per_output() == 32
+    for section in ("packing", "box", "material", "mesh", "contact", "loading", "analysis"):
+        assert getattr(fast, section) == getattr(paper, section), section
+    assert fast.hash() != paper.hash()
+    assert Config.loads('preset = "paper-fast"\n') == fast
 
 
 def test_paper_preset_values_and_packing() -> None:
@@ -449,7 +465,7 @@ BAD_TOML = [
     ('preset = "smoke"\nfrobnicate = 1\n', "frobnicate", "preset"),
     ('preset = "smoke"\nmaterial = 1\n', "material", "E, nu, rho"),
     ('preset = "smoke"\n[solver]\nwarp = 1\n', "solver.warp", "dt, theta"),
-    ("preset = 3\n", "preset", "quick, paper, smoke"),
+    ("preset = 3\n", "preset", "quick, paper, paper-fast, smoke"),
     # no preset: the section defaults need a packing and a stop criterion
     ("[packing]\nn = 10\nphi0 = 0.5\n", "loading", "loading.stop_phi"),
     ("[loading]\nstop_phi = 0.9\n", "packing.n", "required unless"),

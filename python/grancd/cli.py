@@ -114,7 +114,9 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     p_run = sub.add_parser("run", help="run a compaction from a TOML file or a preset")
     p_run.add_argument("config", nargs="?", type=pathlib.Path, help="configuration (TOML)")
-    p_run.add_argument("--preset", help="built-in configuration: smoke, quick or paper")
+    from .config import PRESETS
+
+    p_run.add_argument("--preset", help=f"built-in configuration: {', '.join(PRESETS)}")
     p_run.add_argument("--out", type=pathlib.Path, required=True, help="run directory")
     p_run.add_argument("--no-plot", action="store_true", help="do not write figures at the end")
     p_run.add_argument("--quiet", action="store_true", help="no progress bar")

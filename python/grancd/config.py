@@ -77,6 +77,7 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
     import tomli as _toml  # type: ignore[no-redef,import-not-found]
 
 __all__ = [
+    "PAPER_FAST_SOLVER",
     "PRESETS",
     "SECTIONS",
     "AnalysisConfig",
@@ -1023,7 +1024,8 @@ class Config:
 
     @classmethod
     def preset(cls, name: str) -> Config:
-        """A named configuration: ``"paper"`` (the study's setup), ``"quick"`` (≈ 50 disks,
+        """A named configuration: ``"paper"`` (the study's setup), ``"paper-fast"`` (the same
+        with θ = 0.55 and twice the step, validated against it), ``"quick"`` (≈ 50 disks,
         minutes on a laptop) or ``"smoke"`` (16 disks, seconds; end-to-end tests)."""
         try:
             factory = PRESETS[name]
@@ -1314,6 +1316,22 @@ def _paper() -> Config:
     )
 
 
+#: What the ``paper-fast`` preset changes in the paper preset: the slightly dissipative θ = 0.55
+#: (it damps the mesh-scale vibrations that θ = ½ leaves ringing past jamming) and twice the
+#: paper's step. docs/method.md#fast-paper-preset gives the runs that validate it against the
+#: paper preset on the same packings, and where it is not validated.
+PAPER_FAST_SOLVER: dict[str, Any] = {"solver.theta": 0.55, "solver.dt": 2.0358e-4}
+
+
+def _paper_fast() -> Config:
+    """The paper preset with :data:`PAPER_FAST_SOLVER`: the same packing, meshes, material,
+    loading and outputs (an output is 16 steps instead of 32, at the same wall travel). It takes
+    about half the Newton iterations and contact sweeps, and on the packings it was checked on
+    σ_yy/E*(Φ), Z(Φ) and Φ_J stay within the speed criteria of the paper preset
+    (docs/method.md#fast-paper-preset)."""
+    return _paper().with_overrides(PAPER_FAST_SOLVER)
+
+
 def _quick() -> Config:
     """≈ 50 disks (d_min = 0.02 m, box derived at the paper's aspect ratio, ≈ 0.165 × 0.20 m),
     Φ0 = 0.72 (few disks jam early: 25 disks at Φ ≈ 0.74–0.77, 100 at 0.78–0.80), 20 boundary
@@ -1349,4 +1367,9 @@ def _smoke() -> Config:
 
 
 #: Preset factories by name (see :meth:`Config.preset`).
-PRESETS: dict[str, Callable[[], Config]] = {"quick": _quick, "paper": _paper, "smoke": _smoke}
+PRESETS: dict[str, Callable[[], Config]] = {
+    "quick": _quick,
+    "paper": _paper,
+    "paper-fast": _paper_fast,
+    "smoke": _smoke,
+}
