@@ -106,6 +106,8 @@ def check(cfg: Config) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from .config import PRESETS
+
     parser = argparse.ArgumentParser(
         prog="grancd",
         description="Soft granular materials: FEM + nonsmooth contact dynamics.",
@@ -114,8 +116,6 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     p_run = sub.add_parser("run", help="run a compaction from a TOML file or a preset")
     p_run.add_argument("config", nargs="?", type=pathlib.Path, help="configuration (TOML)")
-    from .config import PRESETS
-
     p_run.add_argument("--preset", help=f"built-in configuration: {', '.join(PRESETS)}")
     p_run.add_argument("--out", type=pathlib.Path, required=True, help="run directory")
     p_run.add_argument("--no-plot", action="store_true", help="do not write figures at the end")
