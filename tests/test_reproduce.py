@@ -125,7 +125,7 @@ def check_jamming_csv(out) -> None:
         assert float(r["phi_backbone"]) == backbone_point(run.series, run.config.packing.n).phi
 
 
-def test_reproduce_smoke(tmp_path, capsys) -> None:
+def test_reproduce_smoke(tmp_path, capsys, monkeypatch) -> None:
     out = tmp_path / "reproduce"
     assert main(["reproduce", "--scale", "smoke", "--out", str(out), "--workers", "2"]) == 0
     report = check_outputs(out, 4)
@@ -316,6 +316,39 @@ def test_reproduce_smoke(tmp_path, capsys) -> None:
         with pytest.raises(grancd.ConfigError, match="invalid value for `--points`"):
             reproduce.reproduce("smoke", tmp_path / "bad", points=bad[1:])
     assert not (tmp_path / "bad").exists()
+    # a point stopped while it runs (Ctrl-C to its worker alone, so the call goes on to its
+    # report and export) is unfinished, not failed, and the committed report does not name
+    # the checkpoint path of the machine that ran it
+    from grancd import sweep
+
+    def stopped(spec, *args, only=None, **kwargs):
+        (p,) = [q for q in spec.points() if q.index in only]
+        path = spec.out / "points" / p.hash
+        path.mkdir(parents=True)
+        (path / "status.json").write_text(json.dumps({"status": "interrupted", "outputs": 3}))
+        error = f"run stopped by SIGINT; checkpoint written in {path}"
+        unknown = dict.fromkeys(("phi_J", "eps_J", "phi_final", "sigma_yy_over_E_final"))
+        result = sweep.PointResult(
+            p.index,
+            p.values,
+            p.hash,
+            "interrupted",
+            1,
+            **unknown,
+            wall_time=1.0,
+            error=error,
+            path=path,
+        )
+        return [result]
+
+    monkeypatch.setattr(sweep, "run_sweep", stopped)
+    argv = ["reproduce", "--scale", "smoke", "--out", str(look), "--points", other]
+    main([*argv, "--export", str(tmp_path / "stopped")])  # its exit status reads summary.csv
+    text = (tmp_path / "stopped" / "report.md").read_text()
+    assert "**Partial report: 3 of 4 points finished;" in text
+    assert f"Not finished: {other} (interrupted)." in text
+    assert "3 runs analysed, 0 failed." in text
+    assert "SIGINT" not in text and str(tmp_path) not in text
 
 
 def test_a_point_that_failed_while_stepping_is_exported_with_its_failure(

@@ -372,11 +372,15 @@ def _run_and_report(
 
     sc = SCALES[scale]
     runs: dict[tuple[float, float], list[Run]] = {}
-    failed: list[Any] = []
+    unfinished: list[Any] = []
     missing: list[str] = []
     if run:
         results = run_sweep(spec, scheduler, workers, progress, only=only)
-        failed = [r for r in results if r.status not in ("finished", "skipped")]
+        unfinished = [r for r in results if r.status not in ("finished", "skipped")]
+    # a point stopped by a signal is not finished, not failed: it is listed with the points
+    # not run, by its status.json, and its error (which names this machine's checkpoint path)
+    # stays out of a report that gets committed
+    failed = [r for r in unfinished if r.status == "failed"]
     # every finished point, whether it ran now or before (with ``only``, also those left alone)
     for point in spec.points():
         path = out / "points" / point.hash
@@ -397,12 +401,12 @@ def _run_and_report(
     if not runs:  # e.g. every point run was stopped: nothing to analyse
         states = ", ".join(
             f"{point_label(r.values)} {r.status}" + (f" ({r.error})" if r.error else "")
-            for r in failed
+            for r in unfinished
         )
         advice = []
-        if any(r.status == "interrupted" for r in failed):
+        if any(r.status == "interrupted" for r in unfinished):
             advice.append("run the same command again to continue the interrupted points")
-        if any(r.status == "failed" for r in failed):
+        if failed:
             advice.append("the failed points say why in their error.txt and log.txt")
         raise GrancdError(
             f"no point of the {scale!r} scale in {str(out)!r} has finished, so there is no "
