@@ -617,6 +617,12 @@ def test_paper_claim_scales_are_the_papers_setup_at_its_size(tmp_path) -> None:
         assert p.values["contact.friction"] == 0.0
         same = frictionless[p.values["material.nu"]].replace("solver.theta", 0.55)
         assert same.hash() == p.config.hash()
+    # and the averaged-J twin of the damped ν = 0.495 point differs from it in the element only
+    (twin,) = sweep_spec("paper-claims-anj-damped", tmp_path).points()
+    (t3_damped,) = [p.config for p in damped if p.values["material.nu"] == 0.495]
+    assert twin.values["contact.friction"] == 0.0
+    same = t3_damped.replace("material.element", "averaged_nodal_j")
+    assert same.hash() == twin.config.hash()
     # and at the medium scale: its ν = 0.495, μ_f = 0 points but for the element
     medium = {
         p.values["packing.seed"]: p.config

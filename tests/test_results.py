@@ -131,7 +131,12 @@ def test_one_seed_scales_borrow_the_medium_calibration() -> None:
     assert set(borrowed) == set(table) - events
     for claim, value in borrowed.items():
         assert value == pytest.approx(table[claim], rel=5e-4), claim
-    for name in ("paper-claims", "paper-claims-anj", "paper-claims-damped"):
+    for name in (
+        "paper-claims",
+        "paper-claims-anj",
+        "paper-claims-damped",
+        "paper-claims-anj-damped",
+    ):
         assert reproduce.SCALES[name].borrow == "medium"
     assert "150 disks" in reproduce.BORROWED_SOURCES["medium"]
 

@@ -170,9 +170,10 @@ def main(argv: list[str] | None = None) -> int:
         "--scale",
         default="smoke",
         help="smoke, quick, medium, medium-anj (medium's nu = 0.495, mu_f = 0 points with the "
-        "averaged-J element), paper, or paper-claims, paper-claims-anj and paper-claims-damped "
-        "(the six paper-size points the claims compare, their averaged-J twins at nu = 0.495, "
-        "and their frictionless points with theta = 0.55)",
+        "averaged-J element), paper, or paper-claims, paper-claims-anj, paper-claims-damped and "
+        "paper-claims-anj-damped (the six paper-size points the claims compare, their "
+        "averaged-J twins at nu = 0.495, their frictionless points with theta = 0.55, and the "
+        "averaged-J twin of the nu = 0.495 one of those)",
     )
     p_rep.add_argument(
         "--out", type=pathlib.Path, default=None, help="default runs/reproduce-SCALE"

@@ -25,7 +25,8 @@ Scales (``--scale``):
 - ``paper-claims``: the six paper-size points the claims compare (ν ∈ {0.05, 0.34, 0.495} ×
   μ_f ∈ {0, 0.8}, seed 1); measured: ν 0.34, μ_f 0.8 took 2.8 core-hours. ``paper-claims-anj``:
   the averaged-nodal-J twins of its ν = 0.495 points. ``paper-claims-damped``: its three
-  frictionless points with θ = 0.55, which damps the mesh-scale vibrations θ = ½ leaves ringing.
+  frictionless points with θ = 0.55, which damps the mesh-scale vibrations θ = ½ leaves ringing;
+  ``paper-claims-anj-damped``: the averaged-nodal-J twin of its ν = 0.495 point.
 
 The smaller scales cannot reach the paper's Φ targets (pdf at Φ = 0.86, map at Φ = 0.91), so each
 scale has its own targets; the report states the ones used.
@@ -222,6 +223,20 @@ SCALES: dict[str, Scale] = {
         "paper",
         {"output.frames": False, "solver.theta": 0.55},
         NU,
+        (0.0,),
+        (1,),
+        0.86,
+        0.91,
+        jamming_threshold="noise",
+        borrow="medium",
+    ),
+    # The averaged-J twin of its nearly incompressible point: what locking does at μ_f = 0,
+    # read against the damped T3 points (the θ = ½ twin in paper-claims-anj rings, and costs
+    # about ten times the CPU).
+    "paper-claims-anj-damped": Scale(
+        "paper",
+        {"output.frames": False, "solver.theta": 0.55, "material.element": "averaged_nodal_j"},
+        (0.495,),
         (0.0,),
         (1,),
         0.86,
