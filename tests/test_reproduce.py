@@ -915,3 +915,15 @@ def test_export_needs_a_whole_report(tmp_path) -> None:
     with pytest.raises(grancd.ConfigError, match=r"invalid value for `out`: .*holds no report"):
         reproduce.export_results(out, dest, command="test")
     assert not dest.exists()
+
+
+def test_curve_tables_keep_nine_significant_digits(tmp_path) -> None:
+    """The figures' curve tables round each float to CURVE_DIGITS significant digits (so that
+    a study's exported data stays small); ints and labels are left alone, and a table written
+    without digits (jamming.csv: Φ_J is read back from it exactly) keeps every float's repr."""
+    row = [0.05, 3, "paper", np.float64(0.7607221246639351), -2.5e-07]
+    reproduce._write_csv(tmp_path / "curve.csv", list("abcde"), [row], reproduce.CURVE_DIGITS)
+    reproduce._write_csv(tmp_path / "exact.csv", list("abcde"), [row])
+    assert (tmp_path / "curve.csv").read_text() == "a,b,c,d,e\n0.05,3,paper,0.760722125,-2.5e-07\n"
+    exact = (tmp_path / "exact.csv").read_text().splitlines()[1].split(",")
+    assert float(exact[3]) == 0.7607221246639351

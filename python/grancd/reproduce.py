@@ -268,11 +268,28 @@ def sweep_spec(scale: str, out: pathlib.Path):
     )
 
 
-def _write_csv(path: pathlib.Path, header: list[str], rows: list[list[Any]]) -> None:
+#: Significant digits of the figures' curve tables: far beyond what a run's accuracy resolves,
+#: and the exported results of a study stay small enough to commit. Tables that other numbers
+#: are read back from exactly (jamming, calibration, quasi-static) keep every bit.
+CURVE_DIGITS = 9
+
+
+def _write_csv(
+    path: pathlib.Path, header: list[str], rows: list[list[Any]], digits: int | None = None
+) -> None:
+    """Write a table; with ``digits``, each float with that many significant digits."""
+    if digits is not None:
+        rows = [[_significant(v, digits) for v in row] for row in rows]
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(header)
         w.writerows(rows)
+
+
+def _significant(value: Any, digits: int) -> Any:
+    if isinstance(value, (float, np.floating)):
+        return f"{float(value):.{digits}g}"
+    return value
 
 
 def _closest(values: tuple[float, ...], target: float) -> float:
@@ -941,7 +958,12 @@ def _figures_and_report(
     else:
         ax.set_title(f"μ_f = {mu_mid}: no finished run")
     save(fig, "fig2_phi_strain.png")
-    _write_csv(data / "fig2_phi_strain.csv", ["nu", "friction", "seed", "strain", "phi"], rows)
+    _write_csv(
+        data / "fig2_phi_strain.csv",
+        ["nu", "friction", "seed", "strain", "phi"],
+        rows,
+        CURVE_DIGITS,
+    )
 
     # Fig. 3: σ_yy/E* vs Φ at μ_f ≈ 0.2 and max, with ε insets (the paper's), and at the
     # lowest μ_f, where the master-curve claim is tested
@@ -985,6 +1007,7 @@ def _figures_and_report(
         data / "fig3_stress_phi.csv",
         ["nu", "friction", "seed", "phi", "strain", "sigma_yy_over_E_star"],
         rows,
+        CURVE_DIGITS,
     )
 
     # Fig. 4: pdf of σ^p_yy at Φ = phi_pdf, μ_f = min and max, pooled over seeds
@@ -1015,7 +1038,12 @@ def _figures_and_report(
     ax.set_title(f"Φ = {sc.phi_pdf}")
     ax.legend(fontsize=7)
     save(fig, "fig4_stress_pdf.png")
-    _write_csv(data / "fig4_stress_pdf.csv", ["nu", "friction", "normaliser", "x", "density"], rows)
+    _write_csv(
+        data / "fig4_stress_pdf.csv",
+        ["nu", "friction", "normaliser", "x", "density"],
+        rows,
+        CURVE_DIGITS,
+    )
 
     # Fig. 5: C_v vs Φ, Fig. 6: Z vs Φ − Φ_J, Fig. 7: ⟨u_na⟩/vδt vs Φ
     threshold, threshold_rule = report_threshold(sc, runs)
@@ -1142,9 +1170,18 @@ def _figures_and_report(
             ax.legend(by_label.values(), by_label.keys(), fontsize=7, loc="upper left")
     map_note = _map_panel(axes7[-1], runs, *map_group(sc.nu, sc.friction), sc.phi_map)
     save(fig7, "fig7_nonaffine.png")
-    _write_csv(data / "fig5_cv.csv", ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"], rows5)
-    _write_csv(data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6)
-    _write_csv(data / "fig7_nonaffine.csv", ["nu", "friction", "seed", "phi", "u_na"], rows7)
+    _write_csv(
+        data / "fig5_cv.csv",
+        ["nu", "friction", "seed", "phi", "cv_paper", "cv_std"],
+        rows5,
+        CURVE_DIGITS,
+    )
+    _write_csv(
+        data / "fig6_z.csv", ["nu", "friction", "seed", "phi_minus_phi_j", "z"], rows6, CURVE_DIGITS
+    )
+    _write_csv(
+        data / "fig7_nonaffine.csv", ["nu", "friction", "seed", "phi", "u_na"], rows7, CURVE_DIGITS
+    )
     _write_csv(data / JAMMING_CSV, list(JAMMING_COLUMNS), rows_jam)
 
     measures = _Measures(
