@@ -164,6 +164,25 @@ MEDIUM_OVERRIDES: dict[str, Any] = {
     "output.frames": False,
 }
 
+
+def _paper_size(
+    overrides: dict[str, Any], nu: tuple[float, ...], friction: tuple[float, ...]
+) -> Scale:
+    """A one-seed scale of paper-size points (the paper preset without frames, plus
+    ``overrides``), with its tolerances borrowed from the medium scale."""
+    return Scale(
+        "paper",
+        {"output.frames": False, **overrides},
+        nu,
+        friction,
+        (1,),
+        0.86,
+        0.91,
+        jamming_threshold="noise",
+        borrow="medium",
+    )
+
+
 SCALES: dict[str, Scale] = {
     "smoke": Scale("smoke", {"output.frames": False}, (0.05, 0.495), (0.0, 0.8), (1,), 0.78, 0.78),
     "quick": Scale("quick", {"output.frames": False}, NU, MU, (1,), 0.86, 0.88),
@@ -192,57 +211,19 @@ SCALES: dict[str, Scale] = {
     "paper": Scale("paper", {}, NU, MU, (1, 2, 3), 0.86, 0.91, jamming_threshold="noise"),
     # The pairs the paper's claims compare, at its size (400 disks, Φ0 = 0.81 → 0.97), one
     # seed: hours per point on 2 cores, so `grancd reproduce` resumes them across sittings.
-    "paper-claims": Scale(
-        "paper",
-        {"output.frames": False},
-        NU,
-        (0.0, 0.8),
-        (1,),
-        0.86,
-        0.91,
-        jamming_threshold="noise",
-        borrow="medium",
-    ),
+    "paper-claims": _paper_size({}, NU, (0.0, 0.8)),
     # Their nearly incompressible points with the anti-locking element (plain T3 locks at
     # ν = 0.495: docs/verification.md), to show what locking does to the master curve and Φ_J.
-    "paper-claims-anj": Scale(
-        "paper",
-        {"output.frames": False, "material.element": "averaged_nodal_j"},
-        (0.495,),
-        (0.0, 0.8),
-        (1,),
-        0.86,
-        0.91,
-        jamming_threshold="noise",
-        borrow="medium",
-    ),
+    "paper-claims-anj": _paper_size({"material.element": "averaged_nodal_j"}, (0.495,), (0.0, 0.8)),
     # The frictionless points with the slightly dissipative θ = 0.55: under θ = ½ their
     # vibrations ring undamped past jamming (docs/method.md#ringing); θ = 0.55 damps the
     # mesh-scale modes among them, what that does to the observables is what these measure.
-    "paper-claims-damped": Scale(
-        "paper",
-        {"output.frames": False, "solver.theta": 0.55},
-        NU,
-        (0.0,),
-        (1,),
-        0.86,
-        0.91,
-        jamming_threshold="noise",
-        borrow="medium",
-    ),
+    "paper-claims-damped": _paper_size({"solver.theta": 0.55}, NU, (0.0,)),
     # The averaged-J twin of its nearly incompressible point: what locking does at μ_f = 0,
     # read against the damped T3 points (the θ = ½ twin in paper-claims-anj rings, and costs
     # about ten times the CPU).
-    "paper-claims-anj-damped": Scale(
-        "paper",
-        {"output.frames": False, "solver.theta": 0.55, "material.element": "averaged_nodal_j"},
-        (0.495,),
-        (0.0,),
-        (1,),
-        0.86,
-        0.91,
-        jamming_threshold="noise",
-        borrow="medium",
+    "paper-claims-anj-damped": _paper_size(
+        {"solver.theta": 0.55, "material.element": "averaged_nodal_j"}, (0.495,), (0.0,)
     ),
 }
 
