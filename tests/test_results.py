@@ -131,13 +131,12 @@ def test_one_seed_scales_borrow_the_medium_calibration() -> None:
     assert set(borrowed) == set(table) - events
     for claim, value in borrowed.items():
         assert value == pytest.approx(table[claim], rel=5e-4), claim
-    for name in (
-        "paper-claims",
-        "paper-claims-anj",
-        "paper-claims-damped",
-        "paper-claims-anj-damped",
-    ):
-        assert reproduce.SCALES[name].borrow == "medium"
+    one_seed_paper_size = [
+        name for name, sc in reproduce.SCALES.items() if sc.preset == "paper" and len(sc.seeds) == 1
+    ]
+    assert {"paper-claims", "paper-claims-anj", "paper-claims-damped"} <= set(one_seed_paper_size)
+    for name in one_seed_paper_size:  # a new one-seed scale of this size is covered too
+        assert reproduce.SCALES[name].borrow == "medium", name
     assert "150 disks" in reproduce.BORROWED_SOURCES["medium"]
 
 
