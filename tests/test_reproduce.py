@@ -531,9 +531,24 @@ def fake_point(out, nu: float, mu: float, seed: int, status: str) -> None:
     src.mkdir(parents=True)
     (src / "point.json").write_text(json.dumps({"values": values}))
     (src / "status.json").write_text(json.dumps({"status": status}))
-    for name in (*reproduce.POINT_FILES, *reproduce.GZIPPED, digest.NON_AFFINE_MAP):
+    for name in (*reproduce.POINT_FILES, *reproduce.GZIPPED):
         if name != "status.json":
             (src / name).write_text(f"{name} of {nu} {mu} {seed}\n")
+    np.savez_compressed(src / digest.NON_AFFINE_MAP, **fake_map(nu + mu + seed))
+
+
+def fake_map(offset: float) -> dict[str, np.ndarray]:
+    """The arrays of a non-affine map file as a run's digest writes them (one map, in double
+    precision), with values that tell points apart by ``offset``."""
+    rng = np.random.default_rng(7)
+    return {
+        "maps": np.array(["map0"]),
+        "map0_output": np.array(12),
+        "map0_phi": np.array(0.9012345678901234),
+        "map0_targets": np.array([0.9]),
+        "map0_positions": offset + rng.random((50, 2)),
+        "map0_values": offset + rng.random(50),
+    }
 
 
 def test_export_keeps_the_drawn_map_of_the_lowest_finished_seed(tmp_path) -> None:
@@ -554,8 +569,16 @@ def test_export_keeps_the_drawn_map_of_the_lowest_finished_seed(tmp_path) -> Non
         p.parent.name for p in (tmp_path / "dest" / "points").glob(f"*/{digest.NON_AFFINE_MAP}")
     )
     assert with_map == ["nu0.34_mu0_seed2"]
-    kept = tmp_path / "dest" / "points" / "nu0.34_mu0_seed2" / digest.NON_AFFINE_MAP
-    assert kept.read_text() == f"{digest.NON_AFFINE_MAP} of 0.34 0.0 2\n"
+    kept = tmp_path / "dest" / "points" / "nu0.34_mu0_seed2"
+    source, (exported,) = fake_map(0.34 + 0.0 + 2), digest.read_maps(kept)
+    assert (exported["output"], exported["phi"]) == (12, 0.9012345678901234)
+    assert exported["targets"].tolist() == [0.9]
+    # positions and values in single precision: within half an ulp of float32 (2^-24 relative)
+    for field in ("positions", "values"):
+        np.testing.assert_allclose(exported[field], source[f"map0_{field}"], rtol=2**-24, atol=0)
+        assert not np.array_equal(exported[field], source[f"map0_{field}"])
+    with np.load(kept / digest.NON_AFFINE_MAP) as f:
+        assert f["map0_positions"].dtype == f["map0_values"].dtype == np.float32
 
 
 def test_export_keeps_no_map_while_the_drawn_point_runs(tmp_path) -> None:

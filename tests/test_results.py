@@ -26,7 +26,13 @@ MAX_BYTES = 20 * 2**20
 
 
 #: The scales results/ holds, each in results/<scale>/.
-EXPORTED_SCALES = ("medium", "medium-anj", "paper-claims", "paper-claims-damped")
+EXPORTED_SCALES = (
+    "medium",
+    "medium-anj",
+    "paper-claims",
+    "paper-claims-anj",
+    "paper-claims-damped",
+)
 
 
 #: Points still running, exported part-way with their checkpoints (checkpoints/<scale>/), so

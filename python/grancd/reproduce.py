@@ -509,7 +509,21 @@ def _export_finished(src: pathlib.Path, target: pathlib.Path, with_map: bool) ->
     for name in GZIPPED:
         _gzip_copy(src / name, target / f"{name}.gz")
     if with_map and (src / digest.NON_AFFINE_MAP).exists():  # a run may have made none
-        shutil.copy2(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
+        export_map(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
+
+
+#: The fields of a stored non-affine map that an export keeps in single precision.
+MAP_ARRAYS = ("_positions", "_values")
+
+
+def export_map(src: pathlib.Path, target: pathlib.Path) -> None:
+    """Copy the non-affine maps ``src`` to ``target`` with the nodal positions and values in
+    single precision: the map is only drawn (fig7's scatter plot, where 7 significant digits
+    are far below a pixel), and at 400 disks it is 2 MB in double precision, a tenth of the
+    size budget of an export."""
+    with np.load(src) as f:
+        arrays = {k: f[k].astype(np.float32) if k.endswith(MAP_ARRAYS) else f[k] for k in f.files}
+    np.savez_compressed(target, **arrays)
 
 
 def _export_part_way(src: pathlib.Path, target: pathlib.Path, record: dict[str, Any]) -> int:
