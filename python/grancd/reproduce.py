@@ -509,14 +509,14 @@ def _export_finished(src: pathlib.Path, target: pathlib.Path, with_map: bool) ->
     for name in GZIPPED:
         _gzip_copy(src / name, target / f"{name}.gz")
     if with_map and (src / digest.NON_AFFINE_MAP).exists():  # a run may have made none
-        export_map(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
+        _export_map(src / digest.NON_AFFINE_MAP, target / digest.NON_AFFINE_MAP)
 
 
 #: The fields of a stored non-affine map that an export keeps in single precision.
 MAP_ARRAYS = ("_positions", "_values")
 
 
-def export_map(src: pathlib.Path, target: pathlib.Path) -> None:
+def _export_map(src: pathlib.Path, target: pathlib.Path) -> None:
     """Copy the non-affine maps ``src`` to ``target`` with the nodal positions and values in
     single precision: the map is only drawn (fig7's scatter plot, where 7 significant digits
     are far below a pixel), and at 400 disks it is 2 MB in double precision, a tenth of the
