@@ -235,6 +235,21 @@ fn main() {
         1e3 * new0,
         1e3 * prep
     );
+    // The rebuild at a new time step, as the integrator calls it: every G_p stamped, none
+    // rewritten since the last solve, so the compact compliances are kept.
+    let stamps = vec![1u64; s.g.len()];
+    let stamped = problem2.with_compliance_stamps(&stamps);
+    let kept = time(|| {
+        let mut p = p0.clone();
+        solver.solve(&stamped, &mut p).expect("solve");
+    });
+    let prep_kept = time(|| solver.prepare(&stamped).expect("prepare"));
+    println!(
+        "full rebuild with unchanged compliance stamps (compacts kept): solve {:.3} ms, \
+         prepare alone {:.3} ms",
+        1e3 * kept,
+        1e3 * prep_kept
+    );
 
     // Fixed sweeps (tol = 0): cost of a check, and 1 vs 2 threads.
     let fixed = |check_every: usize, parallel: bool| NlgsParams {

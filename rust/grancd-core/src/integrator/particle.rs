@@ -38,6 +38,10 @@ pub(super) struct Particle {
     pub refresh_state: Option<RefreshState>,
     /// The boundary compliance G_p matches the current factor.
     pub compliance_valid: bool,
+    /// How many times G_p was written into the particle's compliance slot (never reset): the
+    /// contact solver's stamp of that slot, by which a rebuild keeps what it derived from an
+    /// unchanged G_p.
+    pub compliance_writes: u64,
     /// Some contact of this step touches the particle.
     pub touching: bool,
     /// Newton iterate, next iterate, residual R(v) and free velocity.
@@ -189,6 +193,7 @@ impl Particle {
             error: None,
             refreshed: false,
             compliance_updated: false,
+            compliance_writes: 0,
             shifted: false,
             increments: VelocityIncrements::default(),
             started_reversed: false,
@@ -280,6 +285,8 @@ impl Particle {
         }
         self.shifted = self.stepper.softened_factorisations() > shifted_before;
         if self.touching && !self.compliance_valid {
+            // counted before the write: a write that fails part-way has still changed the slot
+            self.compliance_writes += 1;
             self.stepper.boundary_compliance_into(compliance)?;
             self.compliance_valid = true;
             self.compliance_updated = true;

@@ -25,6 +25,8 @@ pub(super) struct StepScratch {
     impulses: Vec<[f64; 2]>,
     free_velocity: Vec<[f64; 2]>,
     compliance_changed: Vec<bool>,
+    /// Each particle's `compliance_writes`, handed to the contact solver with the compliances.
+    compliance_stamps: Vec<u64>,
     /// Contacts re-detected on the end-of-step geometry (with the step's detection rules), of
     /// this step and of the previous one: the penetration measure and what the step added to it.
     end_contacts: Vec<Contact>,
@@ -429,9 +431,13 @@ impl ContactSystem {
             nlgs.check_every
         };
         self.solver.set_tolerance_and_checks(tol, check_every)?;
+        s.compliance_stamps.clear();
+        s.compliance_stamps
+            .extend(particles.iter().map(|p| p.compliance_writes));
         let problem = ContactProblem::new(&s.contacts, &self.compliances, &s.free_velocity, h)
             .with_law(self.params.contact_law)
-            .with_gap_scale(self.params.gap_scale);
+            .with_gap_scale(self.params.gap_scale)
+            .with_compliance_stamps(&s.compliance_stamps);
         let nlgs = if first_iteration {
             self.solver.solve(&problem, &mut s.impulses)?
         } else {

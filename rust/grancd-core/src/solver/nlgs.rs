@@ -554,8 +554,10 @@ impl NlgsSolver {
     /// initial guess (warm start) and receives the result. Input errors give `Err`;
     /// non-convergence gives `Ok` with `converged = false` (see [`NlgsReport::into_result`]).
     ///
-    /// Rebuilds everything (solver order, pairs, colours, all `W_αα` and `W_PP`); see
-    /// [`Self::solve_updated`] for the Newton iterations of one time step.
+    /// Rebuilds everything (solver order, pairs, colours, all `W_αα` and `W_PP`) except the
+    /// restricted copies of the `G_p` whose [`ContactProblem::compliance_stamps`] and touched
+    /// nodes are those of the last solve; see [`Self::solve_updated`] for the Newton iterations
+    /// of one time step.
     pub fn solve(
         &mut self,
         problem: &ContactProblem,

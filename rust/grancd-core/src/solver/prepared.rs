@@ -190,6 +190,13 @@ pub(crate) struct Prepared {
     pub active: Vec<Vec<usize>>,
     /// `G_p` restricted to the active DOFs (column-major), per particle.
     pub compact: Vec<DMatrix<f64>>,
+    /// The compliance stamp of the `G_p` each `compact` was restricted from, while its active
+    /// DOFs are still those of `active` (else `None`): a rebuild for the next time step keeps
+    /// such a compact instead of copying it again (the copy dominated the rebuild at 400 disks).
+    compact_stamp: Vec<Option<u64>>,
+    /// The active DOFs of the structure being built, compared with `active` (which is only
+    /// rewritten where they differ, so that neither buffer allocates in a steady state).
+    next_active: Vec<Vec<usize>>,
     /// Buffers of [`Self::build_structure`], kept so that a rebuild does not allocate.
     scratch: StructureScratch,
 }
@@ -396,18 +403,31 @@ impl Prepared {
         self.dirty.resize(problem.compliance.len(), false);
     }
 
-    /// The active boundary DOFs of every particle and each entry's compact DOF.
+    /// The active boundary DOFs of every particle and each entry's compact DOF; a compact whose
+    /// active DOFs changed no longer fits.
     fn index_active_dofs(&mut self, n_particles: usize) {
         self.active.resize_with(n_particles, Vec::new);
-        self.active.iter_mut().for_each(Vec::clear);
+        self.next_active.resize_with(n_particles, Vec::new);
+        self.next_active.iter_mut().for_each(Vec::clear);
         for d in &self.data {
             for e in d.entries() {
-                self.active[e.particle].push(e.dof);
+                self.next_active[e.particle].push(e.dof);
             }
         }
-        for a in &mut self.active {
-            a.sort_unstable();
-            a.dedup();
+        self.compact_stamp.resize(n_particles, None);
+        for ((next, active), stamp) in self
+            .next_active
+            .iter_mut()
+            .zip(&mut self.active)
+            .zip(&mut self.compact_stamp)
+        {
+            next.sort_unstable();
+            next.dedup();
+            if next != active {
+                active.clear();
+                active.extend_from_slice(next);
+                *stamp = None;
+            }
         }
         for d in &mut self.data {
             let n = d.n_entries;
@@ -434,9 +454,12 @@ impl Prepared {
 
     /// Recompute `W_αα` and `W_PP` from `problem.compliance`: all of them (`changed = None`), or
     /// only those involving a particle `p` with `changed[p]` (`changed.len()` = number of
-    /// particles). The same products as a full rebuild, so the result is bit-identical.
+    /// particles). The same products as a full rebuild, so the result is bit-identical. A full
+    /// update keeps the compacts of particles whose compliance stamp and active DOFs are those
+    /// they were made from (an exact copy, so also bit-identical).
     pub fn update_numbers(&mut self, problem: &ContactProblem, changed: Option<&[bool]>) {
         let g = problem.compliance;
+        let stamps = problem.compliance_stamps;
         let all = changed.is_none();
         if let Some(ch) = changed {
             self.dirty.clear();
@@ -463,11 +486,17 @@ impl Prepared {
                 d.w = coupling(d, d, g);
             }
         };
-        let update_compact = |(p, (gc, active)): (usize, (&mut DMatrix<f64>, &Vec<usize>))| {
-            if touched(p) {
-                restrict(&g[p], active, gc);
-            }
-        };
+        let stamp_of = |p: usize| stamps.map(|s| s[p]);
+        type CompactSlot<'s> = (&'s mut DMatrix<f64>, &'s mut Option<u64>);
+        let update_compact =
+            |(p, ((gc, made_from), active)): (usize, (CompactSlot, &Vec<usize>))| {
+                let fits = made_from.is_some() && *made_from == stamp_of(p);
+                let stale = if all { !fits } else { dirty[p] };
+                if stale {
+                    restrict(&g[p], active, gc);
+                    *made_from = stamp_of(p);
+                }
+            };
         if parallel {
             self.data
                 .par_iter_mut()
@@ -475,6 +504,7 @@ impl Prepared {
                 .for_each(update_w);
             self.compact
                 .par_iter_mut()
+                .zip(self.compact_stamp.par_iter_mut())
                 .zip(self.active.par_iter())
                 .enumerate()
                 .with_min_len(PARALLEL_MIN_PARTICLES)
@@ -483,6 +513,7 @@ impl Prepared {
             self.data.iter_mut().for_each(update_w);
             self.compact
                 .iter_mut()
+                .zip(self.compact_stamp.iter_mut())
                 .zip(&self.active)
                 .enumerate()
                 .for_each(update_compact);
@@ -929,5 +960,63 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// A symmetric 16 × 16 compliance whose entries all differ, scaled by `scale`.
+    fn distinct_compliance(scale: f64) -> DMatrix<f64> {
+        DMatrix::from_fn(16, 16, |i, j| {
+            scale * (1.0 + (i.max(j) * 17 + i.min(j)) as f64)
+        })
+    }
+
+    #[test]
+    fn a_rebuild_keeps_the_compacts_of_unchanged_compliances_and_only_those() {
+        let cs = [contact(1, 0, 0), contact(1, 3, 0), contact(2, 5, 0)];
+        let u = vec![[0.0, 0.0]; cs.len()];
+        let mut g: Vec<DMatrix<f64>> = (0..4)
+            .map(|p| distinct_compliance(1.0 + p as f64))
+            .collect();
+        let restricted = |g: &DMatrix<f64>, active: &[usize]| {
+            let mut out = DMatrix::zeros(0, 0);
+            restrict(g, active, &mut out);
+            out
+        };
+        let mut prep = Prepared::default();
+        let stamps = [7, 7, 7, 7];
+        prep.build(
+            &ContactProblem::new(&cs, &g, &u, 1.0).with_compliance_stamps(&stamps),
+            false,
+            true,
+        );
+        for (p, gp) in g.iter().enumerate().take(3) {
+            assert_eq!(prep.compact[p], restricted(gp, &prep.active[p]));
+        }
+        // particle 1's G_p rewritten behind unchanged stamps: the stamp is what is trusted, so the
+        // old compact is kept (this is what makes the rebuild cheap) ...
+        let old_compact_1 = prep.compact[1].clone();
+        g[1] = distinct_compliance(10.0);
+        g[2] = distinct_compliance(20.0);
+        let stamps = [7, 7, 8, 7];
+        prep.build(
+            &ContactProblem::new(&cs, &g, &u, 1.0).with_compliance_stamps(&stamps),
+            false,
+            true,
+        );
+        assert_eq!(prep.compact[1], old_compact_1);
+        // ... while a new stamp (particle 2) makes it restrict again
+        assert_eq!(prep.compact[2], restricted(&g[2], &prep.active[2]));
+        // a changed active set (particle 1 touched at node 4 instead of 3) restricts again too
+        let moved = [contact(1, 0, 0), contact(1, 4, 0), contact(2, 5, 0)];
+        prep.build(
+            &ContactProblem::new(&moved, &g, &u, 1.0).with_compliance_stamps(&stamps),
+            false,
+            true,
+        );
+        assert_eq!(prep.active[1], vec![0, 8]);
+        assert_eq!(prep.compact[1], restricted(&g[1], &[0, 8]));
+        // without stamps every compact is restricted again
+        g[0] = distinct_compliance(30.0);
+        prep.build(&ContactProblem::new(&moved, &g, &u, 1.0), false, true);
+        assert_eq!(prep.compact[0], restricted(&g[0], &prep.active[0]));
     }
 }

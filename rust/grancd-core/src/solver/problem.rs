@@ -39,6 +39,10 @@ pub struct ContactProblem<'a> {
     pub law: ContactLaw,
     /// Multiplier of the gap term (1 = LMGC90; `1/θ` removes a penetration in one step, §4.5).
     pub gap_scale: f64,
+    /// Optional stamp per particle that changes whenever `compliance[p]` is rewritten (and only
+    /// then, for the lifetime of one solver): a rebuild of the solver form keeps the parts it
+    /// derived from an unchanged `G_p`. `None` assumes every compliance changed.
+    pub compliance_stamps: Option<&'a [u64]>,
 }
 
 impl<'a> ContactProblem<'a> {
@@ -56,6 +60,7 @@ impl<'a> ContactProblem<'a> {
             h,
             law: ContactLaw::GapSgr,
             gap_scale: 1.0,
+            compliance_stamps: None,
         }
     }
 
@@ -66,6 +71,11 @@ impl<'a> ContactProblem<'a> {
 
     pub fn with_gap_scale(mut self, gap_scale: f64) -> Self {
         self.gap_scale = gap_scale;
+        self
+    }
+
+    pub fn with_compliance_stamps(mut self, stamps: &'a [u64]) -> Self {
+        self.compliance_stamps = Some(stamps);
         self
     }
 
@@ -102,6 +112,14 @@ impl<'a> ContactProblem<'a> {
             )));
         }
         let n_particles = self.compliance.len();
+        if let Some(stamps) = self.compliance_stamps {
+            if stamps.len() != n_particles {
+                return Err(GrancdError::InvalidInput(format!(
+                    "{} compliance stamps for {n_particles} compliances",
+                    stamps.len()
+                )));
+            }
+        }
         let node_ok = |p: usize, k: usize, what: &str, alpha: usize| -> Result<()> {
             let g = &self.compliance[p];
             if g.nrows() != g.ncols() || (g.nrows() & 1) != 0 {
