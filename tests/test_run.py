@@ -708,6 +708,50 @@ def test_a_run_without_its_results_h5_resumes_and_keeps_its_digest(
     assert _status(out)["status"] == "finished"
 
 
+#: Bytes of an HDF5 superblock of version 0 (h5py's default), the root group's entry included.
+SUPERBLOCK_V0 = 96
+
+
+def test_a_results_h5_damaged_by_the_kill_is_rebuilt_or_set_aside(kill_reference, tmp_path) -> None:
+    """A SIGKILL in the middle of an HDF5 write can leave results.h5 with its superblock from
+    the flush before (CI met it: deleting the group written after the checkpoint failed with
+    "address of object past end of allocation"). Made here by killing after the 5th results
+    write (output 4; the checkpoint is at output 4) and putting back the superblock the file had
+    after the 4th. `resume` rebuilds results.h5 from outputs 0-3 and ends as the uninterrupted
+    run, byte for byte. A file that no longer opens (cut short) is kept aside and the run goes
+    on with its digest alone."""
+    config, reference = kill_reference
+    before, out = tmp_path / "before", tmp_path / "run"
+    assert _killed_at(config, before, "results:4") and _killed_at(config, out, "results:5")
+    old = (before / "results.h5").read_bytes()
+    assert old[8] == 0, "superblock version 0 expected"
+    damaged = bytearray((out / "results.h5").read_bytes())
+    damaged[:SUPERBLOCK_V0] = old[:SUPERBLOCK_V0]
+    (out / "results.h5").write_bytes(damaged)
+    (tmp_path / "probe.h5").write_bytes(damaged)
+    with h5py.File(tmp_path / "probe.h5", "a") as h5, pytest.raises(KeyError, match="EOA"):
+        del h5["output_000004"]
+    _resume(out)
+    log = (out / "log.txt").read_text()
+    assert "results.h5 was left damaged by the interruption" in log
+    assert "rebuilt from its outputs 0-3" in log
+    _assert_same_run(out, reference)
+
+    cut = tmp_path / "cut"
+    assert _killed_at(config, cut, "checkpoint:3")
+    size = (cut / "results.h5").stat().st_size
+    os.truncate(cut / "results.h5", size // 2)
+    _resume(cut)
+    assert (cut / "series.csv").read_bytes() == (reference / "series.csv").read_bytes()
+    _assert_same_digest(cut, reference)
+    assert not (cut / "results.h5").exists()
+    assert (cut / "results.damaged.h5").stat().st_size == size // 2
+    log = (cut / "log.txt").read_text()
+    assert "kept aside as results.damaged.h5; going on with the digest alone" in log
+    assert "restored from an export" not in log
+    assert _status(cut)["status"] == "finished"
+
+
 def test_a_checkpoint_without_the_digest_resumes_from_results_h5(kill_reference, tmp_path) -> None:
     """A checkpoint written before checkpoints kept the digest: the digest of the outputs
     before it is rebuilt from results.h5, and the run ends with the uninterrupted digest."""

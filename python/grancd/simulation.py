@@ -404,10 +404,11 @@ class Simulation:
             recorder_state = {k: arrays.pop(k) for k in digest.STATE_KEYS if k in arrays}
             self._maps_done = set(progress_state.get("maps_done", []))
             outputs = int(progress_state["output"])
+            # before the digest: a checkpoint without it replays results.h5, which must be whole
+            self._truncate_results(outputs)
             self._resume_digest(recorder_state, outputs)
             system.set_state_all(arrays)
             _truncate_csv(self.out / "series.csv", progress_state["rows"])
-            self._truncate_results(outputs)
             # a point may go on with another build than the one that started it (config.toml
             # records only that one), so each session names the code that continued it
             now = provenance()
@@ -432,7 +433,7 @@ class Simulation:
                 "checkpoint that keeps the digest (allowed: a run directory written by grancd "
                 "run, or restored from an export)"
             )
-        if not results.exists():
+        if not results.exists() and self._keep_results:
             self._keep_results = False
             self._log(
                 f"results.h5 holds none of outputs 0-{outputs - 1} (restored from an export): "
@@ -727,13 +728,57 @@ class Simulation:
             h5.flush()
 
     def _truncate_results(self, outputs: int) -> None:
+        """Drop the groups of outputs >= ``outputs`` (written after the checkpoint) from
+        results.h5. A kill in the middle of an HDF5 write can leave the file's superblock behind
+        its metadata, so that the groups before the checkpoint read but the newer ones do not:
+        then the file is rebuilt from the groups the checkpoint covers."""
         path = self.out / "results.h5"
         if not path.exists():
             return
-        with open_results(path, "a") as h5:
-            for name in list(h5):
-                if int(name.split("_")[1]) >= outputs:
-                    del h5[name]
+        try:
+            with open_results(path, "a") as h5:
+                for name in list(h5):
+                    if int(name.split("_")[1]) >= outputs:
+                        del h5[name]
+        except BlockingIOError:
+            raise
+        except (OSError, KeyError, RuntimeError, ValueError) as error:
+            self._rebuild_results(path, outputs, error)
+
+    def _rebuild_results(self, path: pathlib.Path, outputs: int, error: Exception) -> None:
+        """Copy the groups of outputs 0 .. ``outputs`` - 1 out of the damaged ``path`` into a
+        new results.h5. If any of them cannot be read, the damaged file is kept aside as
+        results.damaged.h5 and the run goes on with its digest alone (which the checkpoint
+        holds), never with a results.h5 that misses outputs."""
+        import h5py
+
+        tmp = path.with_name("results.tmp.h5")
+        lost: list[int] = []
+        try:
+            with open_results(path, "r") as src, h5py.File(tmp, "w") as dst:
+                for k in range(outputs):
+                    name = f"output_{k:06d}"
+                    try:
+                        src.copy(src[name], dst, name)
+                    except (OSError, KeyError, RuntimeError, ValueError):
+                        lost.append(k)
+        except BlockingIOError:
+            raise
+        except OSError:
+            lost = list(range(outputs))
+        why = f"results.h5 was left damaged by the interruption ({error})"
+        if not lost:
+            tmp.replace(path)
+            self._log(f"{why}: rebuilt from its outputs 0-{outputs - 1}")
+            return
+        tmp.unlink(missing_ok=True)
+        path.replace(path.with_name("results.damaged.h5"))
+        self._keep_results = False
+        self._log(
+            f"warning: {why}, and {len(lost)} of its outputs 0-{outputs - 1} cannot be read "
+            f"(first: {lost[0]}): kept aside as results.damaged.h5; going on with the digest "
+            "alone, without results.h5"
+        )
 
     def _checkpoint(
         self,
