@@ -755,17 +755,20 @@ class Simulation:
         tmp = path.with_name("results.tmp.h5")
         lost: list[int] = []
         try:
-            with open_results(path, "r") as src, h5py.File(tmp, "w") as dst:
+            src = open_results(path, "r")
+        except BlockingIOError:
+            raise
+        except OSError:  # damaged past opening
+            src = None
+            lost = list(range(outputs))
+        if src is not None:
+            with src, h5py.File(tmp, "w") as dst:
                 for k in range(outputs):
                     name = f"output_{k:06d}"
                     try:
                         src.copy(src[name], dst, name)
                     except (OSError, KeyError, RuntimeError, ValueError):
                         lost.append(k)
-        except BlockingIOError:
-            raise
-        except OSError:
-            lost = list(range(outputs))
         why = f"results.h5 was left damaged by the interruption ({error})"
         if not lost:
             tmp.replace(path)
