@@ -8,7 +8,9 @@ The offset is log10 of the mean ν = 0.495 curve over the mean curve of the othe
 ``--phi`` (default 0.85–0.945), interpolated per run and averaged over seeds; its median is
 printed in decades and in per cent, with its seed-to-seed s.d. (seeds paired by packing).
 Φ_J is read at ``--threshold`` (default: the noise rule of the study's scales,
-:func:`grancd.reproduce.report_threshold`). Finished runs only.
+:func:`grancd.reproduce.report_threshold`). Finished runs only, unless ``--part-way`` also
+admits runs stopped or still running (a point that runs for days can be read as it goes): each
+of those must reach the top of ``--phi``, which is refused otherwise.
 
 ``--collapse`` also tests the study's master-curve claim (σ_yy/E* against Φ collapses over ν, its
 seed-calibrated tolerance and negative controls: :func:`grancd.analysis.claim_collapse`, on the
@@ -28,12 +30,17 @@ from grancd import analysis, reproduce
 from grancd.analysis import series_jamming_point
 
 
-def runs_at(points: pathlib.Path, friction: float) -> dict[tuple[float, str, int], grancd.Run]:
+def runs_at(
+    points: pathlib.Path, friction: float, part_way: bool = False
+) -> dict[tuple[float, str, int], grancd.Run]:
     found = {}
     for path in sorted(p for p in points.iterdir() if (p / "config.toml").is_file()):
         run = grancd.load(path)
         c = run.config
-        if run.status == "finished" and c.contact.friction == friction:
+        admitted = run.status == "finished" or (
+            part_way and run.status in ("interrupted", "running")
+        )
+        if admitted and c.contact.friction == friction:
             found[(c.material.nu, c.material.element, c.packing.seed)] = run
     return found
 
@@ -53,10 +60,26 @@ def main() -> None:
     ap.add_argument("--threshold", type=float, default=None)
     ap.add_argument("--plot", type=pathlib.Path, help="also draw σ_yy/E*(Φ) of every run here")
     ap.add_argument("--collapse", action="store_true", help="also test the master-curve claim")
+    ap.add_argument(
+        "--part-way",
+        action="store_true",
+        help="also read runs stopped or still running, on a --phi range they have covered",
+    )
     args = ap.parse_args()
+    if args.part_way and args.collapse:
+        ap.error("--collapse reads whole jammed branches: it needs finished runs, not --part-way")
     runs: dict[tuple[float, str, int], grancd.Run] = {}
     for folder in args.points:
-        runs.update(runs_at(folder, args.friction))
+        runs.update(runs_at(folder, args.friction, args.part_way))
+    for run in runs.values():
+        reach = float(np.max(run.series["phi"]))
+        if run.status != "finished" and reach < args.phi[1]:
+            ap.error(
+                f"invalid value for --phi: {args.phi[1]} lies beyond the Φ {reach:.4f} that "
+                f"{run.path} ({run.status}) has reached (allowed: at most {reach:.4f})"
+            )
+        if run.status != "finished":
+            print(f"part-way: {run.path} ({run.status}, Φ up to {reach:.4f})")
     grid = np.linspace(*args.phi, 60)
     if args.threshold is None:
         by_group: dict = {}
