@@ -729,7 +729,12 @@ def test_a_results_h5_damaged_by_the_kill_is_rebuilt_or_set_aside(kill_reference
     damaged[:SUPERBLOCK_V0] = old[:SUPERBLOCK_V0]
     (out / "results.h5").write_bytes(damaged)
     (tmp_path / "probe.h5").write_bytes(damaged)
-    with h5py.File(tmp_path / "probe.h5", "a") as h5, pytest.raises(KeyError, match="EOA"):
+    # the damage is the CI's kind: the group after the checkpoint cannot be deleted in place
+    # (HDF5 words it "past end of allocation" or "adjustment for EOA" by version)
+    with (
+        h5py.File(tmp_path / "probe.h5", "a") as h5,
+        pytest.raises((KeyError, OSError), match="EOA|end of allocation"),
+    ):
         del h5["output_000004"]
     _resume(out)
     log = (out / "log.txt").read_text()
