@@ -321,7 +321,11 @@ def test_a_key_added_later_keeps_the_hashes_of_earlier_runs() -> None:
     value changes the hash."""
     from grancd.config import HASH_OMITS_AT, _toml_value
 
-    other_value = {"solver.reversed_start": True, "solver.dt_regrow": "backoff"}
+    other_value = {
+        "solver.reversed_start": True,
+        "solver.dt_regrow": "backoff",
+        "solver.concave_vertex_turn": 0.3,
+    }
     assert set(other_value) == set(HASH_OMITS_AT)
     cfg = Config.preset("paper")
     text = cfg.resolved().dumps()
@@ -443,6 +447,8 @@ BAD = [
     ({"output.threads": 100_000}, "output.threads", "100000"),
     ({"solver.newton_max_iter": 10**6}, "solver.newton_max_iter", "1000000"),
     ({"solver.nlgs_seed": 2**64}, "solver.nlgs_seed", "18446744073709551616"),
+    ({"solver.concave_vertex_turn": 1.6}, "solver.concave_vertex_turn", "1.6"),
+    ({"solver.concave_vertex_turn": -0.1}, "solver.concave_vertex_turn", "-0.1"),
     ({"analysis.jamming_threshold": 0.0}, "analysis.jamming_threshold", "0.0"),
     ({"analysis.rattler_min_contacts": -1}, "analysis.rattler_min_contacts", "-1"),
     ({"material.poisson": 0.3}, "material.poisson", "0.3"),

@@ -48,6 +48,8 @@ class SolverParams:
     alert_distance: float = 0.0
     #: detect both directions of every particle pair
     symmetric_detection: bool = False
+    #: hold nodes near a vertex turning inward this much against both segments; 0: off (rad)
+    concave_vertex_turn: float = 0.0
     #: smallest step as a fraction of dt
     dt_min_factor: float = 0.0625
     #: good steps before a cut step grows; 0: whole intervals (steps)
@@ -121,6 +123,7 @@ class SolverParamsDict(TypedDict, total=False):
     gap_scale: float
     alert_distance: float
     symmetric_detection: bool
+    concave_vertex_turn: float
     dt_min_factor: float
     dt_regrow_after: int
     dt_regrow_factor: float

@@ -761,7 +761,11 @@ def _toml_value(value: Any) -> str:
 
 #: Keys added after runs were made and kept, with the value that reproduces those runs: a
 #: configuration with that value hashes as if the key did not exist (:meth:`Config.hash`).
-HASH_OMITS_AT: dict[str, Any] = {"solver.reversed_start": False, "solver.dt_regrow": "steps"}
+HASH_OMITS_AT: dict[str, Any] = {
+    "solver.reversed_start": False,
+    "solver.dt_regrow": "steps",
+    "solver.concave_vertex_turn": 0.0,
+}
 
 #: First line of a configuration written by grancd.
 _HEADER = "# grancd configuration\n"

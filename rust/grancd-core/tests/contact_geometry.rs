@@ -384,6 +384,7 @@ fn detector_matches_full_scan_reference() {
                                 node: k,
                                 antagonist_particle: Some(q),
                                 wall: None,
+                                second: false,
                             },
                             g,
                         ));

@@ -81,6 +81,7 @@ fn problem(seed: u64, n_bodies: usize, n_pairs: usize) -> Problem {
                 tangent: [n[1], -n[0]],
                 gap: rng.uniform(-1e-4, 1e-4),
                 friction: 0.3,
+                second: false,
             });
         }
     }
@@ -96,6 +97,7 @@ fn problem(seed: u64, n_bodies: usize, n_pairs: usize) -> Problem {
             tangent: [1.0, 0.0],
             gap: -1e-5,
             friction: 0.3,
+            second: false,
         });
     }
     let ufree = (0..contacts.len())

@@ -359,6 +359,7 @@ fn synthetic(
             tangent: t,
             gap: rng.uniform(-1e-4, 1e-4),
             friction: mu,
+            second: false,
         });
     }
     while contacts.len() < n_pp + n_wall {
@@ -380,6 +381,7 @@ fn synthetic(
             tangent: t,
             gap: rng.uniform(-1e-4, 1e-4),
             friction: 0.0,
+            second: false,
         });
     }
     let ufree = (0..contacts.len())
@@ -727,6 +729,7 @@ fn coupled_pair(mu: f64) -> Synthetic {
             tangent: t,
             gap: -1e-5 * k as f64,
             friction: mu,
+            second: false,
         });
     }
     // walls: body 0 on the floor, body 1 under the lid
@@ -748,6 +751,7 @@ fn coupled_pair(mu: f64) -> Synthetic {
             tangent: t,
             gap: 0.0,
             friction: 0.0,
+            second: false,
         });
     }
     let mut ufree = vec![[0.2, -1.0]; 5];

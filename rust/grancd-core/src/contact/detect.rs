@@ -20,6 +20,9 @@ pub struct DetectionParams {
     /// Detect both directions of every pair (default: only candidate = higher index against
     /// antagonist = lower index).
     pub symmetric: bool,
+    /// Smallest inward turn (rad) of a concave vertex whose nearby nodes are held against both
+    /// of its segments; 0 = off (one contact per node and antagonist).
+    pub concave_turn: f64,
 }
 
 impl DetectionParams {
@@ -28,6 +31,7 @@ impl DetectionParams {
             alert_distance,
             friction,
             symmetric: false,
+            concave_turn: 0.0,
         }
     }
 
@@ -37,6 +41,15 @@ impl DetectionParams {
                 "alert_distance",
                 self.alert_distance,
                 "finite, > 0",
+            ));
+        }
+        if !(self.concave_turn.is_finite()
+            && (0.0..std::f64::consts::FRAC_PI_2).contains(&self.concave_turn))
+        {
+            return Err(GrancdError::invalid_parameter(
+                "concave_turn",
+                self.concave_turn,
+                "0 <= concave_turn < pi/2 (rad)",
             ));
         }
         if !(self.friction.is_finite() && self.friction >= 0.0) {
@@ -141,6 +154,7 @@ impl Detector {
         let aabbs = &self.aabbs;
         let symmetric = params.symmetric;
         let mu = params.friction;
+        let concave_turn = params.concave_turn;
         let run_chunk = |chunk: &[(usize, usize)],
                          found: &mut Vec<(Contact, ContactKind)>,
                          counters: &mut PairCounters| {
@@ -157,6 +171,7 @@ impl Detector {
                     &aabbs[p],
                     d_a,
                     mu,
+                    concave_turn,
                     &mut scratch,
                     counters,
                     found,
@@ -171,6 +186,7 @@ impl Detector {
                         &aabbs[q],
                         d_a,
                         mu,
+                        concave_turn,
                         &mut scratch,
                         counters,
                         found,

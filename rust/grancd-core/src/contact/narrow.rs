@@ -16,7 +16,9 @@
 //! - alert (rule 2): accepted only if `g <= d_a`.
 //!
 //! One contact per (candidate node, antagonist body) (rule 6 is applied by the caller, which runs
-//! every overlapping pair).
+//! every overlapping pair), except that with a concave-vertex turn > 0 a node near a vertex
+//! turning inward by at least that much is also held against the vertex's other segment
+//! (docs/method.md#concave-vertices).
 
 use super::broad::Aabb2;
 use super::geom::{cross, dot, normalize, segment_normal, sub};
@@ -263,6 +265,7 @@ pub(crate) fn detect_pair(
     ant_box: &Aabb2,
     alert: f64,
     friction: f64,
+    concave_turn: f64,
     scratch: &mut PairScratch,
     counters: &mut PairCounters,
     out: &mut Vec<(Contact, ContactKind)>,
@@ -301,28 +304,80 @@ pub(crate) fn detect_pair(
             cl = closest_segment(ant, x, 0..n).expect("non-empty polyline");
             geom = classify(ant, x, cl, alert);
         }
-        let Some(g) = accept(geom, node_normal(cand, c), alert) else {
+        let n_c = node_normal(cand, c);
+        let Some(g) = accept(geom, n_c, alert) else {
             continue;
         };
-        let normal = g.normal;
-        out.push((
-            Contact {
-                candidate: p,
-                node: c,
-                antagonist: Antagonist::Particle {
-                    particle: q,
-                    seg_start: g.seg_start,
-                    seg_end: g.seg_end,
-                    xi: g.xi,
+        let second = (concave_turn > 0.0)
+            .then(|| concave_second(ant, x, &g, alert, concave_turn))
+            .flatten()
+            .and_then(|g2| accept(g2, n_c, alert));
+        for (g, is_second) in std::iter::once((g, false)).chain(second.map(|g2| (g2, true))) {
+            let normal = g.normal;
+            out.push((
+                Contact {
+                    candidate: p,
+                    node: c,
+                    antagonist: Antagonist::Particle {
+                        particle: q,
+                        seg_start: g.seg_start,
+                        seg_end: g.seg_end,
+                        xi: g.xi,
+                    },
+                    normal,
+                    tangent: [normal[1], -normal[0]],
+                    gap: g.gap,
+                    friction,
+                    second: is_second,
                 },
-                normal,
-                tangent: [normal[1], -normal[0]],
-                gap: g.gap,
-                friction,
-            },
-            g.kind,
-        ));
+                g.kind,
+            ));
+        }
     }
+}
+
+/// The contact of a node on the other segment of the concave vertex its segment contact `g` is
+/// near (within `alert`), when the boundary turns inward there by at least `min_turn`: outside
+/// a concave vertex is outside both segments' lines, so holding the node against one of them
+/// lets a step carry it across the other unseen.
+fn concave_second(
+    ant: &[[f64; 2]],
+    x: [f64; 2],
+    g: &NodeGeometry,
+    alert: f64,
+    min_turn: f64,
+) -> Option<NodeGeometry> {
+    let n = ant.len();
+    let k = g.seg_start;
+    if g.normal != segment_normal(ant[k], ant[(k + 1) % n]) {
+        return None; // a vertex contact
+    }
+    let (v, other) = if g.xi < 0.5 {
+        (k, (k + n - 1) % n)
+    } else {
+        ((k + 1) % n, (k + 1) % n)
+    };
+    let xv = ant[v];
+    let r = sub(x, xv);
+    if dot(r, r) > alert * alert {
+        return None;
+    }
+    let e1 = sub(xv, ant[(v + n - 1) % n]);
+    let e2 = sub(ant[(v + 1) % n], xv);
+    let sin_turn = cross(e1, e2) / (dot(e1, e1) * dot(e2, e2)).sqrt();
+    if sin_turn > -min_turn.sin() {
+        return None; // convex, or too flat to matter
+    }
+    let a = ant[other];
+    let normal = segment_normal(a, ant[(other + 1) % n]);
+    Some(NodeGeometry {
+        seg_start: other,
+        seg_end: (other + 1) % n,
+        xi: if other == v { 0.0 } else { 1.0 },
+        normal,
+        gap: dot(sub(x, a), normal),
+        kind: ContactKind::ConcaveVertex,
+    })
 }
 
 #[cfg(test)]
@@ -423,6 +478,90 @@ mod tests {
         assert!(close(g.xi, 0.056, 1e-14), "xi {}", g.xi);
         assert!(close(g.gap, 0.18 / s5, 1e-14));
         assert!(close(g.normal[0], 1.0 / s5, 1e-15) && close(g.normal[1], 2.0 / s5, 1e-15));
+    }
+
+    /// Contacts of node 0 of `cand` against `NOTCHED` as the pair detection finds them.
+    fn node0_contacts(cand: &[[f64; 2]], alert: f64, concave_turn: f64) -> Vec<Contact> {
+        let mut out = Vec::new();
+        detect_pair(
+            1,
+            cand,
+            &Aabb2::from_points(cand, alert).unwrap(),
+            0,
+            &NOTCHED,
+            &Aabb2::from_points(&NOTCHED, alert).unwrap(),
+            alert,
+            0.0,
+            concave_turn,
+            &mut PairScratch::default(),
+            &mut PairCounters::default(),
+            &mut out,
+        );
+        out.into_iter()
+            .map(|(c, _)| c)
+            .filter(|c| c.node == 0)
+            .collect()
+    }
+
+    #[test]
+    fn a_node_near_a_concave_vertex_is_held_against_both_segments() {
+        // NOTCHED turns inward at vertex 3 by asin(0.8) = 0.927 rad; the node (1.02, 0.6) is
+        // 0.102 from it, nearer to segment 2 (g 0.18/√5) than to segment 3 (g 0.22/√5)
+        let cand = diamond_bottom([1.02, 0.6], 0.1);
+        let s5 = 5f64.sqrt();
+        let off = node0_contacts(&cand, 0.12, 0.0);
+        assert_eq!(off.len(), 1);
+        let on = node0_contacts(&cand, 0.12, 0.9);
+        assert_eq!(on.len(), 2);
+        assert_eq!(on[0], off[0], "the nearer segment's contact is unchanged");
+        let c = on[1];
+        assert!(c.second && c.key().second && c.key() > on[0].key());
+        match c.antagonist {
+            Antagonist::Particle {
+                particle,
+                seg_start,
+                seg_end,
+                xi,
+            } => assert_eq!((particle, seg_start, seg_end, xi), (0, 3, 4, 0.0)),
+            Antagonist::Wall { .. } => panic!("a particle contact"),
+        }
+        assert!(close(c.normal[0], 1.0 / s5, 1e-15) && close(c.normal[1], 2.0 / s5, 1e-15));
+        assert!(close(c.gap, 0.22 / s5, 1e-14), "gap {}", c.gap);
+        // a vertex turning less than the threshold, or farther than the alert distance
+        assert_eq!(node0_contacts(&cand, 0.12, 0.93).len(), 1);
+        assert_eq!(node0_contacts(&cand, 0.1, 0.9).len(), 1);
+        // on the other side of the notch the node is held against segment 2 too, at xi = 1
+        let cand = diamond_bottom([0.97, 0.6], 0.1);
+        let on = node0_contacts(&cand, 0.12, 0.9);
+        assert_eq!(on.len(), 2);
+        match on[1].antagonist {
+            Antagonist::Particle { seg_start, xi, .. } => assert_eq!((seg_start, xi), (2, 1.0)),
+            Antagonist::Wall { .. } => panic!("a particle contact"),
+        }
+        assert!(close(on[1].gap, 0.23 / s5, 1e-14), "gap {}", on[1].gap);
+    }
+
+    #[test]
+    fn outside_a_concave_vertex_both_gaps_are_positive_and_inside_one_is_not() {
+        // the pair of constraints is exact there: the outside is where both lines' gaps are >= 0
+        for (dx, dy, outside) in [
+            (-0.06, 0.08, true),
+            (0.03, 0.05, true),
+            (0.0, 0.01, true),
+            (0.05, 0.0, false),
+            (-0.05, 0.0, false),
+            (0.01, -0.01, false),
+        ] {
+            let x = [1.0 + dx, 0.5 + dy];
+            let on = node0_contacts(&diamond_bottom(x, 0.1), 0.12, 0.5);
+            let gaps: Vec<f64> = on.iter().map(|c| c.gap).collect();
+            if outside {
+                assert_eq!(gaps.len(), 2, "{x:?}");
+                assert!(gaps.iter().all(|&g| g >= 0.0), "{x:?}: {gaps:?}");
+            } else {
+                assert!(gaps.iter().any(|&g| g < 0.0), "{x:?}: {gaps:?}");
+            }
+        }
     }
 
     #[test]

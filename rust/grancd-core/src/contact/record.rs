@@ -43,6 +43,8 @@ pub struct ContactKey {
     pub node: usize,
     pub antagonist_particle: Option<usize>,
     pub wall: Option<usize>,
+    /// The second contact of a node near a concave vertex (on the vertex's other segment).
+    pub second: bool,
 }
 
 /// One contact: a candidate boundary node against an antagonist, with its frozen local frame
@@ -62,6 +64,9 @@ pub struct Contact {
     pub gap: f64,
     /// Coulomb coefficient of this contact.
     pub friction: f64,
+    /// The second contact of a node near a concave antagonist vertex: the node held against the
+    /// vertex's other segment as well, since outside a concave vertex is outside both lines.
+    pub second: bool,
 }
 
 fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
@@ -83,6 +88,7 @@ impl Contact {
             node: self.node,
             antagonist_particle,
             wall,
+            second: self.second,
         }
     }
 
@@ -188,6 +194,7 @@ mod tests {
             tangent: [n[1], -n[0]],
             gap: 1e-4,
             friction: 0.3,
+            second: false,
         }
     }
 
@@ -221,6 +228,7 @@ mod tests {
             tangent: [-1.0, 0.0],
             gap: 0.0,
             friction: 0.0,
+            second: false,
         };
         let v = vec![0.0, 0.0, 0.1, 0.2];
         let u = c.local_velocity(&v, &[]);

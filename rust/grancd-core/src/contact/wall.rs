@@ -118,6 +118,7 @@ impl Wall {
             tangent: self.tangent(),
             gap: g,
             friction: self.friction,
+            second: false,
         })
     }
 }

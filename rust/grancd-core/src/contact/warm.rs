@@ -95,6 +95,7 @@ mod tests {
             tangent: [n[1], -n[0]],
             gap: 0.0,
             friction: 0.0,
+            second: false,
         }
     }
 

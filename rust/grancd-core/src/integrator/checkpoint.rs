@@ -15,8 +15,11 @@ pub const CHECKPOINT_FORMAT: i64 = 2;
 pub const READABLE_FORMATS: [i64; 2] = [1, 2];
 
 /// Columns of a warm-start key row: candidate, boundary node, antagonist particle (−1 for a
-/// wall), wall (−1 for a particle).
+/// wall), wall (−1 for a particle, −2 for the second contact of a node at a concave vertex).
 pub const WARM_KEY_COLUMNS: usize = 4;
+/// The wall column of a warm-start key that is the second contact of its node at a concave
+/// vertex (`ContactKey::second`; a particle contact, so it has no wall).
+const SECOND_CONTACT: i64 = -2;
 
 /// Columns of a wall row: point (2), inward normal (2), velocity (2), friction.
 pub const WALL_COLUMNS: usize = 7;
@@ -117,7 +120,10 @@ impl SystemState {
                 k.candidate as i64,
                 k.node as i64,
                 k.antagonist_particle.map_or(-1, |a| a as i64),
-                k.wall.map_or(-1, |w| w as i64),
+                match (k.second, k.wall) {
+                    (true, _) => SECOND_CONTACT,
+                    (false, w) => w.map_or(-1, |w| w as i64),
+                },
             ]);
             f.warm_impulses.extend(g);
         }
@@ -225,7 +231,11 @@ impl SystemState {
                         candidate: index(k[0], "warm_keys candidate")?,
                         node: index(k[1], "warm_keys node")?,
                         antagonist_particle: optional(k[2], "warm_keys antagonist")?,
-                        wall: optional(k[3], "warm_keys wall")?,
+                        wall: match k[3] {
+                            SECOND_CONTACT => None,
+                            w => optional(w, "warm_keys wall")?,
+                        },
+                        second: k[3] == SECOND_CONTACT,
                     },
                     [g[0], g[1]],
                 ))
@@ -287,6 +297,7 @@ mod tests {
                         node: 0,
                         antagonist_particle: Some(0),
                         wall: None,
+                        second: false,
                     },
                     [0.1, 2.0],
                 ),
@@ -296,8 +307,19 @@ mod tests {
                         node: 1,
                         antagonist_particle: None,
                         wall: Some(3),
+                        second: false,
                     },
                     [0.0, 1.5],
+                ),
+                (
+                    ContactKey {
+                        candidate: 1,
+                        node: 0,
+                        antagonist_particle: Some(0),
+                        wall: None,
+                        second: true,
+                    },
+                    [0.0, 0.5],
                 ),
             ],
             walls: vec![Wall::new([0.0, 0.0], [0.0, 1.0], [0.0, 0.035])
@@ -338,7 +360,7 @@ mod tests {
         assert_eq!(f.dof_offsets, vec![0, 4, 6]);
         assert_eq!(f.refresh_offsets, vec![0, 4, 4]);
         assert_eq!(f.increment_offsets, vec![0, 8, 10]);
-        assert_eq!(f.warm_keys, vec![1, 0, 0, -1, 0, 1, -1, 3]);
+        assert_eq!(f.warm_keys, vec![1, 0, 0, -1, 0, 1, -1, 3, 1, 0, 0, -2]);
         assert_eq!(f.walls.len(), WALL_COLUMNS);
         assert_eq!(SystemState::from_flat(&f).unwrap(), s);
     }

@@ -94,6 +94,12 @@ pub struct SolverParams {
     pub alert_distance: f64,
     /// Detect both directions of every particle pair.
     pub symmetric_detection: bool,
+    /// A node near a concave antagonist vertex (within the alert distance of it) where the
+    /// boundary turns inward by at least this angle (rad) is held against both segments of
+    /// the vertex, not only the nearer one: outside a concave vertex is outside both lines,
+    /// and a node held against one of them can cross the other within a step, unseen by the
+    /// step's frozen frames (docs/method.md#concave-vertices). 0 turns it off.
+    pub concave_vertex_turn: f64,
     /// A step that pushes a boundary node deeper (measured on the end-of-step geometry,
     /// re-detected) by more than this fraction of the shortest boundary segment, or pushes it
     /// further in to more than twice that, is rejected and cut; at the smallest step it is
@@ -151,6 +157,7 @@ impl Default for SolverParams {
             gap_scale: 1.0,
             alert_distance: 0.0,
             symmetric_detection: false,
+            concave_vertex_turn: 0.0,
             penetration_guard: 0.005,
             dt_min_factor: 1.0 / 16.0,
             dt_regrow_after: 20,
@@ -294,6 +301,13 @@ impl SolverParams {
             "solver.alert_distance",
             self.alert_distance,
             ">= 0 (m; 0 = a quarter of the shortest boundary segment)",
+        )?;
+        check(
+            self.concave_vertex_turn.is_finite()
+                && (0.0..std::f64::consts::FRAC_PI_2).contains(&self.concave_vertex_turn),
+            "solver.concave_vertex_turn",
+            self.concave_vertex_turn,
+            "0 <= concave_vertex_turn < pi/2 (rad; 0 = off)",
         )?;
         check(
             self.penetration_guard.is_finite() && (0.0..1.0).contains(&self.penetration_guard),

@@ -489,6 +489,12 @@ pub static SOLVER_PARAMS: &[ParamSpec] = &[
         symmetric_detection
     ),
     float!(
+        "concave_vertex_turn",
+        "rad",
+        "hold nodes near a vertex turning inward this much against both segments; 0: off",
+        concave_vertex_turn
+    ),
+    float!(
         "dt_min_factor",
         "—",
         "smallest step as a fraction of dt",

@@ -325,6 +325,7 @@ impl ContactSystem {
                 .max(5.0 * tp.h * fastest * std::f64::consts::SQRT_2),
             friction: self.friction,
             symmetric: self.params.symmetric_detection,
+            concave_turn: self.params.concave_vertex_turn,
         }
     }
 
@@ -556,6 +557,7 @@ impl ContactSystem {
             alert_distance: self.alert_distance,
             friction: self.friction,
             symmetric: self.params.symmetric_detection,
+            concave_turn: self.params.concave_vertex_turn,
         };
         let s = &mut self.scratch;
         if !s.previous_end_valid {
@@ -835,6 +837,7 @@ mod tests {
             tangent: [1.0, 0.0],
             gap,
             friction: 0.0,
+            second: false,
         }
     }
 

@@ -905,6 +905,7 @@ mod tests {
             tangent: [1.0, 0.0],
             gap: 0.0,
             friction: 0.0,
+            second: false,
         }
     }
 
