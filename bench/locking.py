@@ -72,14 +72,15 @@ def main() -> None:
     for folder in args.points:
         runs.update(runs_at(folder, args.friction, args.part_way))
     for run in runs.values():
+        if run.status == "finished":
+            continue
         reach = float(np.max(run.series["phi"]))
-        if run.status != "finished" and reach < args.phi[1]:
+        if reach < args.phi[1]:
             ap.error(
                 f"invalid value for --phi: {args.phi[1]} lies beyond the Φ {reach:.4f} that "
                 f"{run.path} ({run.status}) has reached (allowed: at most {reach:.4f})"
             )
-        if run.status != "finished":
-            print(f"part-way: {run.path} ({run.status}, Φ up to {reach:.4f})")
+        print(f"part-way: {run.path} ({run.status}, Φ up to {reach:.4f})")
     grid = np.linspace(*args.phi, 60)
     if args.threshold is None:
         by_group: dict = {}

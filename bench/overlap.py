@@ -24,8 +24,13 @@ sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent))
 from contact_step import from_checkpoint  # noqa: E402
 
 
+def segments(polygon: np.ndarray) -> np.ndarray:
+    """Edge vectors of a closed polygon: vertex k to vertex k + 1."""
+    return np.roll(polygon, -1, 0) - polygon
+
+
 def distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
-    a, d = polygon, np.roll(polygon, -1, 0) - polygon
+    a, d = polygon, segments(polygon)
     r = points[:, None, :] - a[None]
     t = np.clip((r * d[None]).sum(2) / (d * d).sum(1)[None], 0.0, 1.0)
     e = r - t[..., None] * d[None]
@@ -33,7 +38,8 @@ def distance_to_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
 
 
 def turning_degrees(boundary: np.ndarray) -> np.ndarray:
-    after, before = np.roll(boundary, -1, 0) - boundary, boundary - np.roll(boundary, 1, 0)
+    after = segments(boundary)
+    before = np.roll(after, 1, 0)
     cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
     return np.degrees(np.arctan2(cross, (before * after).sum(1)))
 
@@ -50,9 +56,7 @@ def main() -> None:
             np.asarray(system.positions(p)).reshape(-1, 2)[np.asarray(meshes[p].boundary)]
             for p in range(system.n_particles)
         ]
-        segment = float(
-            np.median([np.linalg.norm(np.roll(b, -1, 0) - b, axis=1) for b in boundaries])
-        )
+        segment = float(np.median([np.linalg.norm(segments(b), axis=1) for b in boundaries]))
         centres = np.array([b.mean(0) for b in boundaries])
         reach = np.array([np.linalg.norm(b - b.mean(0), axis=1).max() for b in boundaries])
         found: list[tuple[float, int, int, int, bool]] = []
